@@ -1,0 +1,68 @@
+//! `kfc`: the command line of the KFC racing stack.
+
+mod output;
+mod track_cmd;
+mod traj_cmd;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Kinematic Flat Controller racing stack: tracks, reference trajectories, closed-loop runs.
+#[derive(Parser)]
+#[command(name = "kfc", version, about, propagate_version = true)]
+struct Cli {
+    /// Print machine-readable JSON on stdout instead of text.
+    #[arg(long, global = true)]
+    json: bool,
+    /// Directory where track names are looked up as `<Name>_centerline.csv`
+    /// (the layout of the f1tenth_racetracks repository).
+    #[arg(long, global = true, env = "KFC_TRACKS_DIR", value_name = "DIR")]
+    tracks_dir: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Track information, listing and export.
+    Track {
+        #[command(subcommand)]
+        command: track_cmd::TrackCommand,
+    },
+    /// Build a reference trajectory and write it at a fixed rate over one lap.
+    Traj(traj_cmd::TrajArgs),
+}
+
+/// Context shared by every command.
+pub struct Ctx {
+    /// `--json` was given.
+    pub json: bool,
+    /// `--tracks-dir` / `$KFC_TRACKS_DIR`.
+    pub tracks_dir: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let ctx = Ctx { json: cli.json, tracks_dir: cli.tracks_dir };
+    let result = match cli.command {
+        Command::Track { command } => track_cmd::run(&ctx, command),
+        Command::Traj(args) => traj_cmd::run(&ctx, args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            let mut source = std::error::Error::source(e.as_ref());
+            while let Some(s) = source {
+                eprintln!("  caused by: {s}");
+                source = s.source();
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Result of a command; only `main` boxes errors.
+pub type CmdResult = Result<(), Box<dyn std::error::Error>>;

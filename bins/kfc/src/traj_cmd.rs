@@ -1,0 +1,187 @@
+//! `kfc traj ...`
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use kfc_trajectory::{FeasibleSettings, FrictionLimit, Kind, NoLimit, Track, Trajectory};
+use serde::Serialize;
+
+use crate::{CmdResult, Ctx, output};
+
+/// Trajectory kind on the command line.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum KindArg {
+    /// Near time-optimal within V_max, a_max, u_min and the curvature speed limit.
+    Feasible,
+    /// Constant speed along the path.
+    Infeasible,
+}
+
+impl From<KindArg> for Kind {
+    fn from(k: KindArg) -> Self {
+        match k {
+            KindArg::Feasible => Kind::Feasible,
+            KindArg::Infeasible => Kind::Infeasible,
+        }
+    }
+}
+
+/// Curvature speed limit of feasible trajectories.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum LimitArg {
+    /// Friction circle sqrt(mu g / |kappa|).
+    Friction,
+    /// No curvature limit (V_max and a_max only).
+    None,
+}
+
+/// `kfc traj` arguments.
+#[derive(Args)]
+pub struct TrajArgs {
+    /// Built-in name (loop, figure8, uloop), a CSV file, or a name in --tracks-dir.
+    pub track: String,
+    /// Time law.
+    #[arg(long, value_enum)]
+    pub kind: KindArg,
+    /// V_max (feasible) or the constant speed (infeasible), m/s.
+    #[arg(long, required_unless_present = "lap_time")]
+    pub speed: Option<f64>,
+    /// Infeasible only: lap time instead of a speed, s.
+    #[arg(long, conflicts_with = "speed")]
+    pub lap_time: Option<f64>,
+    /// Feasible only: acceleration limit a_max, m/s².
+    #[arg(long, default_value_t = FeasibleSettings::default().a_max_mps2)]
+    pub amax: f64,
+    /// Feasible only: minimum speed u_min, m/s.
+    #[arg(long, default_value_t = FeasibleSettings::default().u_min_mps)]
+    pub umin: f64,
+    /// Feasible only: friction coefficient of the curvature limit sqrt(mu g / |kappa|).
+    #[arg(long, default_value_t = FrictionLimit::default().mu)]
+    pub mu: f64,
+    /// Feasible only: which curvature speed limit applies.
+    #[arg(long, value_enum, default_value = "friction")]
+    pub limit: LimitArg,
+    /// Sample rate of the written trajectory, Hz.
+    #[arg(long, default_value_t = 100.0)]
+    pub rate: f64,
+    /// Write the sampled trajectory as CSV here (`-` for stdout).
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+}
+
+/// What `kfc traj` reports.
+#[derive(Serialize)]
+pub struct TrajSummary {
+    /// Track name.
+    pub track: String,
+    /// feasible or infeasible.
+    pub kind: Kind,
+    /// Path length, m.
+    pub length_m: f64,
+    /// Lap time, s.
+    pub lap_time_s: f64,
+    /// Lowest speed of the samples, m/s.
+    pub v_min_mps: f64,
+    /// Highest speed of the samples, m/s.
+    pub v_max_mps: f64,
+    /// Distance over lap time, m/s.
+    pub v_mean_mps: f64,
+    /// Number of samples written.
+    pub samples: usize,
+}
+
+/// Build the trajectory the arguments describe.
+///
+/// # Errors
+/// Track and trajectory errors, and argument values out of range.
+pub fn build(ctx: &Ctx, args: &TrajArgs) -> Result<Trajectory, Box<dyn std::error::Error>> {
+    let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
+    let traj = match (Kind::from(args.kind), args.speed, args.lap_time) {
+        (Kind::Infeasible, _, Some(lap)) => Trajectory::infeasible_lap_time(&track, lap)?,
+        (Kind::Infeasible, Some(v), None) => Trajectory::infeasible(&track, v)?,
+        (Kind::Feasible, Some(v), None) => {
+            let settings = FeasibleSettings { v_max_mps: v, a_max_mps2: args.amax, u_min_mps: args.umin };
+            match args.limit {
+                LimitArg::Friction => {
+                    if !(args.mu.is_finite() && args.mu > 0.0) {
+                        return Err(format!("--mu must be finite and > 0, got {}", args.mu).into());
+                    }
+                    Trajectory::feasible(&track, &settings, &FrictionLimit { mu: args.mu })?
+                }
+                LimitArg::None => Trajectory::feasible(&track, &settings, &NoLimit)?,
+            }
+        }
+        (Kind::Feasible, _, Some(_)) => return Err("--lap-time applies to --kind infeasible only".into()),
+        (_, None, None) => return Err("give --speed (or --lap-time for infeasible)".into()),
+    };
+    Ok(traj)
+}
+
+/// Run `kfc traj`.
+pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(format!("--rate must be finite and > 0, got {}", args.rate).into());
+    }
+    let traj = build(ctx, &args)?;
+    let dt = 1.0 / args.rate;
+    let n = (traj.lap_time_s() / dt).floor() as usize + 1;
+    let mut csv = String::with_capacity(n * 120);
+    csv.push_str("t_s,x_m,y_m,vx_mps,vy_mps,ax_mps2,ay_mps2,theta_rad,v_mps,kappa_radpm\n");
+    let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
+    let mut cursor = traj.cursor();
+    for k in 0..n {
+        let s = traj.sample_with(&mut cursor, k as f64 * dt);
+        let v = s.speed_mps();
+        vmin = vmin.min(v);
+        vmax = vmax.max(v);
+        let _ = writeln!(
+            csv,
+            "{:.2},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+            s.t_s,
+            s.x_m,
+            s.y_m,
+            s.vx_mps,
+            s.vy_mps,
+            s.ax_mps2,
+            s.ay_mps2,
+            s.heading_rad(),
+            v,
+            s.curvature_radpm()
+        );
+    }
+    let summary = TrajSummary {
+        track: traj.name().to_string(),
+        kind: traj.kind(),
+        length_m: traj.length_m(),
+        lap_time_s: traj.lap_time_s(),
+        v_min_mps: vmin,
+        v_max_mps: vmax,
+        v_mean_mps: traj.length_m() / traj.lap_time_s(),
+        samples: n,
+    };
+    let to_stdout = args.output.as_deref().is_some_and(|p| p.as_os_str() == "-");
+    match &args.output {
+        Some(_) if to_stdout => print!("{csv}"),
+        Some(path) => output::write_atomically(path, csv.as_bytes())?,
+        None => {}
+    }
+    if ctx.json && !to_stdout {
+        output::print_json(&summary)?;
+    } else {
+        let text = format!(
+            "{} {} trajectory: {:.1} m, lap {:.2} s, speed {:.2} .. {:.2} m/s, mean {:.2} m/s ({} samples at {} Hz)",
+            summary.track,
+            summary.kind,
+            summary.length_m,
+            summary.lap_time_s,
+            summary.v_min_mps,
+            summary.v_max_mps,
+            summary.v_mean_mps,
+            summary.samples,
+            args.rate
+        );
+        if to_stdout { eprintln!("{text}") } else { println!("{text}") }
+    }
+    Ok(())
+}

@@ -1,0 +1,120 @@
+//! The `kfc` binary end to end: outputs, JSON fields, and errors on malformed input.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn kfc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kfc")).args(args).env_remove("KFC_TRACKS_DIR").output().expect("run kfc")
+}
+
+fn tracks_dir() -> String {
+    std::env::var("KFC_TRACKS_DIR").unwrap_or_else(|_| format!("{}/../../../shared/tracks", env!("CARGO_MANIFEST_DIR")))
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("valid JSON")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("kfc-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn track_info_reports_published_lengths() {
+    let dir = tracks_dir();
+    for (name, len) in [("IMS", 293.1), ("Monza", 446.1), ("Silverstone", 457.9), ("Oschersleben", 260.7)] {
+        let v = json(&kfc(&["track", "info", name, "--tracks-dir", &dir, "--json"]));
+        let l = v["length_m"].as_f64().unwrap();
+        assert!((l - len).abs() / len < 0.005, "{name}: {l}");
+        assert_eq!(v["name"], name);
+        assert!(v["points"].as_u64().unwrap() > 700);
+        for k in ["min_width_m", "max_width_m", "max_kappa_radpm"] {
+            assert!(v[k].as_f64().is_some(), "{k}");
+        }
+    }
+}
+
+#[test]
+fn traj_writes_the_documented_columns_at_100_hz() {
+    let out = tmp("loop.csv");
+    let v = json(&kfc(&[
+        "traj",
+        "loop",
+        "--kind",
+        "feasible",
+        "--speed",
+        "5",
+        "--amax",
+        "0.5",
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ]));
+    for k in ["lap_time_s", "v_min_mps", "v_max_mps", "v_mean_mps"] {
+        assert!(v[k].as_f64().is_some(), "{k}");
+    }
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), "t_s,x_m,y_m,vx_mps,vy_mps,ax_mps2,ay_mps2,theta_rad,v_mps,kappa_radpm");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|f| f.parse().unwrap()).collect()).collect();
+    let lap = v["lap_time_s"].as_f64().unwrap();
+    assert_eq!(rows.len(), (lap / 0.01).floor() as usize + 1);
+    assert!((rows[1][0] - 0.01).abs() < 1e-9);
+    let vmax = rows.iter().map(|r| r[8]).fold(0.0, f64::max);
+    assert!(vmax <= 5.0 + 1e-6 && (vmax - v["v_max_mps"].as_f64().unwrap()).abs() < 1e-5);
+}
+
+#[test]
+fn infeasible_lap_time_sets_the_mean_speed() {
+    let v = json(&kfc(&["traj", "figure8", "--kind", "infeasible", "--lap-time", "15", "--json"]));
+    assert!((v["lap_time_s"].as_f64().unwrap() - 15.0).abs() < 1e-9);
+    assert!((v["v_mean_mps"].as_f64().unwrap() - 2.0).abs() < 0.01);
+}
+
+#[test]
+fn malformed_track_files_fail_with_file_and_line() {
+    let cases: [(&str, &str, &str); 5] = [
+        ("empty.csv", "", "empty.csv: no points"),
+        ("one.csv", "0,0,1,1\n", "needs at least 4"),
+        ("text.csv", "# x\n0,0,1,1\nhello,1,1,1\n", "text.csv:3: field 1 (`x_m`) is not a number"),
+        ("nan.csv", "0,0,1,1\n1,NaN,1,1\n", "nan.csv:2: field 2 (`y_m`) is not finite"),
+        ("three.csv", "0,0,1\n1,0,1\n", "three.csv:1: 3 field(s)"),
+    ];
+    for (name, body, expect) in cases {
+        let path = tmp(name);
+        std::fs::write(&path, body).unwrap();
+        let out = kfc(&["track", "info", path.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(expect), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+}
+
+#[test]
+fn a_failed_write_keeps_the_previous_file() {
+    let path = tmp("keep.csv");
+    std::fs::write(&path, "precious").unwrap();
+    let out = kfc(&["traj", "Nowhere", "--kind", "infeasible", "--speed", "2", "-o", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), "precious");
+}
+
+#[test]
+fn committed_track_files_match_the_builtins() {
+    let dir = tmp("export");
+    let out = kfc(&["track", "export", dir.to_str().unwrap()]);
+    assert!(out.status.success());
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tracks");
+    for name in ["loop", "figure8", "uloop"] {
+        let file = format!("{name}_centerline.csv");
+        let fresh = std::fs::read_to_string(dir.join(&file)).unwrap();
+        let committed = std::fs::read_to_string(repo.join(&file)).unwrap();
+        assert_eq!(fresh, committed, "tracks/{file} drifted: run `kfc track export tracks`");
+        let v = json(&kfc(&["track", "info", repo.join(&file).to_str().unwrap(), "--json"]));
+        assert_eq!(v["name"], name);
+    }
+}

@@ -1,0 +1,127 @@
+//! Vehicle constants.
+
+use core::fmt;
+
+/// Vehicle constants of the kinematic bicycle, shared by every controller and plant.
+///
+/// Defaults are the F1tenth 1/10-scale car of the public f1tenth_gym (SPEC section 2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct Params {
+    /// Distance from the centre of gravity to the front axle, m (default 0.15875).
+    pub lf_m: f64,
+    /// Distance from the centre of gravity to the rear axle, m (default 0.17145).
+    pub lr_m: f64,
+    /// Steering angle limit, symmetric, rad (default 0.4189).
+    pub steer_max_rad: f64,
+    /// Steering rate limit, symmetric, rad/s (default 3.2).
+    pub steer_rate_max_radps: f64,
+    /// Longitudinal acceleration limit, symmetric, m/s² (default 9.51).
+    pub accel_max_mps2: f64,
+    /// Highest speed the controllers may command, m/s (default 15, the paper's simulator).
+    pub speed_max_mps: f64,
+    /// Lowest speed the controllers may command, m/s (default 0: racing does not reverse).
+    pub speed_min_mps: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            lf_m: 0.15875,
+            lr_m: 0.17145,
+            steer_max_rad: 0.4189,
+            steer_rate_max_radps: 3.2,
+            accel_max_mps2: 9.51,
+            speed_max_mps: 15.0,
+            speed_min_mps: 0.0,
+        }
+    }
+}
+
+/// A field of [`Params`] that is out of range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ParamsError {
+    /// The named field is not finite or not strictly positive.
+    NotPositive(&'static str),
+    /// `speed_min_mps` is negative or not below `speed_max_mps`.
+    SpeedRange,
+    /// `steer_max_rad` must be below π/2 (tan δ is unbounded there).
+    SteerTooLarge,
+}
+
+impl fmt::Display for ParamsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotPositive(field) => write!(f, "vehicle parameter `{field}` must be finite and > 0"),
+            Self::SpeedRange => f.write_str("vehicle parameter `speed_min_mps` must be >= 0 and below `speed_max_mps`"),
+            Self::SteerTooLarge => f.write_str("vehicle parameter `steer_max_rad` must be below pi/2"),
+        }
+    }
+}
+
+impl core::error::Error for ParamsError {}
+
+impl Params {
+    /// Wheelbase `L = lf + lr`, m.
+    #[inline]
+    pub fn wheelbase_m(&self) -> f64 {
+        self.lf_m + self.lr_m
+    }
+
+    /// Check every field; the error names the first bad one.
+    ///
+    /// # Errors
+    /// [`ParamsError`] naming the field.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        let positive = [
+            ("lf_m", self.lf_m),
+            ("lr_m", self.lr_m),
+            ("steer_max_rad", self.steer_max_rad),
+            ("steer_rate_max_radps", self.steer_rate_max_radps),
+            ("accel_max_mps2", self.accel_max_mps2),
+            ("speed_max_mps", self.speed_max_mps),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ParamsError::NotPositive(name));
+            }
+        }
+        if self.steer_max_rad >= core::f64::consts::FRAC_PI_2 {
+            return Err(ParamsError::SteerTooLarge);
+        }
+        if !(self.speed_min_mps.is_finite() && self.speed_min_mps >= 0.0 && self.speed_min_mps < self.speed_max_mps) {
+            return Err(ParamsError::SpeedRange);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_match_f1tenth() {
+        let p = Params::default();
+        assert_eq!(p.validate(), Ok(()));
+        assert!((p.wheelbase_m() - 0.3302).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rejects_negative_wheelbase() {
+        let p = Params { lr_m: -0.1, ..Params::default() };
+        assert_eq!(p.validate(), Err(ParamsError::NotPositive("lr_m")));
+    }
+
+    #[test]
+    fn rejects_nan_and_bad_speed_range() {
+        let p = Params { accel_max_mps2: f64::NAN, ..Params::default() };
+        assert_eq!(p.validate(), Err(ParamsError::NotPositive("accel_max_mps2")));
+        let p = Params { speed_min_mps: 20.0, ..Params::default() };
+        assert_eq!(p.validate(), Err(ParamsError::SpeedRange));
+        let p = Params { steer_max_rad: 2.0, ..Params::default() };
+        assert_eq!(p.validate(), Err(ParamsError::SteerTooLarge));
+    }
+}

@@ -1,0 +1,123 @@
+//! Errors of track loading and trajectory building.
+
+use std::path::PathBuf;
+
+/// What is wrong with a track file.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrackErrorKind {
+    /// The file holds no data lines.
+    #[error("no points (empty file)")]
+    Empty,
+    /// Fewer points than a closed spline needs.
+    #[error("{0} point(s), a track needs at least 4")]
+    TooFewPoints(usize),
+    /// A field does not parse as a number.
+    #[error("field {field} (`{column}`) is not a number: `{text}`")]
+    NotANumber {
+        /// 1-based field index.
+        field: usize,
+        /// Column name of the format.
+        column: &'static str,
+        /// The offending text.
+        text: String,
+    },
+    /// A field parses but is NaN or infinite.
+    #[error("field {field} (`{column}`) is not finite: `{text}`")]
+    NotFinite {
+        /// 1-based field index.
+        field: usize,
+        /// Column name of the format.
+        column: &'static str,
+        /// The offending text.
+        text: String,
+    },
+    /// A track width is negative.
+    #[error("field {field} (`{column}`) is a negative width: {value}")]
+    NegativeWidth {
+        /// 1-based field index.
+        field: usize,
+        /// Column name of the format.
+        column: &'static str,
+        /// The value read.
+        value: f64,
+    },
+    /// The line has the wrong number of fields.
+    #[error("{found} field(s), the {format} format has {expected}")]
+    ColumnCount {
+        /// Fields found on the line.
+        found: usize,
+        /// Fields the format has.
+        expected: usize,
+        /// Format name.
+        format: &'static str,
+    },
+    /// A point repeats the one before it (a zero-length segment).
+    #[error("point repeats the point of line {previous_line}")]
+    RepeatedPoint {
+        /// Line of the previous, identical point.
+        previous_line: usize,
+    },
+    /// The file could not be read.
+    #[error("cannot read: {0}")]
+    Io(String),
+    /// A track name that is neither built in, nor a file, nor found in the tracks directory.
+    #[error("unknown track; built-in tracks are {builtins}{hint}")]
+    Unknown {
+        /// Comma-separated built-in names.
+        builtins: String,
+        /// Where else it was looked for.
+        hint: String,
+    },
+}
+
+/// A track that could not be loaded: the file, the 1-based line (0 when the problem is the file
+/// as a whole) and the problem.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{}{}: {kind}", file.display(), line_suffix(*line))]
+pub struct TrackError {
+    /// The file (or track name) that failed.
+    pub file: PathBuf,
+    /// 1-based line number, 0 for the file as a whole.
+    pub line: usize,
+    /// The problem.
+    pub kind: TrackErrorKind,
+}
+
+fn line_suffix(line: usize) -> String {
+    if line == 0 { String::new() } else { format!(":{line}") }
+}
+
+/// A trajectory that cannot be built from the given settings.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrajectoryError {
+    /// A setting is not finite or not strictly positive.
+    #[error("trajectory setting `{0}` must be finite and > 0")]
+    NotPositive(&'static str),
+    /// `u_min` is negative or not finite.
+    #[error("trajectory setting `u_min_mps` must be finite and >= 0")]
+    MinimumSpeed,
+    /// The curvature speed limit at some waypoint is below `u_min`.
+    #[error(
+        "the speed limit {limit_mps:.3} m/s at waypoint {waypoint} (curvature {kappa_radpm:.3} rad/m) is below u_min {u_min_mps} m/s"
+    )]
+    LimitBelowMinimum {
+        /// Waypoint index.
+        waypoint: usize,
+        /// The speed limit there, m/s.
+        limit_mps: f64,
+        /// Curvature there, rad/m.
+        kappa_radpm: f64,
+        /// The requested minimum, m/s.
+        u_min_mps: f64,
+    },
+    /// The curvature speed limit returned a non-finite or non-positive speed.
+    #[error("the curvature speed limit gave {limit_mps} m/s at waypoint {waypoint}")]
+    BadLimit {
+        /// Waypoint index.
+        waypoint: usize,
+        /// The value returned.
+        limit_mps: f64,
+    },
+}

@@ -1,0 +1,100 @@
+//! Curvature speed limits `u_max(κ)` for the feasible time law (SPEC section 3).
+
+use kfc_bicycle::GRAVITY_MPS2;
+
+/// The car's maximum speed at path curvature `κ`.
+///
+/// Implementations must be even in `κ` and non-increasing in `|κ|` (a tighter turn never allows
+/// more speed); the feasible time law relies on it to bound the speed between waypoints.
+pub trait CurvatureSpeedLimit {
+    /// Maximum speed at curvature `kappa_radpm`, m/s (may be `f64::INFINITY`).
+    fn u_max(&self, kappa_radpm: f64) -> f64;
+}
+
+/// No curvature limit: only `V_max` applies.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoLimit;
+
+impl CurvatureSpeedLimit for NoLimit {
+    fn u_max(&self, _kappa_radpm: f64) -> f64 {
+        f64::INFINITY
+    }
+}
+
+/// Friction-circle bound `u_max(κ) = sqrt(μ g / |κ|)`: lateral acceleration at most `μ g`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FrictionLimit {
+    /// Friction coefficient μ (dimensionless).
+    pub mu: f64,
+}
+
+impl Default for FrictionLimit {
+    /// μ = 1.0489, the tyre friction of the f1tenth_gym car.
+    fn default() -> Self {
+        Self { mu: 1.0489 }
+    }
+}
+
+impl CurvatureSpeedLimit for FrictionLimit {
+    fn u_max(&self, kappa_radpm: f64) -> f64 {
+        (self.mu * GRAVITY_MPS2 / kappa_radpm.abs()).sqrt()
+    }
+}
+
+/// A hyperbola fitted to measured (speed, curvature) pairs of full-lock turns:
+/// `(|κ| − κ0)(u − u0) = c`, i.e. `u_max(κ) = u0 + c / (|κ| − κ0)` for `|κ| > κ0` and unbounded
+/// below `κ0`.
+///
+/// `κ0` is the curvature the car can hold at any speed, `u0` the asymptotic speed at the tightest
+/// turns, `c > 0` the trade-off. The calibration experiment of `kfc-sim` fits these parameters;
+/// the paper fitted the same kind of curve to its real car.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct HyperbolaLimit {
+    /// Asymptotic speed `u0`, m/s.
+    pub u0_mps: f64,
+    /// Asymptotic curvature `κ0`, rad/m.
+    pub kappa0_radpm: f64,
+    /// Trade-off constant `c`, (m/s)(rad/m).
+    pub c: f64,
+}
+
+impl CurvatureSpeedLimit for HyperbolaLimit {
+    fn u_max(&self, kappa_radpm: f64) -> f64 {
+        let k = kappa_radpm.abs() - self.kappa0_radpm;
+        if k <= 0.0 { f64::INFINITY } else { (self.u0_mps + self.c / k).max(0.0) }
+    }
+}
+
+impl<T: CurvatureSpeedLimit + ?Sized> CurvatureSpeedLimit for &T {
+    fn u_max(&self, kappa_radpm: f64) -> f64 {
+        (**self).u_max(kappa_radpm)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn friction_limit_gives_mu_g_lateral_acceleration() {
+        let l = FrictionLimit { mu: 1.0 };
+        let u = l.u_max(0.5);
+        assert!((u * u * 0.5 - GRAVITY_MPS2).abs() < 1e-9);
+        assert_eq!(l.u_max(0.5), l.u_max(-0.5));
+        assert!(l.u_max(0.0).is_infinite());
+    }
+
+    #[test]
+    fn hyperbola_is_non_increasing_in_curvature() {
+        let h = HyperbolaLimit { u0_mps: 1.0, kappa0_radpm: 0.05, c: 2.0 };
+        assert!(h.u_max(0.01).is_infinite());
+        let mut last = f64::INFINITY;
+        for k in 1..100 {
+            let u = h.u_max(0.06 + k as f64 * 0.02);
+            assert!(u <= last);
+            last = u;
+        }
+    }
+}

@@ -1,0 +1,296 @@
+//! Closed race tracks: centre line and widths, loaded from the F1tenth CSV formats.
+
+use std::path::{Path, PathBuf};
+
+use crate::{PeriodicSpline, TrackError, TrackErrorKind, builtin};
+
+/// Half width used for race-line files, which carry no widths: the 2.2 m of the TUMFTM /
+/// F1tenth tracks, m.
+pub const RACELINE_HALF_WIDTH_M: f64 = 1.1;
+
+/// File formats of the public f1tenth_racetracks repository.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrackFormat {
+    /// `x_m, y_m, w_tr_right_m, w_tr_left_m`, comma separated, `#` comments.
+    CenterLine,
+    /// `s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2`, semicolon separated.
+    RaceLine,
+}
+
+impl TrackFormat {
+    fn columns(self) -> &'static [&'static str] {
+        match self {
+            Self::CenterLine => &["x_m", "y_m", "w_tr_right_m", "w_tr_left_m"],
+            Self::RaceLine => &["s_m", "x_m", "y_m", "psi_rad", "kappa_radpm", "vx_mps", "ax_mps2"],
+        }
+    }
+
+    fn separator(self) -> char {
+        match self {
+            Self::CenterLine => ',',
+            Self::RaceLine => ';',
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::CenterLine => "centre-line",
+            Self::RaceLine => "race-line",
+        }
+    }
+}
+
+/// A closed track: points of the centre line (the last connects back to the first) with the
+/// track width to the right and to the left of each.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Track {
+    /// Track name (the file stem without `_centerline`, or the built-in name).
+    pub name: String,
+    /// Centre-line points `(x, y)`, m.
+    pub points: Vec<[f64; 2]>,
+    /// Width to the right of each point, m.
+    pub w_right_m: Vec<f64>,
+    /// Width to the left of each point, m.
+    pub w_left_m: Vec<f64>,
+}
+
+impl Track {
+    /// Find a track by built-in name, file path, or `<Name>_centerline.csv` in `tracks_dir`.
+    ///
+    /// # Errors
+    /// A [`TrackError`] naming the file and line of a malformed file, or listing where an
+    /// unknown name was looked for.
+    pub fn resolve(name_or_path: &str, tracks_dir: Option<&Path>) -> Result<Self, TrackError> {
+        if let Some(t) = builtin::by_name(name_or_path) {
+            return Ok(t);
+        }
+        let as_path = Path::new(name_or_path);
+        if as_path.is_file() {
+            return Self::load(as_path);
+        }
+        let mut hint = String::new();
+        if let Some(dir) = tracks_dir {
+            for candidate in [format!("{name_or_path}_centerline.csv"), format!("{name_or_path}.csv")] {
+                let p = dir.join(&candidate);
+                if p.is_file() {
+                    return Self::load(&p);
+                }
+            }
+            hint = format!("; not a file, and no {name_or_path}_centerline.csv in {}", dir.display());
+        } else {
+            hint.push_str("; not a file (give --tracks-dir or set KFC_TRACKS_DIR to look up track names)");
+        }
+        Err(TrackError {
+            file: PathBuf::from(name_or_path),
+            line: 0,
+            kind: TrackErrorKind::Unknown { builtins: builtin::NAMES.join(", "), hint },
+        })
+    }
+
+    /// Load a track file; the format is told by the separator of the first data line.
+    ///
+    /// # Errors
+    /// A [`TrackError`] with the file, the line and the problem.
+    pub fn load(path: &Path) -> Result<Self, TrackError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrackError {
+            file: path.to_path_buf(),
+            line: 0,
+            kind: TrackErrorKind::Io(e.to_string()),
+        })?;
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("track");
+        let name = stem.trim_end_matches("_centerline").trim_end_matches("_raceline");
+        Self::parse(name, path, &text)
+    }
+
+    /// Parse track text. `file` is only used in error messages.
+    ///
+    /// A last point equal to the first (an explicitly closed loop) is dropped; any other point
+    /// equal to its predecessor is an error.
+    ///
+    /// # Errors
+    /// A [`TrackError`] with the file, the line and the problem.
+    pub fn parse(name: &str, file: &Path, text: &str) -> Result<Self, TrackError> {
+        let err = |line: usize, kind| TrackError { file: file.to_path_buf(), line, kind };
+        let mut format = None;
+        let mut lines = Vec::new();
+        let (mut points, mut w_right_m, mut w_left_m) = (Vec::new(), Vec::new(), Vec::new());
+        for (idx, raw) in text.lines().enumerate() {
+            let line_no = idx + 1;
+            let line = raw.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let fmt =
+                *format.get_or_insert(if line.contains(';') { TrackFormat::RaceLine } else { TrackFormat::CenterLine });
+            let columns = fmt.columns();
+            let fields: Vec<&str> = line.split(fmt.separator()).map(str::trim).collect();
+            if fields.len() != columns.len() {
+                return Err(err(
+                    line_no,
+                    TrackErrorKind::ColumnCount { found: fields.len(), expected: columns.len(), format: fmt.name() },
+                ));
+            }
+            let mut values = [0.0; 7];
+            for (k, text) in fields.iter().enumerate() {
+                let v: f64 = text.parse().map_err(|_| {
+                    err(
+                        line_no,
+                        TrackErrorKind::NotANumber { field: k + 1, column: columns[k], text: (*text).to_string() },
+                    )
+                })?;
+                if !v.is_finite() {
+                    return Err(err(
+                        line_no,
+                        TrackErrorKind::NotFinite { field: k + 1, column: columns[k], text: (*text).to_string() },
+                    ));
+                }
+                values[k] = v;
+            }
+            let (p, wr, wl) = match fmt {
+                TrackFormat::CenterLine => {
+                    for k in [2, 3] {
+                        if values[k] < 0.0 {
+                            return Err(err(
+                                line_no,
+                                TrackErrorKind::NegativeWidth { field: k + 1, column: columns[k], value: values[k] },
+                            ));
+                        }
+                    }
+                    ([values[0], values[1]], values[2], values[3])
+                }
+                TrackFormat::RaceLine => ([values[1], values[2]], RACELINE_HALF_WIDTH_M, RACELINE_HALF_WIDTH_M),
+            };
+            if let Some(last) = points.last()
+                && *last == p
+            {
+                return Err(err(line_no, TrackErrorKind::RepeatedPoint { previous_line: lines[lines.len() - 1] }));
+            }
+            points.push(p);
+            w_right_m.push(wr);
+            w_left_m.push(wl);
+            lines.push(line_no);
+        }
+        if points.is_empty() {
+            return Err(err(0, TrackErrorKind::Empty));
+        }
+        if points.len() > 1 && points[0] == points[points.len() - 1] {
+            points.pop();
+            w_right_m.pop();
+            w_left_m.pop();
+            lines.pop();
+        }
+        if points.len() < 4 {
+            return Err(err(0, TrackErrorKind::TooFewPoints(points.len())));
+        }
+        Ok(Self { name: name.to_string(), points, w_right_m, w_left_m })
+    }
+
+    /// The periodic cubic spline through the centre line.
+    pub fn spline(&self) -> PeriodicSpline {
+        PeriodicSpline::through(&self.points)
+    }
+
+    /// Length of the closed centre-line polygon, m.
+    pub fn polyline_length_m(&self) -> f64 {
+        let n = self.points.len();
+        (0..n)
+            .map(|i| {
+                let (a, b) = (self.points[i], self.points[(i + 1) % n]);
+                (b[0] - a[0]).hypot(b[1] - a[1])
+            })
+            .sum()
+    }
+
+    /// Smallest and largest total width (right + left) over the points, m.
+    pub fn width_range_m(&self) -> (f64, f64) {
+        self.w_right_m.iter().zip(&self.w_left_m).fold((f64::INFINITY, 0.0f64), |(lo, hi), (r, l)| {
+            let w = r + l;
+            (lo.min(w), hi.max(w))
+        })
+    }
+
+    /// Write the track in the centre-line CSV format.
+    pub fn to_centerline_csv(&self) -> String {
+        let mut s = String::from("# x_m, y_m, w_tr_right_m, w_tr_left_m\n");
+        for ((p, r), l) in self.points.iter().zip(&self.w_right_m).zip(&self.w_left_m) {
+            s.push_str(&format!("{:.6}, {:.6}, {}, {}\n", p[0], p[1], r, l));
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Track, TrackError> {
+        Track::parse("t", Path::new("t.csv"), text)
+    }
+
+    const SQUARE: &str = "# x_m, y_m, w_tr_right_m, w_tr_left_m\n0,0,1,1\n1,0,1,1\n1,1,1,1\n0,1,1,1\n";
+
+    #[test]
+    fn reads_centre_line_with_comments() {
+        let t = parse(SQUARE).unwrap();
+        assert_eq!(t.points.len(), 4);
+        assert_eq!(t.width_range_m(), (2.0, 2.0));
+        assert!((t.polyline_length_m() - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn drops_an_explicit_closing_point() {
+        let t = parse(&format!("{SQUARE}0,0,1,1\n")).unwrap();
+        assert_eq!(t.points.len(), 4);
+    }
+
+    #[test]
+    fn reads_race_line_format() {
+        let text = "# a\n# b\n# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2\n\
+                    0;0;0;0;0;1;0\n1;1;0;0;0;1;0\n2;1;1;0;0;1;0\n3;0;1;0;0;1;0\n";
+        let t = parse(text).unwrap();
+        assert_eq!(t.points[2], [1.0, 1.0]);
+        assert_eq!(t.w_left_m[0], RACELINE_HALF_WIDTH_M);
+    }
+
+    #[test]
+    fn errors_name_file_line_and_problem() {
+        let e = parse("").unwrap_err();
+        assert_eq!(e.to_string(), "t.csv: no points (empty file)");
+        let e = parse("0,0,1,1\n").unwrap_err();
+        assert_eq!(e.kind, TrackErrorKind::TooFewPoints(1));
+        let e = parse("# c\n0,0,1,1\nabc,0,1,1\n").unwrap_err();
+        assert_eq!(e.line, 3);
+        assert!(e.to_string().starts_with("t.csv:3: field 1 (`x_m`) is not a number"), "{e}");
+        let e = parse("0,0,1,1\n1,NaN,1,1\n").unwrap_err();
+        assert!(e.to_string().contains("t.csv:2: field 2 (`y_m`) is not finite"), "{e}");
+        let e = parse("0,0,1\n").unwrap_err();
+        assert_eq!(e.to_string(), "t.csv:1: 3 field(s), the centre-line format has 4");
+        let e = parse("0,0,1,1\n1,0,1,1\n1,0,1,1\n").unwrap_err();
+        assert_eq!(e.to_string(), "t.csv:3: point repeats the point of line 2");
+        let e = parse("0,0,1,-1\n").unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::NegativeWidth { field: 4, .. }));
+    }
+
+    #[test]
+    fn unknown_name_lists_builtins() {
+        let e = Track::resolve("nowhere-track", None).unwrap_err();
+        assert!(e.to_string().contains("loop, figure8, uloop"), "{e}");
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn random_bytes_never_crash_the_parser(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..400)) {
+            let text = String::from_utf8_lossy(&bytes);
+            let _ = parse(&text);
+        }
+
+        #[test]
+        fn random_numeric_lines_never_crash_the_parser(rows in proptest::collection::vec(proptest::array::uniform4(-3i8..3), 0..12)) {
+            let text: String = rows.iter().map(|r| format!("{},{},{},{}\n", r[0], r[1], r[2], r[3])).collect();
+            if let Ok(t) = parse(&text) {
+                let s = t.spline();
+                proptest::prop_assert!(s.period() > 0.0);
+            }
+        }
+    }
+}

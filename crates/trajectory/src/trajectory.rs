@@ -1,0 +1,240 @@
+//! A reference trajectory: a closed path with a time law, sampled in flat space at any time.
+
+use core::fmt;
+use core::str::FromStr;
+
+use kfc_bicycle::FlatSample;
+
+use crate::{CurvatureSpeedLimit, FeasibleSettings, PeriodicSpline, Profile, Track, TrajectoryError};
+
+/// Which time law a trajectory follows (SPEC section 3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+pub enum Kind {
+    /// Near time-optimal within `V_max`, `a_max`, `u_min` and `u_max(κ)`.
+    Feasible,
+    /// Constant speed along the path, whatever the curvature.
+    Infeasible,
+}
+
+impl Kind {
+    /// Lower-case name, as on the command line and in JSON.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Feasible => "feasible",
+            Self::Infeasible => "infeasible",
+        }
+    }
+}
+
+impl fmt::Display for Kind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for Kind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "feasible" => Ok(Self::Feasible),
+            "infeasible" => Ok(Self::Infeasible),
+            other => Err(format!("unknown trajectory kind `{other}` (feasible or infeasible)")),
+        }
+    }
+}
+
+/// A cursor into a trajectory for sampling at increasing times in O(1) amortized.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Cursor {
+    segment: usize,
+}
+
+/// A reference trajectory over a closed track: the spline path plus a time law. Sampling wraps
+/// laps (`t` beyond the lap time continues on the next lap) and never allocates.
+///
+/// The flat sample at time `t` on segment `i` (local time `τ = t − t_i`) is built from the path
+/// geometry and the time law: arc length `σ = u_i τ + a_i τ² / 2` into the segment, speed
+/// `σ̇ = u_i + a_i τ`, spline parameter `q = q_i + σ h_i / D_i`, unit tangent `T`, normal `N` and
+/// curvature `κ` of the spline at `q`; then
+///
+/// ```text
+/// ḟ = σ̇ T,    f̈ = a_i T + κ σ̇² N
+/// ```
+///
+/// so speed, tangential acceleration and curvature of a sample are exactly those of the time law
+/// and the path (the linear map from arc length to spline parameter shifts the position along the
+/// path by a relative error of the order of the chord-to-arc difference, about 1e-5 here).
+#[derive(Clone, Debug)]
+pub struct Trajectory {
+    name: String,
+    kind: Kind,
+    path: PeriodicSpline,
+    profile: Profile,
+}
+
+impl Trajectory {
+    /// The constant-speed ("infeasible") trajectory along `track` at `speed_mps`.
+    ///
+    /// # Errors
+    /// [`TrajectoryError::NotPositive`] for a speed that is not finite and positive.
+    pub fn infeasible(track: &Track, speed_mps: f64) -> Result<Self, TrajectoryError> {
+        let path = track.spline();
+        let d = segment_lengths(&path);
+        let profile = Profile::uniform(d, speed_mps)?;
+        Ok(Self { name: track.name.clone(), kind: Kind::Infeasible, path, profile })
+    }
+
+    /// The constant-speed trajectory that laps `track` in `lap_time_s`.
+    ///
+    /// # Errors
+    /// [`TrajectoryError::NotPositive`] for a lap time that is not finite and positive.
+    pub fn infeasible_lap_time(track: &Track, lap_time_s: f64) -> Result<Self, TrajectoryError> {
+        if !(lap_time_s.is_finite() && lap_time_s > 0.0) {
+            return Err(TrajectoryError::NotPositive("lap_time_s"));
+        }
+        let path = track.spline();
+        let d = segment_lengths(&path);
+        let total: f64 = d.iter().sum();
+        let profile = Profile::uniform(d, total / lap_time_s)?;
+        Ok(Self { name: track.name.clone(), kind: Kind::Infeasible, path, profile })
+    }
+
+    /// The feasible, time-optimal trajectory along `track`.
+    ///
+    /// # Errors
+    /// A [`TrajectoryError`] for bad settings or a speed limit below `u_min`.
+    pub fn feasible(
+        track: &Track,
+        settings: &FeasibleSettings,
+        limit: &dyn CurvatureSpeedLimit,
+    ) -> Result<Self, TrajectoryError> {
+        let path = track.spline();
+        let d = segment_lengths(&path);
+        let profile = Profile::feasible(&path, d, settings, limit)?;
+        Ok(Self { name: track.name.clone(), kind: Kind::Feasible, path, profile })
+    }
+
+    /// Name of the track it runs on.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Which time law it follows.
+    pub fn kind(&self) -> Kind {
+        self.kind
+    }
+
+    /// The path.
+    pub fn path(&self) -> &PeriodicSpline {
+        &self.path
+    }
+
+    /// The time law.
+    pub fn profile(&self) -> &Profile {
+        &self.profile
+    }
+
+    /// Lap time, s.
+    pub fn lap_time_s(&self) -> f64 {
+        self.profile.lap_time_s()
+    }
+
+    /// Path length (arc length of the spline), m.
+    pub fn length_m(&self) -> f64 {
+        self.profile.d.iter().sum()
+    }
+
+    /// A cursor at the start of the lap.
+    pub fn cursor(&self) -> Cursor {
+        Cursor::default()
+    }
+
+    /// Flat sample at time `t_s` (wrapping laps), O(log n).
+    ///
+    /// # Allocation
+    /// Never allocates.
+    #[inline]
+    pub fn sample(&self, t_s: f64) -> FlatSample {
+        let tau = self.wrap_time(t_s);
+        let i = self.search(tau);
+        self.sample_on(i, tau, t_s)
+    }
+
+    /// Flat sample at time `t_s`, starting the search at `cursor`: O(1) amortized when the
+    /// times increase, O(log n) otherwise.
+    ///
+    /// # Allocation
+    /// Never allocates.
+    #[inline]
+    pub fn sample_with(&self, cursor: &mut Cursor, t_s: f64) -> FlatSample {
+        let tau = self.wrap_time(t_s);
+        let t = &self.profile.t;
+        let n = self.profile.d.len();
+        let mut i = cursor.segment.min(n - 1);
+        if tau < t[i] {
+            i = self.search(tau);
+        } else {
+            let mut steps = 0;
+            while tau >= t[i + 1] && i + 1 < n {
+                i += 1;
+                steps += 1;
+                if steps > 8 {
+                    i = self.search(tau);
+                    break;
+                }
+            }
+        }
+        cursor.segment = i;
+        self.sample_on(i, tau, t_s)
+    }
+
+    /// Index of the path segment the reference is on at time `t_s`.
+    pub fn segment_at(&self, t_s: f64) -> usize {
+        self.search(self.wrap_time(t_s))
+    }
+
+    #[inline]
+    fn wrap_time(&self, t_s: f64) -> f64 {
+        let lap = self.profile.lap_time_s();
+        if (0.0..lap).contains(&t_s) {
+            return t_s;
+        }
+        let w = t_s.rem_euclid(lap);
+        if w >= lap { 0.0 } else { w }
+    }
+
+    #[inline]
+    fn search(&self, tau: f64) -> usize {
+        let n = self.profile.d.len();
+        let i = self.profile.t[..n].partition_point(|&k| k <= tau);
+        i.saturating_sub(1).min(n - 1)
+    }
+
+    #[inline]
+    fn sample_on(&self, i: usize, tau_lap: f64, t_s: f64) -> FlatSample {
+        let p = &self.profile;
+        let tau = (tau_lap - p.t[i]).max(0.0);
+        let (u0, a) = (p.u[i], p.a[i]);
+        let sigma = (u0 * tau + 0.5 * a * tau * tau).clamp(0.0, p.d[i]);
+        let speed = (u0 + a * tau).max(0.0);
+        let h = self.path.knots()[i + 1] - self.path.knots()[i];
+        let e = self.path.eval_local(i, sigma * h / p.d[i]);
+        let ([tx, ty], kappa) = e.tangent_and_curvature();
+        let an = kappa * speed * speed;
+        FlatSample {
+            t_s,
+            x_m: e.p[0],
+            y_m: e.p[1],
+            vx_mps: speed * tx,
+            vy_mps: speed * ty,
+            ax_mps2: a * tx - an * ty,
+            ay_mps2: a * ty + an * tx,
+        }
+    }
+}
+
+fn segment_lengths(path: &PeriodicSpline) -> Vec<f64> {
+    (0..path.segments()).map(|i| path.segment_length(i)).collect()
+}
