@@ -67,6 +67,15 @@ impl FlatSample {
     }
 }
 
+/// A source of reference samples: controllers ask it for the flat-space reference at a time.
+///
+/// `&mut self` lets an implementation keep a cursor, so sampling at increasing times is cheap.
+/// Implementations must not allocate or panic: they run inside the control step.
+pub trait Reference {
+    /// The reference at time `t_s`, s.
+    fn sample(&mut self, t_s: f64) -> FlatSample;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

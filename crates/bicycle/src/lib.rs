@@ -7,7 +7,7 @@ pub mod model;
 mod params;
 mod state;
 
-pub use flat::FlatSample;
+pub use flat::{FlatSample, Reference};
 pub use params::{Params, ParamsError};
 pub use state::{Input, State};
 

@@ -14,4 +14,4 @@ pub use limit::{CurvatureSpeedLimit, FrictionLimit, HyperbolaLimit, NoLimit};
 pub use profile::{FeasibleSettings, Profile};
 pub use spline::{PathPoint, PeriodicSpline};
 pub use track::{Track, TrackFormat};
-pub use trajectory::{Cursor, Kind, Trajectory};
+pub use trajectory::{Cursor, Kind, Sampler, Trajectory};

@@ -3,7 +3,7 @@
 use core::fmt;
 use core::str::FromStr;
 
-use kfc_bicycle::FlatSample;
+use kfc_bicycle::{FlatSample, Reference};
 
 use crate::{CurvatureSpeedLimit, FeasibleSettings, PeriodicSpline, Profile, Track, TrajectoryError};
 
@@ -42,6 +42,20 @@ impl FromStr for Kind {
             "infeasible" => Ok(Self::Infeasible),
             other => Err(format!("unknown trajectory kind `{other}` (feasible or infeasible)")),
         }
+    }
+}
+
+/// A [`Reference`] over a trajectory: the trajectory with its own cursor.
+#[derive(Clone, Copy, Debug)]
+pub struct Sampler<'a> {
+    traj: &'a Trajectory,
+    cursor: Cursor,
+}
+
+impl Reference for Sampler<'_> {
+    #[inline]
+    fn sample(&mut self, t_s: f64) -> FlatSample {
+        self.traj.sample_with(&mut self.cursor, t_s)
     }
 }
 
@@ -146,6 +160,11 @@ impl Trajectory {
         self.profile.d.iter().sum()
     }
 
+    /// A [`Reference`] for the controllers: samples this trajectory with its own cursor.
+    pub fn sampler(&self) -> Sampler<'_> {
+        Sampler { traj: self, cursor: Cursor::default() }
+    }
+
     /// A cursor at the start of the lap.
     pub fn cursor(&self) -> Cursor {
         Cursor::default()
@@ -174,7 +193,15 @@ impl Trajectory {
         let n = self.profile.d.len();
         let mut i = cursor.segment.min(n - 1);
         if tau < t[i] {
-            i = self.search(tau);
+            // Short backward jumps (a horizon sampled ahead, then the next tick) step back.
+            let mut steps = 0;
+            while tau < t[i] && i > 0 && steps <= 8 {
+                i -= 1;
+                steps += 1;
+            }
+            if tau < t[i] || tau >= t[i + 1] {
+                i = self.search(tau);
+            }
         } else {
             let mut steps = 0;
             while tau >= t[i + 1] && i + 1 < n {

@@ -1,0 +1,86 @@
+//! The one control tick shared by the simulator and the car.
+
+use kfc_bicycle::Reference;
+
+use crate::{Command, Controller, Measurement, Output, Plant, StepError, TransportError};
+
+/// Settings of the tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct TickSettings {
+    /// A state older than this is stale and the car brakes, s (default 0.05).
+    pub stale_after_s: f64,
+}
+
+impl Default for TickSettings {
+    fn default() -> Self {
+        Self { stale_after_s: 0.05 }
+    }
+}
+
+/// Why a tick commanded brake instead of the controller's output.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub enum BrakeReason {
+    /// No state newer than `stale_after_s`.
+    Stale,
+    /// The state source is gone.
+    Disconnected,
+    /// Another transport error.
+    Transport,
+    /// The controller could not produce a safe command.
+    Controller(StepError),
+}
+
+/// What one tick did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TickOutcome {
+    /// The command sent (the controller's, or brake).
+    pub output: Output,
+    /// The state it acted on, if one was read.
+    pub measurement: Option<Measurement>,
+    /// Set when the tick braked instead of following the controller.
+    pub brake: Option<BrakeReason>,
+    /// The command could not be written.
+    pub write_error: Option<TransportError>,
+}
+
+/// One tick: read the newest state, check it is fresh and finite, step the controller at
+/// reference time `t_ref_s`, write the command. On a stale, missing or non-finite state, or a
+/// controller error, it writes a brake command (keeping the last steering angle it was given in
+/// `last_steer_rad`) and says why.
+///
+/// # Panics
+/// Never.
+pub fn tick<C, P>(
+    controller: &mut C,
+    plant: &mut P,
+    reference: &mut dyn Reference,
+    now_s: f64,
+    t_ref_s: f64,
+    last_steer_rad: f64,
+    settings: &TickSettings,
+) -> TickOutcome
+where
+    C: Controller + ?Sized,
+    P: Plant + ?Sized,
+{
+    let brake = |reason| (Output { command: Command::brake(last_steer_rad), ..Output::default() }, Some(reason));
+    let read = plant.read_state();
+    let measurement = read.ok();
+    let (output, reason) = match read {
+        Err(TransportError::Stale) => brake(BrakeReason::Stale),
+        Err(TransportError::Disconnected) => brake(BrakeReason::Disconnected),
+        Err(_) => brake(BrakeReason::Transport),
+        // `!(age <= limit)` also catches a NaN stamp.
+        Ok(m) if !(now_s - m.stamp_s <= settings.stale_after_s) => brake(BrakeReason::Stale),
+        Ok(m) => match controller.step(t_ref_s, &m.state, reference) {
+            Ok(out) => (out, None),
+            Err(e) => brake(BrakeReason::Controller(e)),
+        },
+    };
+    let write_error = plant.write_command(&output.command).err();
+    TickOutcome { output, measurement, brake: reason, write_error }
+}
