@@ -21,7 +21,6 @@ impl Default for TickSettings {
 
 /// Why a tick commanded brake instead of the controller's output.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
 pub enum BrakeReason {
     /// No state newer than `stale_after_s`.
@@ -32,6 +31,17 @@ pub enum BrakeReason {
     Transport,
     /// The controller could not produce a safe command.
     Controller(StepError),
+}
+
+impl core::fmt::Display for BrakeReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Stale => f.write_str("stale state"),
+            Self::Disconnected => f.write_str("state source disconnected"),
+            Self::Transport => f.write_str("transport error"),
+            Self::Controller(e) => write!(f, "controller error: {e}"),
+        }
+    }
 }
 
 /// What one tick did.
