@@ -1,0 +1,267 @@
+//! The NMPC as a [`Controller`].
+
+use core::f64::consts::PI;
+use core::fmt;
+
+use kfc_bicycle::{Params, Reference, State};
+use kfc_core::{Command, Controller, DriveMode, Output, Status, StepError};
+
+use crate::problem::{Limits, Settings};
+use crate::qp::{FirstRate, Qp};
+use crate::workspace::Workspace;
+use crate::{NewError, StepInfo, sqp};
+
+/// Tolerance for reporting a constraint as active (saturated), in input units.
+const ACTIVE_TOL: f64 = 1e-6;
+
+/// Speed below which a reference sample's heading is taken from its neighbour, m/s.
+const HEADING_MIN_SPEED_MPS: f64 = 1e-3;
+
+/// `a` wrapped into `(−π, π]`.
+fn wrap_pi(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w <= -PI { w + 2.0 * PI } else { w }
+}
+
+/// The kinematic NMPC of SPEC section 5: SQP over clarabel ([`crate::qp`], [`crate::sqp`]).
+///
+/// Each step samples the reference at `t + i dt` (`i = 0..=N`), unwraps its heading to the
+/// measured θ, linearizes around the previous plan shifted by the time elapsed since it was
+/// made, runs the SQP and applies the first input `u_0 = [a_0, δ_0]`: the speed command is
+/// `v + a_0 · control_period`, the steering command `δ_0`. The applied input is also projected on
+/// the bounds and on the rate limits from the previous applied input (a no-op up to the QP's
+/// tolerance), so every command respects them exactly.
+///
+/// When a QP fails (infeasible, iteration limit, numerical trouble, non-finite data or
+/// solution) the step applies the shifted previous plan (the reference's own inputs when there
+/// is none), sets [`Status::solver_failed`] and counts it in [`Nmpc::failures`].
+///
+/// # Allocation
+/// Buffers and the clarabel solver are allocated in [`Nmpc::new`]; a step refreshes them in
+/// place. See the crate README for the count measured per warm step.
+pub struct Nmpc {
+    params: Params,
+    settings: Settings,
+    limits: Limits,
+    ws: Workspace,
+    qp: Qp,
+    /// Time the plan in `ws.plan` was made, when there is one.
+    plan_t_s: Option<f64>,
+    /// The input applied at the previous step and when.
+    last: Option<([f64; 2], f64)>,
+    failures: u64,
+    steps: u64,
+    info: StepInfo,
+}
+
+impl fmt::Debug for Nmpc {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Nmpc")
+            .field("params", &self.params)
+            .field("settings", &self.settings)
+            .field("failures", &self.failures)
+            .field("steps", &self.steps)
+            .field("info", &self.info)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Nmpc {
+    /// A controller for the vehicle `params` with tuning `settings`: allocates every buffer and
+    /// poses the QP to clarabel once (its equilibration is computed from a straight run at
+    /// 5 m/s).
+    ///
+    /// # Errors
+    /// [`NewError`] for invalid settings or parameters, or a clarabel setup error.
+    pub fn new(params: Params, settings: Settings) -> Result<Self, NewError> {
+        params.validate()?;
+        settings.validate()?;
+        let limits = Limits::new(&params, &settings);
+        let n = settings.horizon;
+        let mut ws = Workspace::new(n);
+        // A representative linearization for clarabel's scaling: straight along x at 5 m/s.
+        let v0 = 5.0;
+        let x0 = State { v_mps: v0, ..State::default() };
+        sqp::linearize(&params, &x0, &mut ws, settings.dt_s);
+        for (i, r) in ws.xref.iter_mut().enumerate() {
+            *r = [v0 * settings.dt_s * i as f64, 0.0, 0.0, v0];
+        }
+        let first = FirstRate { u_applied: [0.0; 2], delta0: [2.0 * limits.u_max[0], 2.0 * limits.u_max[1]] };
+        let qp = Qp::new(&settings, &limits, &ws, first)?;
+        Ok(Self {
+            params,
+            settings,
+            limits,
+            ws,
+            qp,
+            plan_t_s: None,
+            last: None,
+            failures: 0,
+            steps: 0,
+            info: StepInfo::default(),
+        })
+    }
+
+    /// The tuning in use.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The vehicle parameters in use.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// Steps whose QP failed since the last [`Controller::reset`].
+    pub fn failures(&self) -> u64 {
+        self.failures
+    }
+
+    /// Steps since the last [`Controller::reset`].
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Details of the last step (SQP and QP iterations, QP status, step size).
+    pub fn info(&self) -> &StepInfo {
+        &self.info
+    }
+
+    /// The current plan: inputs `[a, δ]` at `t + j dt`, `j = 0..N`, as made by the last step.
+    pub fn plan(&self) -> &[[f64; 2]] {
+        &self.ws.plan
+    }
+
+    /// The predicted states `X̄_i`, `i = 0..=N`, of the last linearization.
+    pub fn predicted(&self) -> &[State] {
+        &self.ws.xbar
+    }
+
+    /// Sample the reference along the horizon into `ws.xref` / `ws.uref`, heading unwrapped.
+    fn sample_reference(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<(), StepError> {
+        let dt = self.settings.dt_s;
+        let l = self.params.wheelbase_m();
+        let mut prev = state.theta_rad;
+        for i in 0..=self.ws.n {
+            let s = reference.sample(t_s + dt * i as f64);
+            let v = s.speed_mps();
+            let h = if v > HEADING_MIN_SPEED_MPS { s.heading_rad() } else { prev };
+            let theta = prev + wrap_pi(h - prev);
+            let r = [s.x_m, s.y_m, theta, v];
+            let u = [s.tangential_accel_mps2(), s.steering_rad(l)];
+            if !(r.iter().all(|x| x.is_finite()) && u.iter().all(|x| x.is_finite())) {
+                return Err(StepError::NonFiniteReference);
+            }
+            self.ws.xref[i] = r;
+            self.ws.uref[i] = u;
+            prev = theta;
+        }
+        Ok(())
+    }
+}
+
+impl Controller for Nmpc {
+    fn name(&self) -> &'static str {
+        "nmpc"
+    }
+
+    fn reset(&mut self, _t_s: f64, _state: &State) {
+        self.plan_t_s = None;
+        self.last = None;
+        self.failures = 0;
+        self.steps = 0;
+        self.info = StepInfo::default();
+    }
+
+    fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
+        if !t_s.is_finite() {
+            return Err(StepError::NonFiniteTime);
+        }
+        if !state.is_finite() {
+            return Err(StepError::NonFiniteState);
+        }
+        self.sample_reference(t_s, state, reference)?;
+        let st = &self.settings;
+        let (dt, n) = (st.dt_s, self.ws.n);
+        let u_max = self.limits.u_max;
+        // Linearization point: the shifted plan, else the reference's own inputs.
+        let horizon_s = dt * n as f64;
+        match self.plan_t_s {
+            Some(tp) if t_s >= tp && t_s - tp < horizon_s => sqp::shift_plan(&mut self.ws, t_s - tp, dt),
+            _ => {
+                for j in 0..n {
+                    for c in 0..2 {
+                        self.ws.ubar[j][c] = self.ws.uref[j][c].clamp(-u_max[c], u_max[c]);
+                    }
+                }
+            }
+        }
+        // Rate limits from the input applied last, over the time since then.
+        let (u_applied, delta0) = match self.last {
+            Some((u, tl)) => {
+                let el = (t_s - tl).clamp(0.0, dt);
+                (u, [self.limits.rate[0] * el, self.limits.rate[1] * el])
+            }
+            None => ([0.0; 2], [2.0 * u_max[0], 2.0 * u_max[1]]),
+        };
+        let first = FirstRate { u_applied, delta0 };
+        let out =
+            sqp::run(&self.params, state, &mut self.ws, &mut self.qp, first, dt, st.sqp_iterations, st.sqp_step_tol);
+        let failed = !out.status.is_ok();
+        if failed {
+            self.failures += 1;
+        }
+        self.steps += 1;
+        self.ws.plan.copy_from_slice(&self.ws.ubar);
+        self.plan_t_s = Some(t_s);
+        // Apply u_0, projected on the bounds and the first-step rate band.
+        let mut u = [0.0; 2];
+        let mut sat = [false; 2];
+        for c in 0..2 {
+            let raw = self.ws.ubar[0][c];
+            let lo = (-u_max[c]).max(u_applied[c] - delta0[c]);
+            let hi = u_max[c].min(u_applied[c] + delta0[c]);
+            // lo ≤ hi unless the previous input was outside the bounds; the bounds win then.
+            let v = if lo <= hi { raw.clamp(lo, hi) } else { raw.clamp(-u_max[c], u_max[c]) };
+            u[c] = if v.is_finite() { v } else { u_applied[c].clamp(-u_max[c], u_max[c]) };
+            sat[c] = u[c] <= lo + ACTIVE_TOL || u[c] >= hi - ACTIVE_TOL;
+        }
+        self.last = Some((u, t_s));
+        let v_raw = state.v_mps + u[0] * st.control_period_s;
+        let speed = v_raw.clamp(self.params.speed_min_mps, self.params.speed_max_mps);
+        self.info = StepInfo {
+            sqp_iterations: out.iterations,
+            qp_iterations: out.qp_iterations,
+            qp_status: out.status,
+            step_norm: out.step_norm,
+            converged: out.converged,
+            failed,
+        };
+        Ok(Output {
+            command: Command { speed_mps: speed, steer_rad: u[1], accel_mps2: u[0], mode: DriveMode::Drive },
+            status: Status {
+                speed_saturated: sat[0] || speed != v_raw,
+                steer_saturated: sat[1],
+                threshold_active: false,
+                solver_failed: failed,
+                fallback_active: false,
+                iterations: out.iterations,
+            },
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_pi_stays_in_range() {
+        for k in -20..20 {
+            let a = k as f64 * 0.7;
+            let w = wrap_pi(a);
+            assert!(w > -PI - 1e-12 && w <= PI + 1e-12);
+            assert!(((a - w) / (2.0 * PI)).fract().abs() < 1e-9 || ((a - w) / (2.0 * PI)).fract().abs() > 1.0 - 1e-9);
+        }
+    }
+}

@@ -1,0 +1,210 @@
+//! The optimal control problem of SPEC section 5 and its tuning.
+//!
+//! ```text
+//! minimize   Σ_{j=0}^{N−1} u_jᵀ R u_j + Σ_{i=1}^{N} (X_ref,i − X_i)ᵀ Q (X_ref,i − X_i)
+//! subject to X_0 = measured state,  X_{i+1} = f(X_i, u_i)      (forward Euler, kfc_bicycle::model)
+//!            −Δ_0 ≤ u_0 − u_applied ≤ Δ_0,  −Δ ≤ u_{j+1} − u_j ≤ Δ
+//!            u_min ≤ u_j ≤ u_max
+//! X = [x, y, θ, v],  u = [a, δ],  R = diag(R_acc, R_steer),  Q = diag(Q_x, Q_y, Q_θ, Q_v)
+//! ```
+//!
+//! `X_ref,i` is the reference at `t + i dt`: position, heading (unwrapped to the measured θ) and
+//! speed. The input bounds are the vehicle's (`±accel_max`, `±steer_max` of
+//! [`Params`](kfc_bicycle::Params)); the rate limits are `Δ = [jerk_max, steer_rate_max] dt`
+//! inside the horizon and `Δ_0 = [jerk_max, steer_rate_max] Δt` from the input applied at the
+//! previous step, `Δt` before.
+
+use serde::{Deserialize, Serialize};
+
+use crate::SettingsError;
+
+/// Longest horizon accepted, steps: keeps the dense condensed QP small.
+pub const MAX_HORIZON: usize = 200;
+
+/// How the QP of one SQP iteration is posed to clarabel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum QpForm {
+    /// Full condensing: the states are eliminated through the linearized dynamics, leaving a dense
+    /// QP in the `2N` inputs (dense `P`, constant `A`). Fastest here, the default.
+    #[default]
+    Condensed,
+    /// The sparse multiple-shooting-like form in inputs and states (`6N` variables), the
+    /// linearized dynamics as `4N` equality rows (constant `P`, `A` refreshed per iteration).
+    Sparse,
+}
+
+/// Tuning of the NMPC. `Default` is the one place the defaults live; they were chosen once for
+/// every track (see the crate README, "Defaults").
+///
+/// With the `serde` derive, `#[serde(default, deny_unknown_fields)]`: a TOML `[nmpc]` table or a
+/// CLI flag sets any subset of the fields.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Settings {
+    /// Horizon `N`, steps, `1..=200` (default 10).
+    pub horizon: usize,
+    /// Step `dt` of the prediction model, s, `(0, 1]` (default 0.1; horizon `N dt` = 1 s).
+    pub dt_s: f64,
+    /// `Q_x`, weight of the x position error, 1/m², `≥ 0` (default 10).
+    pub q_x: f64,
+    /// `Q_y`, weight of the y position error, 1/m², `≥ 0` (default 10).
+    pub q_y: f64,
+    /// `Q_θ`, weight of the heading error, 1/rad², `≥ 0` (default 1).
+    pub q_theta: f64,
+    /// `Q_v`, weight of the speed error, s²/m², `≥ 0` (default 1).
+    pub q_v: f64,
+    /// `R_acc`, weight of the acceleration, s⁴/m², `≥ 0` (default 0.01).
+    pub r_accel: f64,
+    /// `R_steer`, weight of the steering angle, 1/rad², `≥ 0` (default 0.1).
+    pub r_steer: f64,
+    /// `Δa_max / dt`: jerk limit, m/s³, `> 0` (default 50). The steering-rate limit is the
+    /// vehicle's `steer_rate_max_radps`.
+    pub jerk_max_mps3: f64,
+    /// Nominal time between control steps, s, `(0, dt]` (default 0.01, 100 Hz): the speed command
+    /// is `v + a_0 · control_period`, and the first step after a reset uses it as `Δt`.
+    pub control_period_s: f64,
+    /// Most SQP iterations per step, `≥ 1` (default 1 = real-time iteration).
+    pub sqp_iterations: u16,
+    /// The SQP stops early once `max |u_k − u_{k−1}|` is at most this, `≥ 0` (default 1e-6;
+    /// 0 always runs `sqp_iterations`).
+    pub sqp_step_tol: f64,
+    /// Condensed (default) or sparse QP.
+    pub form: QpForm,
+    /// clarabel's `max_iter`, interior-point iterations per QP, `≥ 0` (default 50; 0 forces a
+    /// failure, for tests).
+    pub qp_max_iter: u32,
+    /// clarabel's `tol_gap_abs`, `tol_gap_rel` and `tol_feas`, `> 0` (default 1e-7).
+    pub qp_tol: f64,
+    /// clarabel's `iterative_refinement_enable` (default false: about halves the solve time at
+    /// this size with no loss of accuracy at `qp_tol`).
+    pub qp_iterative_refinement: bool,
+    /// clarabel's `equilibrate_enable` (default true). The scaling is computed once at setup
+    /// from a representative linearization and reused by every in-place update.
+    pub qp_equilibrate: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            horizon: 10,
+            dt_s: 0.1,
+            q_x: 10.0,
+            q_y: 10.0,
+            q_theta: 1.0,
+            q_v: 1.0,
+            r_accel: 0.01,
+            r_steer: 0.1,
+            jerk_max_mps3: 50.0,
+            control_period_s: 0.01,
+            sqp_iterations: 1,
+            sqp_step_tol: 1e-6,
+            form: QpForm::Condensed,
+            qp_max_iter: 50,
+            qp_tol: 1e-7,
+            qp_iterative_refinement: false,
+            qp_equilibrate: true,
+        }
+    }
+}
+
+impl Settings {
+    /// Check every field against its documented range.
+    ///
+    /// # Errors
+    /// [`SettingsError`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        if self.horizon == 0 || self.horizon > MAX_HORIZON {
+            return Err(SettingsError::OutOfRange("horizon"));
+        }
+        if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
+            return Err(SettingsError::NotPositive("dt_s"));
+        }
+        if self.dt_s > 1.0 {
+            return Err(SettingsError::OutOfRange("dt_s"));
+        }
+        let weights = [
+            ("q_x", self.q_x),
+            ("q_y", self.q_y),
+            ("q_theta", self.q_theta),
+            ("q_v", self.q_v),
+            ("r_accel", self.r_accel),
+            ("r_steer", self.r_steer),
+            ("sqp_step_tol", self.sqp_step_tol),
+        ];
+        for (name, w) in weights {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(SettingsError::Negative(name));
+            }
+        }
+        let positive = [
+            ("jerk_max_mps3", self.jerk_max_mps3),
+            ("control_period_s", self.control_period_s),
+            ("qp_tol", self.qp_tol),
+        ];
+        for (name, p) in positive {
+            if !(p.is_finite() && p > 0.0) {
+                return Err(SettingsError::NotPositive(name));
+            }
+        }
+        if self.control_period_s > self.dt_s {
+            return Err(SettingsError::OutOfRange("control_period_s"));
+        }
+        if self.sqp_iterations == 0 {
+            return Err(SettingsError::OutOfRange("sqp_iterations"));
+        }
+        Ok(())
+    }
+
+    /// The diagonal of `Q`: `[Q_x, Q_y, Q_θ, Q_v]`.
+    pub fn q_diag(&self) -> [f64; 4] {
+        [self.q_x, self.q_y, self.q_theta, self.q_v]
+    }
+
+    /// The diagonal of `R`: `[R_acc, R_steer]`.
+    pub fn r_diag(&self) -> [f64; 2] {
+        [self.r_accel, self.r_steer]
+    }
+}
+
+/// The input limits of the OCP, from the vehicle parameters and the settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Limits {
+    /// `u_max = [accel_max, steer_max]`; `u_min = −u_max`.
+    pub u_max: [f64; 2],
+    /// Rates `[jerk_max, steer_rate_max]`, per second.
+    pub rate: [f64; 2],
+}
+
+impl Limits {
+    pub(crate) fn new(params: &kfc_bicycle::Params, settings: &Settings) -> Self {
+        Self {
+            u_max: [params.accel_max_mps2, params.steer_max_rad],
+            rate: [settings.jerk_max_mps3, params.steer_rate_max_radps],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        assert_eq!(Settings::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn validate_names_the_bad_field() {
+        let s = Settings { horizon: 0, ..Default::default() };
+        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("horizon")));
+        let s = Settings { dt_s: f64::NAN, ..Default::default() };
+        assert_eq!(s.validate(), Err(SettingsError::NotPositive("dt_s")));
+        let s = Settings { q_theta: -1.0, ..Default::default() };
+        assert_eq!(s.validate(), Err(SettingsError::Negative("q_theta")));
+        let s = Settings { control_period_s: 0.5, ..Default::default() };
+        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("control_period_s")));
+        let s = Settings { sqp_iterations: 0, ..Default::default() };
+        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("sqp_iterations")));
+    }
+}
