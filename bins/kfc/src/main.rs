@@ -1,6 +1,7 @@
 //! `kfc`: the command line of the KFC racing stack.
 
 mod output;
+mod sim_cmd;
 mod track_cmd;
 mod traj_cmd;
 
@@ -33,6 +34,14 @@ enum Command {
     },
     /// Build a reference trajectory and write it at a fixed rate over one lap.
     Traj(traj_cmd::TrajArgs),
+    /// Closed-loop runs of one controller on one track, with the paper's metrics.
+    Run(Box<sim_cmd::RunArgs>),
+    /// The paper's experiment grid (Tables I-IV), mean and std per cell.
+    Grid(Box<sim_cmd::GridArgs>),
+    /// The controllers side by side on one track: metrics and compute time per step.
+    Compare(sim_cmd::CompareArgs),
+    /// The paper's calibration experiment on the dynamic plant: full-lock arcs, fitted u_max(kappa).
+    Calibrate(sim_cmd::CalibrateArgs),
 }
 
 /// Context shared by every command.
@@ -49,6 +58,10 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Track { command } => track_cmd::run(&ctx, command),
         Command::Traj(args) => traj_cmd::run(&ctx, args),
+        Command::Run(args) => sim_cmd::run(&ctx, *args),
+        Command::Grid(args) => sim_cmd::grid(&ctx, *args),
+        Command::Compare(args) => sim_cmd::compare(&ctx, args),
+        Command::Calibrate(args) => sim_cmd::calibrate(&ctx, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -84,8 +84,10 @@ where
         Err(TransportError::Stale) => brake(BrakeReason::Stale),
         Err(TransportError::Disconnected) => brake(BrakeReason::Disconnected),
         Err(_) => brake(BrakeReason::Transport),
-        // `!(age <= limit)` also catches a NaN stamp.
-        Ok(m) if !(now_s - m.stamp_s <= settings.stale_after_s) => brake(BrakeReason::Stale),
+        // A NaN age (NaN stamp) counts as stale too.
+        Ok(m) if (now_s - m.stamp_s).is_nan() || now_s - m.stamp_s > settings.stale_after_s => {
+            brake(BrakeReason::Stale)
+        }
         Ok(m) => match controller.step(t_ref_s, &m.state, reference) {
             Ok(out) => (out, None),
             Err(e) => brake(BrakeReason::Controller(e)),
@@ -93,4 +95,62 @@ where
     };
     let write_error = plant.write_command(&output.command).err();
     TickOutcome { output, measurement, brake: reason, write_error }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DriveMode, FlatSample, Kfc, Params, Settings, State};
+
+    struct Link {
+        read: Result<Measurement, TransportError>,
+        written: Option<Command>,
+    }
+
+    impl Plant for Link {
+        fn read_state(&mut self) -> Result<Measurement, TransportError> {
+            self.read
+        }
+        fn write_command(&mut self, command: &Command) -> Result<(), TransportError> {
+            self.written = Some(*command);
+            Ok(())
+        }
+    }
+
+    struct Line;
+    impl Reference for Line {
+        fn sample(&mut self, t_s: f64) -> FlatSample {
+            FlatSample { t_s, x_m: t_s, vx_mps: 1.0, ..FlatSample::default() }
+        }
+    }
+
+    fn outcome(read: Result<Measurement, TransportError>, now_s: f64) -> (TickOutcome, Option<Command>) {
+        let mut kfc = Kfc::new(Params::default(), Settings::default()).unwrap();
+        let mut link = Link { read, written: None };
+        let o = tick(&mut kfc, &mut link, &mut Line, now_s, now_s, 0.1, &TickSettings::default());
+        (o, link.written)
+    }
+
+    fn fresh(state: State, stamp_s: f64) -> Result<Measurement, TransportError> {
+        Ok(Measurement { state, stamp_s, seq: 1 })
+    }
+
+    #[test]
+    fn fresh_state_drives_and_writes_the_controllers_command() {
+        let (o, written) = outcome(fresh(State { v_mps: 1.0, ..State::default() }, 1.0), 1.0);
+        assert_eq!(o.brake, None);
+        assert_eq!(written.unwrap().mode, DriveMode::Drive);
+    }
+
+    #[test]
+    fn stale_missing_or_non_finite_state_brakes_and_says_why() {
+        let (o, w) = outcome(fresh(State::default(), 0.0), 0.051);
+        assert_eq!(o.brake, Some(BrakeReason::Stale));
+        assert_eq!(w.unwrap().mode, DriveMode::Brake);
+        assert_eq!(w.unwrap().steer_rad, 0.1, "brake keeps the last steering");
+        assert_eq!(outcome(fresh(State::default(), f64::NAN), 0.0).0.brake, Some(BrakeReason::Stale));
+        assert_eq!(outcome(Err(TransportError::Disconnected), 0.0).0.brake, Some(BrakeReason::Disconnected));
+        let nan = State { y_m: f64::NAN, ..State::default() };
+        assert_eq!(outcome(fresh(nan, 0.0), 0.0).0.brake, Some(BrakeReason::Controller(StepError::NonFiniteState)));
+    }
 }

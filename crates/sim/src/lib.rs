@@ -1,8 +1,26 @@
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod calibrate;
+pub mod dynamic;
+mod error;
+pub mod experiment;
+pub mod grid;
 pub mod kinematic;
+pub mod metrics;
+pub mod noise;
 pub mod plant;
+pub mod runner;
 
+pub use calibrate::{
+    CalibrationError, CalibrationPoint, CalibrationResult, CalibrationSettings, calibrate, default_calibration,
+    default_hyperbola, fit_hyperbola,
+};
+pub use dynamic::{DynamicParams, DynamicParamsError, DynamicPlant, DynamicState};
+pub use error::SimError;
+pub use experiment::{Cell, ControllerKind, PlantKind, SimConfig, Summary};
 pub use kinematic::KinematicPlant;
+pub use metrics::RunMetrics;
+pub use noise::NoiseSettings;
 pub use plant::SimPlant;
+pub use runner::{RunError, RunResult, RunSettings, Start, Trace, run};

@@ -1,0 +1,388 @@
+//! `kfc run`, `kfc grid`, `kfc compare`, `kfc calibrate`: closed-loop experiments.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, Summary, run_cell};
+use kfc_sim::grid::{self, PaperGrid};
+use kfc_sim::runner::Start;
+use kfc_trajectory::{FeasibleSettings, Kind, Track};
+
+use crate::traj_cmd::KindArg;
+use crate::{CmdResult, Ctx, output};
+
+/// Options shared by the experiment commands: configuration and overrides.
+#[derive(Args, Clone)]
+pub struct SimOpts {
+    /// TOML file with `[vehicle]`, `[kfc]`, `[nmpc]`, `[run]` sections (all optional).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Measurement noise off (default: the plant's; none on the kinematic plant).
+    #[arg(long)]
+    pub no_noise: bool,
+    /// Actuator delay in control periods (default: the plant's; 0 kinematic, 1 dynamic).
+    #[arg(long)]
+    pub delay_steps: Option<u32>,
+}
+
+impl SimOpts {
+    /// The configuration: the TOML file if given, then the flags.
+    ///
+    /// # Errors
+    /// A message naming the file and the problem.
+    pub fn config(&self) -> Result<SimConfig, Box<dyn std::error::Error>> {
+        let mut config = match &self.config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+                toml::from_str::<SimConfig>(&text).map_err(|e| format!("{}: {e}", path.display()))?
+            }
+            None => SimConfig::default(),
+        };
+        if self.no_noise {
+            config.noise = Some(kfc_sim::NoiseSettings::NONE);
+        }
+        if let Some(d) = self.delay_steps {
+            config.delay_steps = Some(d);
+        }
+        Ok(config)
+    }
+}
+
+/// `kfc run` arguments.
+#[derive(Args)]
+pub struct RunArgs {
+    /// Built-in name (loop, figure8, uloop), a CSV file, or a name in --tracks-dir.
+    #[arg(long)]
+    pub track: String,
+    /// Controller.
+    #[arg(long, default_value = "kfc")]
+    pub controller: ControllerKind,
+    /// Trajectory kind.
+    #[arg(long, value_enum)]
+    pub kind: KindArg,
+    /// V_max (feasible) or the average speed (infeasible), m/s.
+    #[arg(long)]
+    pub speed: f64,
+    /// Feasible only: a_max, m/s².
+    #[arg(long, default_value_t = FeasibleSettings::default().a_max_mps2)]
+    pub amax: f64,
+    /// Feasible only: u_min, m/s.
+    #[arg(long, default_value_t = FeasibleSettings::default().u_min_mps)]
+    pub umin: f64,
+    /// Simulated car.
+    #[arg(long, default_value = "dynamic")]
+    pub plant: PlantKind,
+    /// Runs (each with its own noise seed).
+    #[arg(long, default_value_t = 1)]
+    pub runs: u32,
+    /// Seed of the first run; run i uses seed + i.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Start on the reference at speed, or at rest.
+    #[arg(long, default_value = "flying")]
+    pub start: Start,
+    /// Write the per-step trace of the first run as CSV here.
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
+    #[command(flatten)]
+    pub sim: SimOpts,
+}
+
+/// Run `kfc run`.
+pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
+    let config = args.sim.config()?;
+    let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
+    let cell = Cell {
+        table: None,
+        track: args.track.clone(),
+        kind: Kind::from(args.kind),
+        speed_mps: args.speed,
+        a_max_mps2: args.amax,
+        u_min_mps: args.umin,
+        controller: args.controller,
+        plant: args.plant,
+        runs: args.runs,
+        seed: args.seed,
+        start: args.start,
+    };
+    if args.runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
+    let (summary, _) = run_cell(&cell, &track, &config)?;
+    if let Some(path) = &args.trace {
+        let traj = kfc_sim::experiment::reference(&cell, &track, &config)?;
+        let settings = kfc_sim::RunSettings {
+            start: cell.start,
+            seed: cell.seed,
+            record_trace: true,
+            ..config.run_settings(cell.plant)
+        };
+        let mut controller = config.controller(cell.controller)?;
+        let mut plant = config.plant(cell.plant)?;
+        let r = kfc_sim::run(controller.as_mut(), plant.as_mut(), &traj, &track, &settings)?;
+        if let Some(tr) = r.trace {
+            output::write_atomically(path, trace_csv(&tr).as_bytes())?;
+        }
+    }
+    if ctx.json {
+        output::print_json(&summary)?;
+    } else {
+        print_table(&[summary]);
+    }
+    Ok(())
+}
+
+fn trace_csv(tr: &kfc_sim::Trace) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from(
+        "t_s,x_m,y_m,theta_rad,v_mps,ref_x_m,ref_y_m,ref_v_mps,cmd_speed_mps,cmd_steer_rad,steer_rad,err_t_m,err_p_m,err_c_m,step_ns\n",
+    );
+    for i in 0..tr.t_s.len() {
+        let _ = writeln!(
+            s,
+            "{:.2},{:.5},{:.5},{:.5},{:.4},{:.5},{:.5},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.5},{}",
+            tr.t_s[i],
+            tr.x_m[i],
+            tr.y_m[i],
+            tr.theta_rad[i],
+            tr.v_mps[i],
+            tr.ref_x_m[i],
+            tr.ref_y_m[i],
+            tr.ref_v_mps[i],
+            tr.cmd_speed_mps[i],
+            tr.cmd_steer_rad[i],
+            tr.steer_rad[i],
+            tr.err_t_m[i],
+            tr.err_p_m[i],
+            tr.err_c_m[i],
+            tr.step_ns[i]
+        );
+    }
+    s
+}
+
+/// `kfc grid` arguments.
+#[derive(Args)]
+pub struct GridArgs {
+    /// The paper's Tables I-IV (the only grid so far; required for clarity).
+    #[arg(long)]
+    pub paper: bool,
+    /// Controllers, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "kfc")]
+    pub controllers: Vec<ControllerKind>,
+    /// Runs per cell.
+    #[arg(long, default_value_t = 5)]
+    pub runs: u32,
+    /// Seed of the first run of every cell.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Simulated car.
+    #[arg(long, default_value = "dynamic")]
+    pub plant: PlantKind,
+    /// Only these tables (comma separated: I,II,III,IV).
+    #[arg(long, value_delimiter = ',')]
+    pub tables: Vec<String>,
+    /// Feasible a_max of Table I, m/s².
+    #[arg(long, default_value_t = 2.0)]
+    pub amax: f64,
+    /// Start of every run.
+    #[arg(long, default_value = "flying")]
+    pub start: Start,
+    /// Worker threads (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Print the paper-comparable CSV instead of a table.
+    #[arg(long, conflicts_with = "json")]
+    pub csv: bool,
+    /// Leave the compute-time columns out (so the same seed gives byte-identical output).
+    #[arg(long)]
+    pub no_timing: bool,
+    #[command(flatten)]
+    pub sim: SimOpts,
+}
+
+/// Run `kfc grid`.
+pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
+    if !args.paper {
+        return Err("give --paper (the paper's Tables I-IV are the grid this version runs)".into());
+    }
+    if args.runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
+    let config = args.sim.config()?;
+    let spec = PaperGrid {
+        controllers: args.controllers.clone(),
+        plant: args.plant,
+        runs: args.runs,
+        seed: args.seed,
+        a_max_large_mps2: args.amax,
+        start: args.start,
+    };
+    let mut cells = spec.cells();
+    if !args.tables.is_empty() {
+        cells.retain(|c| c.table.as_ref().is_some_and(|t| args.tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
+    }
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let bar = ProgressBar::new(cells.len() as u64);
+    if std::io::stderr().is_terminal() {
+        bar.set_style(
+            ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} cells {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let started = Instant::now();
+    let summaries =
+        grid::run_grid(&cells, ctx.tracks_dir.as_deref(), &config, jobs, &|done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    if ctx.json {
+        let mut values = serde_json::to_value(&summaries)?;
+        if args.no_timing
+            && let Some(list) = values.as_array_mut()
+        {
+            for v in list.iter_mut().filter_map(|v| v.as_object_mut()) {
+                for k in ["step_us_median", "step_us_p99", "step_us_max"] {
+                    v.remove(k);
+                }
+            }
+        }
+        output::print_json(&values)?;
+    } else if args.csv {
+        println!("{}", grid::CSV_HEADER);
+        for s in &summaries {
+            println!("{}", grid::csv_row(s));
+        }
+    } else {
+        print_table(&summaries);
+    }
+    eprintln!("grid: {} cells x {} runs in {wall:.1} s wall time on {jobs} thread(s)", cells.len(), args.runs);
+    Ok(())
+}
+
+/// `kfc compare` arguments.
+#[derive(Args)]
+pub struct CompareArgs {
+    /// Track (default: the built-in figure 8).
+    #[arg(long, default_value = "figure8")]
+    pub track: String,
+    /// Trajectory kind.
+    #[arg(long, value_enum, default_value = "feasible")]
+    pub kind: KindArg,
+    /// V_max (feasible) or the average speed (infeasible), m/s.
+    #[arg(long, default_value_t = 5.0)]
+    pub speed: f64,
+    /// Feasible only: a_max, m/s².
+    #[arg(long, default_value_t = 0.5)]
+    pub amax: f64,
+    /// Simulated car.
+    #[arg(long, default_value = "dynamic")]
+    pub plant: PlantKind,
+    /// Runs per controller.
+    #[arg(long, default_value_t = 3)]
+    pub runs: u32,
+    /// Controllers, comma separated (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub controllers: Vec<ControllerKind>,
+    #[command(flatten)]
+    pub sim: SimOpts,
+}
+
+/// Run `kfc compare`.
+pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
+    let config = args.sim.config()?;
+    let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
+    let controllers = if args.controllers.is_empty() { ControllerKind::ALL.to_vec() } else { args.controllers.clone() };
+    let mut out = Vec::new();
+    for controller in controllers {
+        let cell = Cell {
+            table: None,
+            track: args.track.clone(),
+            kind: Kind::from(args.kind),
+            speed_mps: args.speed,
+            a_max_mps2: args.amax,
+            u_min_mps: FeasibleSettings::default().u_min_mps,
+            controller,
+            plant: args.plant,
+            runs: args.runs.max(1),
+            seed: 1,
+            start: Start::Flying,
+        };
+        out.push(run_cell(&cell, &track, &config)?.0);
+    }
+    if ctx.json {
+        output::print_json(&out)?;
+    } else {
+        let s = &out[0];
+        println!(
+            "{} {} trajectory at {} m/s on the {} plant, {} run(s) per controller, 100 Hz:\n",
+            s.track, s.kind, s.speed_mps, s.plant, s.runs
+        );
+        print_table(&out);
+    }
+    Ok(())
+}
+
+/// A readable table of summaries.
+pub fn print_table(rows: &[Summary]) {
+    println!(
+        "{:<5} {:<13} {:<10} {:>5} {:<6} {:>6} {:>15} {:>15} {:>15} {:>8} {:>9} {:>8} {:>8}",
+        "table",
+        "track",
+        "kind",
+        "speed",
+        "ctrl",
+        "done",
+        "rmse_t m",
+        "rmse_p m",
+        "eps m",
+        "lap s",
+        "step µs",
+        "p99 µs",
+        "max µs"
+    );
+    for s in rows {
+        println!(
+            "{:<5} {:<13} {:<10} {:>5} {:<6} {:>6} {:>7.4} ±{:<6.4} {:>7.4} ±{:<6.4} {:>7.4} ±{:<6.4} {:>8} {:>9.2} {:>8.2} {:>8.1}",
+            s.table.as_deref().unwrap_or("-"),
+            s.track,
+            s.kind.as_str(),
+            s.speed_mps,
+            s.controller,
+            format!("{}/{}", s.completed_runs, s.runs),
+            s.rmse_t_m_mean,
+            s.rmse_t_m_std,
+            s.rmse_p_m_mean,
+            s.rmse_p_m_std,
+            s.eps_m_mean,
+            s.eps_m_std,
+            s.lap_time_s_mean.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into()),
+            s.step_us_median,
+            s.step_us_p99,
+            s.step_us_max
+        );
+    }
+}
+
+/// `kfc calibrate` arguments.
+#[derive(Args)]
+pub struct CalibrateArgs {
+    #[command(flatten)]
+    pub sim: SimOpts,
+}
+
+/// Run `kfc calibrate`.
+pub fn calibrate(ctx: &Ctx, args: CalibrateArgs) -> CmdResult {
+    let config = args.sim.config()?;
+    let result = kfc_sim::calibrate::calibrate(&config.vehicle, &kfc_sim::calibrate::CalibrationSettings::default())?;
+    if ctx.json {
+        output::print_json(&result)?;
+    } else {
+        println!("{}", serde_json::to_string_pretty(&result)?);
+    }
+    Ok(())
+}

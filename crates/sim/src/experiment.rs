@@ -1,0 +1,341 @@
+//! One experiment cell: a track, a trajectory kind and speed, a controller and a plant, run
+//! several times with different seeds and summarized as mean and standard deviation.
+
+use kfc_core::{Controller, Kfc, Params};
+use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit, Kind, Track, Trajectory};
+use serde::{Deserialize, Serialize};
+
+use crate::dynamic::{DynamicParams, DynamicPlant};
+use crate::metrics::{self, RunMetrics};
+use crate::noise::NoiseSettings;
+use crate::runner::{RunSettings, Start};
+use crate::{KinematicPlant, SimError, SimPlant};
+
+/// Which controller drives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// The Kinematic Flat Controller of SPEC section 4 (`kfc-core`).
+    Kfc,
+}
+
+impl ControllerKind {
+    /// Every controller, in table order.
+    pub const ALL: [Self; 1] = [Self::Kfc];
+
+    /// Lower-case name, as on the command line and in JSON.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Kfc => "kfc",
+        }
+    }
+
+    /// Name as the paper's tables write it.
+    pub fn paper_name(&self) -> &'static str {
+        match self {
+            Self::Kfc => "KFC",
+        }
+    }
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|c| c.as_str().eq_ignore_ascii_case(s)).ok_or_else(|| {
+            let names: Vec<&str> = Self::ALL.iter().map(|c| c.as_str()).collect();
+            format!("unknown controller `{s}` (one of {})", names.join(", "))
+        })
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Which simulated car.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlantKind {
+    /// The controllers' own kinematic bicycle: no model mismatch.
+    Kinematic,
+    /// The dynamic single-track model with tyres, load transfer and actuator limits.
+    Dynamic,
+}
+
+impl PlantKind {
+    /// Lower-case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Kinematic => "kinematic",
+            Self::Dynamic => "dynamic",
+        }
+    }
+
+    /// Default measurement noise: none on the ideal plant; an estimator's on the "real car".
+    pub fn default_noise(&self) -> NoiseSettings {
+        match self {
+            Self::Kinematic => NoiseSettings::NONE,
+            Self::Dynamic => NoiseSettings::ESTIMATOR,
+        }
+    }
+
+    /// Default actuator delay in control periods: none on the ideal plant, one period (10 ms at
+    /// 100 Hz, a ROS-style pipeline) on the "real car".
+    pub fn default_delay_steps(&self) -> u32 {
+        match self {
+            Self::Kinematic => 0,
+            Self::Dynamic => 1,
+        }
+    }
+}
+
+impl std::str::FromStr for PlantKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "kinematic" => Ok(Self::Kinematic),
+            "dynamic" => Ok(Self::Dynamic),
+            other => Err(format!("unknown plant `{other}` (kinematic or dynamic)")),
+        }
+    }
+}
+
+impl std::fmt::Display for PlantKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Everything that is the same across the cells of an experiment: vehicle, controller tuning,
+/// plant and run settings.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// The dynamic plant's parameters; the controllers' vehicle `Params` derive from them.
+    pub vehicle: DynamicParams,
+    /// KFC tuning.
+    pub kfc: kfc_core::Settings,
+    /// Run settings; `noise` and `delay_steps` of `None` take the plant's defaults.
+    pub run: RunSettings,
+    /// Measurement noise override (default: the plant's).
+    pub noise: Option<NoiseSettings>,
+    /// Actuator delay override in control periods (default: the plant's).
+    pub delay_steps: Option<u32>,
+}
+
+impl SimConfig {
+    /// The controllers' vehicle parameters.
+    pub fn params(&self) -> Params {
+        self.vehicle.controller_params()
+    }
+
+    /// A fresh controller of `kind`.
+    ///
+    /// # Errors
+    /// [`SimError::Controller`] for invalid settings.
+    pub fn controller(&self, kind: ControllerKind) -> Result<Box<dyn Controller + Send>, SimError> {
+        Ok(match kind {
+            ControllerKind::Kfc => Box::new(Kfc::new(self.params(), self.kfc)?),
+        })
+    }
+
+    /// A fresh plant of `kind`.
+    ///
+    /// # Errors
+    /// [`SimError::Vehicle`] for invalid vehicle parameters.
+    pub fn plant(&self, kind: PlantKind) -> Result<Box<dyn SimPlant>, SimError> {
+        Ok(match kind {
+            PlantKind::Kinematic => Box::new(KinematicPlant::new(self.params())),
+            PlantKind::Dynamic => Box::new(DynamicPlant::new(self.vehicle)?),
+        })
+    }
+
+    /// Run settings for `plant`, with its default noise and delay unless overridden.
+    pub fn run_settings(&self, plant: PlantKind) -> RunSettings {
+        RunSettings {
+            noise: self.noise.unwrap_or(plant.default_noise()),
+            delay_steps: self.delay_steps.unwrap_or(plant.default_delay_steps()),
+            ..self.run
+        }
+    }
+}
+
+/// One cell of an experiment grid.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    /// The paper's table this cell reproduces ("I" to "IV"), if any.
+    pub table: Option<String>,
+    /// Track name or path, resolved with the tracks directory.
+    pub track: String,
+    /// Trajectory kind.
+    pub kind: Kind,
+    /// V_max (feasible) or the average speed (infeasible), m/s.
+    pub speed_mps: f64,
+    /// Feasible only: a_max, m/s².
+    pub a_max_mps2: f64,
+    /// Feasible only: u_min, m/s.
+    pub u_min_mps: f64,
+    /// Controller.
+    pub controller: ControllerKind,
+    /// Plant.
+    pub plant: PlantKind,
+    /// Runs (each with its own noise seed).
+    pub runs: u32,
+    /// Seed of the first run; run `i` uses `seed + i`.
+    pub seed: u64,
+    /// Start flying or from rest.
+    pub start: Start,
+}
+
+/// Mean and standard deviation over a cell's runs: the fields of `kfc run --json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    /// Paper table, if any.
+    pub table: Option<String>,
+    /// Track name.
+    pub track: String,
+    /// Controller name.
+    pub controller: String,
+    /// feasible or infeasible.
+    pub kind: Kind,
+    /// Plant name.
+    pub plant: String,
+    /// V_max or average speed, m/s.
+    pub speed_mps: f64,
+    /// Feasible a_max, m/s² (`None` for infeasible).
+    pub a_max_mps2: Option<f64>,
+    /// Start of the runs.
+    pub start: Start,
+    /// Seed of the first run.
+    pub seed: u64,
+    /// Runs done.
+    pub runs: u32,
+    /// Runs that completed the lap.
+    pub completed_runs: u32,
+    /// Runs that left the track (ε above half the width).
+    pub left_track_runs: u32,
+    /// Runs stopped because the car was too far from the path.
+    pub aborted_runs: u32,
+    /// Mean rmse_t, m.
+    pub rmse_t_m_mean: f64,
+    /// Standard deviation of rmse_t, m.
+    pub rmse_t_m_std: f64,
+    /// Mean rmse_p, m.
+    pub rmse_p_m_mean: f64,
+    /// Standard deviation of rmse_p, m.
+    pub rmse_p_m_std: f64,
+    /// Mean ε, m.
+    pub eps_m_mean: f64,
+    /// Standard deviation of ε, m.
+    pub eps_m_std: f64,
+    /// Mean lap time of the completed runs, s.
+    pub lap_time_s_mean: Option<f64>,
+    /// Reference lap time, s.
+    pub ref_lap_time_s: f64,
+    /// Median compute time per step over all runs, µs.
+    pub step_us_median: f64,
+    /// 99th percentile of the compute time per step, µs.
+    pub step_us_p99: f64,
+    /// Largest compute time per step, µs.
+    pub step_us_max: f64,
+    /// Control steps over all runs.
+    pub steps: usize,
+    /// Solver failures over all runs (NMPC).
+    pub solver_failures: usize,
+    /// Fallback steps over all runs (composite controllers).
+    pub fallback_steps: usize,
+    /// Steps with saturated steering over all runs.
+    pub steer_saturated_steps: usize,
+}
+
+/// The calibrated curvature speed limit of the dynamic car (cached for the default car).
+fn calibrated(vehicle: &DynamicParams) -> Result<HyperbolaLimit, SimError> {
+    let fit = if *vehicle == DynamicParams::default() {
+        crate::calibrate::default_hyperbola()
+    } else {
+        crate::calibrate::calibrate(vehicle, &crate::calibrate::CalibrationSettings::default()).map(|r| r.fit)
+    };
+    fit.map_err(SimError::Calibration)
+}
+
+/// The reference of `cell` on `track`: feasible trajectories use the friction bound on the
+/// kinematic plant and the calibrated hyperbola (SPEC section 3) on the dynamic plant.
+///
+/// # Errors
+/// [`SimError`] for bad trajectory settings or a failed calibration.
+pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Trajectory, SimError> {
+    Ok(match cell.kind {
+        Kind::Infeasible => Trajectory::infeasible(track, cell.speed_mps)?,
+        Kind::Feasible => {
+            let settings =
+                FeasibleSettings { v_max_mps: cell.speed_mps, a_max_mps2: cell.a_max_mps2, u_min_mps: cell.u_min_mps };
+            let limit: Box<dyn CurvatureSpeedLimit> = match cell.plant {
+                PlantKind::Kinematic => Box::new(FrictionLimit { mu: config.vehicle.mu }),
+                PlantKind::Dynamic => Box::new(calibrated(&config.vehicle)?),
+            };
+            Trajectory::feasible(track, &settings, limit.as_ref())?
+        }
+    })
+}
+
+/// Run every run of `cell` on `track` and summarize; also returns each run's metrics.
+///
+/// # Errors
+/// [`SimError`] for invalid settings.
+pub fn run_cell(cell: &Cell, track: &Track, config: &SimConfig) -> Result<(Summary, Vec<RunMetrics>), SimError> {
+    let traj = reference(cell, track, config)?;
+    let base = RunSettings { start: cell.start, ..config.run_settings(cell.plant) };
+    let mut all = Vec::with_capacity(cell.runs as usize);
+    let mut step_ns = Vec::new();
+    for i in 0..cell.runs {
+        let settings = RunSettings { seed: cell.seed.wrapping_add(u64::from(i)), ..base };
+        let mut controller = config.controller(cell.controller)?;
+        let mut plant = config.plant(cell.plant)?;
+        let r = crate::run(controller.as_mut(), plant.as_mut(), &traj, track, &settings)?;
+        step_ns.extend_from_slice(&r.step_ns);
+        all.push(r.metrics);
+    }
+    Ok((summarize(cell, track, &traj, &all, &step_ns), all))
+}
+
+fn summarize(cell: &Cell, track: &Track, traj: &Trajectory, runs: &[RunMetrics], step_ns: &[u64]) -> Summary {
+    let col = |f: fn(&RunMetrics) -> f64| metrics::mean_std(&runs.iter().map(f).collect::<Vec<_>>());
+    let (rmse_t_m_mean, rmse_t_m_std) = col(|m| m.rmse_t_m);
+    let (rmse_p_m_mean, rmse_p_m_std) = col(|m| m.rmse_p_m);
+    let (eps_m_mean, eps_m_std) = col(|m| m.eps_m);
+    let laps: Vec<f64> = runs.iter().filter_map(|m| m.lap_time_s).collect();
+    let (step_us_median, step_us_p99, step_us_max) = metrics::step_stats_us(step_ns);
+    let count = |f: fn(&RunMetrics) -> bool| runs.iter().filter(|m| f(m)).count() as u32;
+    Summary {
+        table: cell.table.clone(),
+        track: track.name.clone(),
+        controller: cell.controller.as_str().to_string(),
+        kind: cell.kind,
+        plant: cell.plant.as_str().to_string(),
+        speed_mps: cell.speed_mps,
+        a_max_mps2: (cell.kind == Kind::Feasible).then_some(cell.a_max_mps2),
+        start: cell.start,
+        seed: cell.seed,
+        runs: cell.runs,
+        completed_runs: count(|m| m.completed),
+        left_track_runs: count(|m| m.left_track),
+        aborted_runs: count(|m| m.aborted),
+        rmse_t_m_mean,
+        rmse_t_m_std,
+        rmse_p_m_mean,
+        rmse_p_m_std,
+        eps_m_mean,
+        eps_m_std,
+        lap_time_s_mean: (!laps.is_empty()).then(|| metrics::mean_std(&laps).0),
+        ref_lap_time_s: traj.lap_time_s(),
+        step_us_median,
+        step_us_p99,
+        step_us_max,
+        steps: runs.iter().map(|m| m.steps).sum(),
+        solver_failures: runs.iter().map(|m| m.solver_failures).sum(),
+        fallback_steps: runs.iter().map(|m| m.fallback_steps).sum(),
+        steer_saturated_steps: runs.iter().map(|m| m.steer_saturated_steps).sum(),
+    }
+}

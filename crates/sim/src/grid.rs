@@ -1,0 +1,186 @@
+//! Experiment grids: the paper's Tables I-IV, run in parallel, reported beside the paper.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use kfc_trajectory::{Kind, Track};
+
+use crate::SimError;
+use crate::experiment::{Cell, ControllerKind, PlantKind, SimConfig, Summary, run_cell};
+use crate::runner::Start;
+
+/// The paper's track names for the built-in small tracks.
+pub fn paper_track_name(name: &str) -> String {
+    match name {
+        "loop" => "Loop".into(),
+        "figure8" => "Figure8".into(),
+        "uloop" => "ULoop".into(),
+        other => other.into(),
+    }
+}
+
+/// Options of the paper grid.
+#[derive(Clone, Debug)]
+pub struct PaperGrid {
+    /// Controllers to run.
+    pub controllers: Vec<ControllerKind>,
+    /// Plant (the paper's simulator was a dynamic car; default dynamic).
+    pub plant: PlantKind,
+    /// Runs per cell.
+    pub runs: u32,
+    /// Seed of the first run of every cell.
+    pub seed: u64,
+    /// Feasible a_max of Tables I, m/s² (the paper does not state it; default 2).
+    pub a_max_large_mps2: f64,
+    /// Start of every run.
+    pub start: Start,
+}
+
+impl Default for PaperGrid {
+    fn default() -> Self {
+        Self {
+            controllers: vec![ControllerKind::Kfc],
+            plant: PlantKind::Dynamic,
+            runs: 5,
+            seed: 1,
+            a_max_large_mps2: 2.0,
+            start: Start::Flying,
+        }
+    }
+}
+
+impl PaperGrid {
+    /// The cells of Tables I-IV:
+    ///
+    /// - I: feasible, V_max 8, 10, 12 m/s on IMS, Monza, Silverstone, Oschersleben;
+    /// - II: infeasible, average 5, 8, 10, 12 m/s on IMS and Monza, 5, 6, 7 m/s on Silverstone and
+    ///   Oschersleben;
+    /// - III: feasible, V_max 5 m/s, a_max 0.5 m/s² on the built-in small tracks (the paper's
+    ///   Table III ran on a small IMS, a figure 8 and a U loop; our `loop` stands in for the small
+    ///   IMS oval, and its rows are named `Loop`);
+    /// - IV: infeasible, 1, 1.5, 2, 3 m/s on the loop and the figure 8, 1, 1.5, 2, 2.5 m/s on the U
+    ///   loop, as in the paper.
+    pub fn cells(&self) -> Vec<Cell> {
+        let mut cells = Vec::new();
+        let large = ["IMS", "Monza", "Silverstone", "Oschersleben"];
+        let mut add = |table: &str, track: &str, kind: Kind, speed: f64, a_max: f64| {
+            for &controller in &self.controllers {
+                cells.push(Cell {
+                    table: Some(table.to_string()),
+                    track: track.to_string(),
+                    kind,
+                    speed_mps: speed,
+                    a_max_mps2: a_max,
+                    u_min_mps: 0.5,
+                    controller,
+                    plant: self.plant,
+                    runs: self.runs,
+                    seed: self.seed,
+                    start: self.start,
+                });
+            }
+        };
+        for track in large {
+            for v in [8.0, 10.0, 12.0] {
+                add("I", track, Kind::Feasible, v, self.a_max_large_mps2);
+            }
+        }
+        for track in large {
+            let speeds: &[f64] =
+                if matches!(track, "IMS" | "Monza") { &[5.0, 8.0, 10.0, 12.0] } else { &[5.0, 6.0, 7.0] };
+            for &v in speeds {
+                add("II", track, Kind::Infeasible, v, self.a_max_large_mps2);
+            }
+        }
+        for track in ["loop", "figure8", "uloop"] {
+            add("III", track, Kind::Feasible, 5.0, 0.5);
+        }
+        for track in ["loop", "figure8", "uloop"] {
+            let speeds: &[f64] = if track == "uloop" { &[1.0, 1.5, 2.0, 2.5] } else { &[1.0, 1.5, 2.0, 3.0] };
+            for &v in speeds {
+                add("IV", track, Kind::Infeasible, v, 0.5);
+            }
+        }
+        cells
+    }
+}
+
+/// Run `cells` on `jobs` threads (results in the order of `cells`), loading each track once
+/// from `tracks_dir`. `progress(done, total)` is called after each cell.
+///
+/// # Errors
+/// The first [`SimError`] of any cell (a missing track, bad settings).
+pub fn run_grid(
+    cells: &[Cell],
+    tracks_dir: Option<&Path>,
+    config: &SimConfig,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<Summary>, SimError> {
+    let mut tracks: HashMap<String, Track> = HashMap::new();
+    for c in cells {
+        if !tracks.contains_key(&c.track) {
+            let mut t = Track::resolve(&c.track, tracks_dir)?;
+            t.name = paper_track_name(&t.name);
+            tracks.insert(c.track.clone(), t);
+        }
+    }
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<Summary, SimError>>>> = Mutex::new((0..cells.len()).map(|_| None).collect());
+    let jobs = jobs.clamp(1, cells.len().max(1));
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(cell) = cells.get(i) else { break };
+                    let r = match tracks.get(&cell.track) {
+                        Some(track) => run_cell(cell, track, config).map(|(s, _)| s),
+                        None => Err(SimError::Grid(format!("track {} was not loaded", cell.track))),
+                    };
+                    if let Ok(mut all) = results.lock() {
+                        all[i] = Some(r);
+                    }
+                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, cells.len());
+                }
+            });
+        }
+    });
+    let all = results.into_inner().unwrap_or_else(|p| p.into_inner());
+    all.into_iter().map(|r| r.unwrap_or_else(|| Err(SimError::Grid("a grid worker stopped".into())))).collect()
+}
+
+/// The header of the paper-comparable CSV: the columns of `paper_tables.csv`, then ours.
+pub const CSV_HEADER: &str = "table,track,speed,controller,rmse_t_mean,rmse_t_std,rmse_p_mean,rmse_p_std,eps_mean,eps_std,\
+source,kind,plant,runs,completed_runs,left_track_runs,lap_time_s_mean";
+
+/// One summary as a CSV row under [`CSV_HEADER`] (controller in the paper's capitals).
+pub fn csv_row(s: &Summary) -> String {
+    let controller = s
+        .controller
+        .parse::<ControllerKind>()
+        .map(|c| c.paper_name().to_string())
+        .unwrap_or(s.controller.to_uppercase());
+    format!(
+        "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},ours,{},{},{},{},{},{}",
+        s.table.as_deref().unwrap_or(""),
+        s.track,
+        s.speed_mps,
+        controller,
+        s.rmse_t_m_mean,
+        s.rmse_t_m_std,
+        s.rmse_p_m_mean,
+        s.rmse_p_m_std,
+        s.eps_m_mean,
+        s.eps_m_std,
+        s.kind,
+        s.plant,
+        s.runs,
+        s.completed_runs,
+        s.left_track_runs,
+        s.lap_time_s_mean.map(|v| format!("{v:.3}")).unwrap_or_default()
+    )
+}

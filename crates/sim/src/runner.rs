@@ -1,0 +1,338 @@
+//! The closed-loop runner: a controller drives a simulated car along a reference for a lap.
+
+use std::time::Instant;
+
+use kfc_core::{Command, Controller, Measurement, Plant, State, TickSettings, TransportError, tick};
+use kfc_trajectory::{PeriodicSpline, Track, Trajectory};
+use serde::{Deserialize, Serialize};
+
+use crate::SimPlant;
+use crate::metrics::{self, RunMetrics};
+use crate::noise::{Delay, Noise, NoiseSettings};
+
+/// How a run starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Start {
+    /// On the reference's first sample, at its speed and heading.
+    #[default]
+    Flying,
+    /// At the reference's first position and heading, standing still.
+    Rest,
+}
+
+impl std::str::FromStr for Start {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "flying" => Ok(Self::Flying),
+            "rest" => Ok(Self::Rest),
+            other => Err(format!("unknown start `{other}` (rest or flying)")),
+        }
+    }
+}
+
+/// Settings of a closed-loop run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunSettings {
+    /// Control rate, Hz (default 100).
+    pub rate_hz: f64,
+    /// Plant integration substeps per control period (default 10: 1 ms at 100 Hz).
+    pub substeps: u32,
+    /// Flying start or from rest (default flying).
+    pub start: Start,
+    /// Measurement noise (default none).
+    pub noise: NoiseSettings,
+    /// Actuator delay, whole control periods (default 0).
+    pub delay_steps: u32,
+    /// Laps to drive (default 1).
+    pub laps: u32,
+    /// The run stops, not completed, after this many reference lap times plus 5 s (default 2).
+    pub timeout_laps: f64,
+    /// The run stops, aborted, when the car is further than this from the reference path, m
+    /// (default 5).
+    pub abort_distance_m: f64,
+    /// Seed of the measurement noise (default 0).
+    pub seed: u64,
+    /// Keep the per-step trace (default false: metrics only).
+    pub record_trace: bool,
+    /// Staleness check of the shared tick.
+    pub tick: TickSettings,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        Self {
+            rate_hz: 100.0,
+            substeps: 10,
+            start: Start::Flying,
+            noise: NoiseSettings::NONE,
+            delay_steps: 0,
+            laps: 1,
+            timeout_laps: 2.0,
+            abort_distance_m: 5.0,
+            seed: 0,
+            record_trace: false,
+            tick: TickSettings::default(),
+        }
+    }
+}
+
+/// A run setting out of range.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The named setting must be finite and > 0.
+    #[error("run setting `{0}` must be finite and > 0")]
+    NotPositive(&'static str),
+}
+
+impl RunSettings {
+    /// Check every field; the error names the first bad one.
+    ///
+    /// # Errors
+    /// [`RunError`] naming the field.
+    pub fn validate(&self) -> Result<(), RunError> {
+        for (name, v) in [
+            ("rate_hz", self.rate_hz),
+            ("substeps", f64::from(self.substeps)),
+            ("laps", f64::from(self.laps)),
+            ("timeout_laps", self.timeout_laps),
+            ("abort_distance_m", self.abort_distance_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(RunError::NotPositive(name));
+            }
+        }
+        for (name, v) in [
+            ("noise.position_m", self.noise.position_m),
+            ("noise.heading_rad", self.noise.heading_rad),
+            ("noise.speed_mps", self.noise.speed_mps),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(RunError::NotPositive(name));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Per-step record of a run, for plots and logs (column vectors of equal length).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Trace {
+    /// Time, s.
+    pub t_s: Vec<f64>,
+    /// True rear-axle x, m.
+    pub x_m: Vec<f64>,
+    /// True rear-axle y, m.
+    pub y_m: Vec<f64>,
+    /// True heading, rad.
+    pub theta_rad: Vec<f64>,
+    /// True speed, m/s.
+    pub v_mps: Vec<f64>,
+    /// Reference x at the same time, m.
+    pub ref_x_m: Vec<f64>,
+    /// Reference y at the same time, m.
+    pub ref_y_m: Vec<f64>,
+    /// Reference speed, m/s.
+    pub ref_v_mps: Vec<f64>,
+    /// Commanded speed, m/s.
+    pub cmd_speed_mps: Vec<f64>,
+    /// Commanded steering angle, rad.
+    pub cmd_steer_rad: Vec<f64>,
+    /// Actual steering angle, rad.
+    pub steer_rad: Vec<f64>,
+    /// Distance to the reference at the same time, m.
+    pub err_t_m: Vec<f64>,
+    /// Distance to the reference path, m.
+    pub err_p_m: Vec<f64>,
+    /// Distance to the centre line, m.
+    pub err_c_m: Vec<f64>,
+    /// Compute time of the step, ns.
+    pub step_ns: Vec<u64>,
+}
+
+/// Metrics of a run, and its trace when asked for.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RunResult {
+    /// The paper's metrics.
+    pub metrics: RunMetrics,
+    /// Per-step record (`None` unless `record_trace`).
+    pub trace: Option<Trace>,
+    /// Compute time of every control step, ns (always kept: the timing statistics pool them).
+    pub step_ns: Vec<u64>,
+}
+
+/// The simulated car as the shared tick sees it: one noisy measurement in, one command out.
+struct SimLink {
+    measurement: Measurement,
+    command: Option<Command>,
+}
+
+impl Plant for SimLink {
+    fn read_state(&mut self) -> Result<Measurement, TransportError> {
+        Ok(self.measurement)
+    }
+    fn write_command(&mut self, command: &Command) -> Result<(), TransportError> {
+        self.command = Some(*command);
+        Ok(())
+    }
+}
+
+/// Follows the car along a path by projection, counting progress across laps.
+struct Progress<'a> {
+    path: &'a PeriodicSpline,
+    segment: usize,
+    q: f64,
+    travelled: f64,
+}
+
+impl<'a> Progress<'a> {
+    fn new(path: &'a PeriodicSpline, p: [f64; 2]) -> Self {
+        let (q, _) = path.project(p, None, 0);
+        Self { path, segment: path.segment_of(q), q, travelled: 0.0 }
+    }
+
+    /// Project `p` near the last position; returns the distance to the path.
+    fn update(&mut self, p: [f64; 2]) -> f64 {
+        let (mut q, mut d) = self.path.project(p, Some(self.segment), 3);
+        if d > 1.0 {
+            // Far from the path (a skid): widen the search before trusting it.
+            (q, d) = self.path.project(p, Some(self.segment), 40);
+        }
+        let period = self.path.period();
+        let mut dq = q - self.q;
+        if dq > 0.5 * period {
+            dq -= period;
+        } else if dq < -0.5 * period {
+            dq += period;
+        }
+        self.travelled += dq;
+        self.q = q;
+        self.segment = self.path.segment_of(q);
+        d
+    }
+}
+
+/// Run `controller` on `plant` along `reference` over `track` (whose centre line gives ε and
+/// whose widths tell when the car left the track).
+///
+/// Each control period: the plant's true rear-axle state plus noise is the measurement; the
+/// shared [`kfc_core::tick`] steps the controller; the command, after the actuator delay, drives
+/// the plant for `substeps` integration steps. The run ends when the car has covered `laps`
+/// laps of the reference path (completed), after the timeout, or when it is further than the
+/// abort distance from the path.
+///
+/// # Errors
+/// [`RunError`] for invalid settings.
+pub fn run(
+    controller: &mut dyn Controller,
+    plant: &mut dyn SimPlant,
+    reference: &Trajectory,
+    track: &Track,
+    settings: &RunSettings,
+) -> Result<RunResult, RunError> {
+    settings.validate()?;
+    let centre = track.spline();
+    let dt = 1.0 / settings.rate_hz;
+    let sub_dt = dt / f64::from(settings.substeps);
+    let first = reference.sample(0.0);
+    let v0 = match settings.start {
+        Start::Flying => first.speed_mps(),
+        Start::Rest => 0.0,
+    };
+    let start = State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 };
+    plant.reset(&start);
+    controller.reset(0.0, &start);
+    let mut noise = Noise::new(settings.noise, settings.seed);
+    let mut delay = Delay::new(settings.delay_steps as usize, Command::brake(0.0));
+    let mut sampler = reference.sampler();
+    let mut cursor = reference.cursor();
+    let mut on_path = Progress::new(reference.path(), [start.x_m, start.y_m]);
+    let mut on_centre = Progress::new(&centre, [start.x_m, start.y_m]);
+    let goal = f64::from(settings.laps) * reference.path().period();
+    let timeout_s = settings.timeout_laps * reference.lap_time_s() * f64::from(settings.laps) + 5.0;
+    let max_steps = (timeout_s * settings.rate_hz).ceil() as usize;
+
+    let mut m = RunMetrics::default();
+    let mut trace = settings.record_trace.then(Trace::default);
+    let (mut sq_t, mut sq_p) = (Vec::with_capacity(max_steps), Vec::with_capacity(max_steps));
+    let mut step_ns = Vec::with_capacity(max_steps);
+    let mut last_steer = 0.0;
+    let mut prev_travelled = 0.0;
+    for k in 0..max_steps {
+        let t = k as f64 * dt;
+        let truth = plant.state();
+        let mut link = SimLink {
+            measurement: Measurement { state: noise.apply(&truth), stamp_s: t, seq: k as u64 },
+            command: None,
+        };
+        let started = Instant::now();
+        let outcome = tick(controller, &mut link, &mut sampler, t, t, last_steer, &settings.tick);
+        let elapsed = started.elapsed().as_nanos() as u64;
+        let command = link.command.unwrap_or(outcome.output.command);
+        last_steer = command.steer_rad;
+
+        let r = reference.sample_with(&mut cursor, t);
+        let p = [truth.x_m, truth.y_m];
+        let e_t = (r.x_m - p[0]).hypot(r.y_m - p[1]);
+        let e_p = on_path.update(p);
+        let e_c = on_centre.update(p);
+        let seg = centre.segment_of(on_centre.q);
+        let half_width = track.w_left_m[seg].min(track.w_right_m[seg]);
+        sq_t.push(e_t);
+        sq_p.push(e_p);
+        step_ns.push(elapsed);
+        m.eps_m = m.eps_m.max(e_c);
+        m.left_track |= e_c > half_width;
+        let st = &outcome.output.status;
+        m.steer_saturated_steps += usize::from(st.steer_saturated);
+        m.speed_saturated_steps += usize::from(st.speed_saturated);
+        m.solver_failures += usize::from(st.solver_failed);
+        m.fallback_steps += usize::from(st.fallback_active);
+        m.brake_steps += usize::from(outcome.brake.is_some());
+        if let Some(tr) = trace.as_mut() {
+            tr.t_s.push(t);
+            tr.x_m.push(truth.x_m);
+            tr.y_m.push(truth.y_m);
+            tr.theta_rad.push(truth.theta_rad);
+            tr.v_mps.push(truth.v_mps);
+            tr.ref_x_m.push(r.x_m);
+            tr.ref_y_m.push(r.y_m);
+            tr.ref_v_mps.push(r.speed_mps());
+            tr.cmd_speed_mps.push(command.speed_mps);
+            tr.cmd_steer_rad.push(command.steer_rad);
+            tr.steer_rad.push(plant.steer_rad());
+            tr.err_t_m.push(e_t);
+            tr.err_p_m.push(e_p);
+            tr.err_c_m.push(e_c);
+            tr.step_ns.push(elapsed);
+        }
+        if on_path.travelled >= goal {
+            // Interpolate the finish between this step and the previous one.
+            let frac = if on_path.travelled > prev_travelled {
+                ((goal - prev_travelled) / (on_path.travelled - prev_travelled)).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            m.lap_time_s = Some(t - dt + frac * dt);
+            m.completed = true;
+            break;
+        }
+        if e_p > settings.abort_distance_m || !truth.is_finite() {
+            m.aborted = true;
+            break;
+        }
+        prev_travelled = on_path.travelled;
+        let applied = delay.push(command);
+        for _ in 0..settings.substeps {
+            plant.advance(&applied, sub_dt);
+        }
+    }
+    m.steps = sq_t.len();
+    m.rmse_t_m = metrics::rms(&sq_t);
+    m.rmse_p_m = metrics::rms(&sq_p);
+    (m.step_us_median, m.step_us_p99, m.step_us_max) = metrics::step_stats_us(&step_ns);
+    Ok(RunResult { metrics: m, trace, step_ns })
+}

@@ -1,0 +1,50 @@
+//! The same seed gives identical runs; different seeds differ when there is noise.
+
+mod common;
+
+use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
+use kfc_sim::runner::Start;
+use kfc_trajectory::Kind;
+
+fn cell(seed: u64, start: Start) -> Cell {
+    Cell {
+        table: None,
+        track: "uloop".into(),
+        kind: Kind::Feasible,
+        speed_mps: 3.0,
+        a_max_mps2: 0.5,
+        u_min_mps: 0.5,
+        controller: ControllerKind::Kfc,
+        plant: PlantKind::Dynamic,
+        runs: 2,
+        seed,
+        start,
+    }
+}
+
+fn without_timing(mut m: kfc_sim::RunMetrics) -> kfc_sim::RunMetrics {
+    (m.step_us_median, m.step_us_p99, m.step_us_max) = (0.0, 0.0, 0.0);
+    m
+}
+
+#[test]
+fn same_seed_gives_identical_metrics_on_the_noisy_dynamic_plant() {
+    let track = common::track("uloop");
+    let config = SimConfig::default();
+    let (a, runs_a) = run_cell(&cell(7, Start::Flying), &track, &config).unwrap();
+    let (b, runs_b) = run_cell(&cell(7, Start::Flying), &track, &config).unwrap();
+    let strip = |v: Vec<kfc_sim::RunMetrics>| v.into_iter().map(without_timing).collect::<Vec<_>>();
+    assert_eq!(strip(runs_a.clone()), strip(runs_b));
+    assert_eq!(a.rmse_t_m_mean, b.rmse_t_m_mean);
+    assert!(a.rmse_t_m_std > 0.0, "two noisy runs should differ");
+    let (_, runs_c) = run_cell(&cell(8, Start::Flying), &track, &config).unwrap();
+    assert_ne!(strip(runs_a), strip(runs_c));
+}
+
+#[test]
+fn a_run_from_rest_completes_the_lap() {
+    let track = common::track("loop");
+    let (s, _) = run_cell(&Cell { track: "loop".into(), ..cell(1, Start::Rest) }, &track, &SimConfig::default()).unwrap();
+    assert_eq!(s.completed_runs, s.runs, "{s:?}");
+    assert!(s.lap_time_s_mean.unwrap() > s.ref_lap_time_s * 0.9);
+}
