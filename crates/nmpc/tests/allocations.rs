@@ -1,0 +1,74 @@
+//! Allocations per warm step, counted with a counting global allocator.
+//!
+//! Our code allocates nothing after `Nmpc::new`. clarabel 0.11.1 allocates once per
+//! `solve()`: `DefaultInfo::reset` calls `Timers::reset_timer("solve")`, whose
+//! `InnerTimer::reset` clears (and so drops) the nested sub-timer maps; the next `timeit!` inside
+//! the IP iteration re-creates one hash table (src/timers/timers.rs). So the count is exactly one
+//! per QP solved: one per real-time iteration step, one per SQP iteration otherwise.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use kfc_bicycle::{Input, Params, model};
+use kfc_core::Controller;
+use kfc_nmpc::{Nmpc, QpForm, Settings};
+
+struct Counting;
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: forwards to the system allocator, only counting calls.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn warm_steps_allocate_at_most_once_per_qp_solve_inside_clarabel() {
+    let traj = common::feasible("IMS");
+    let params = Params::default();
+    for form in [QpForm::Condensed, QpForm::Sparse] {
+        for iterations in [1u16, 10] {
+            let settings = Settings { form, sqp_iterations: iterations, ..Settings::default() };
+            let mut nmpc = Nmpc::new(params, settings).unwrap();
+            let mut r = traj.sampler();
+            let mut x = common::on_reference(&traj, 0.0);
+            nmpc.reset(0.0, &x);
+            let (warm, counted) = (50usize, 500usize);
+            let mut allocs = 0;
+            let mut solves = 0u64;
+            for k in 0..warm + counted {
+                let before = ALLOCS.load(Ordering::Relaxed);
+                let out = nmpc.step(k as f64 * common::PERIOD_S, &x, &mut r).unwrap();
+                if k >= warm {
+                    allocs += ALLOCS.load(Ordering::Relaxed) - before;
+                    solves += u64::from(nmpc.info().sqp_iterations);
+                }
+                x.v_mps = out.command.speed_mps;
+                x = model::rk4_step(&params, &x, &Input { a_mps2: 0.0, delta_rad: out.command.steer_rad }, 0.01);
+            }
+            println!(
+                "{form:?}, {iterations} SQP iterations: {allocs} allocations in {counted} warm steps ({:.2} per step, {solves} QP solves)",
+                allocs as f64 / counted as f64
+            );
+            assert!(allocs <= solves, "{form:?}, {iterations} SQP iterations: {allocs} allocations, {solves} solves");
+        }
+    }
+}
