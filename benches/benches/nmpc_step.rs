@@ -1,0 +1,119 @@
+//! Cost of one NMPC step for N = 10, 20, 40, real-time iteration (1 SQP iteration) and converged
+//! SQP (until `max |Δu| ≤ 1e-6`), condensed and sparse QP, on the states of a closed-loop lap of
+//! IMS (feasible, V_max 8, kinematic plant at 100 Hz). Each configuration replays the same
+//! recorded states in order, so the warm start (shifted plan) is the real one; the per-step
+//! median, p99 and max are printed against the 10 ms budget of a 100 Hz loop.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use kfc_bicycle::{Input, Params, State, model};
+use kfc_core::Controller;
+use kfc_nmpc::{Nmpc, QpForm, Settings};
+use kfc_trajectory::{FeasibleSettings, FrictionLimit, Track, Trajectory};
+
+const PERIOD_S: f64 = 0.01;
+
+/// States of one closed-loop lap with the default NMPC (flying start).
+fn record(traj: &Trajectory) -> Vec<State> {
+    let params = Params::default();
+    let mut nmpc = Nmpc::new(params, Settings::default()).expect("nmpc");
+    let mut r = traj.sampler();
+    let s = traj.sample(0.0);
+    let mut x = State { x_m: s.x_m, y_m: s.y_m, theta_rad: s.heading_rad(), v_mps: s.speed_mps() };
+    nmpc.reset(0.0, &x);
+    let steps = (traj.lap_time_s() / PERIOD_S) as usize;
+    let mut out = Vec::with_capacity(steps);
+    for k in 0..steps {
+        out.push(x);
+        let c = nmpc.step(k as f64 * PERIOD_S, &x, &mut r).expect("step").command;
+        x.v_mps = c.speed_mps;
+        x = model::rk4_step(&params, &x, &Input { a_mps2: 0.0, delta_rad: c.steer_rad }, PERIOD_S);
+    }
+    out
+}
+
+fn configs() -> Vec<(String, Settings)> {
+    let mut v = Vec::new();
+    for n in [10usize, 20, 40] {
+        for (label, iters) in [("rti", 1u16), ("converged", 20)] {
+            let forms: &[QpForm] = if n == 10 { &[QpForm::Condensed, QpForm::Sparse] } else { &[QpForm::Condensed] };
+            for &form in forms {
+                let name = format!("N{n}/{label}/{}", if form == QpForm::Condensed { "condensed" } else { "sparse" });
+                v.push((name, Settings { horizon: n, sqp_iterations: iters, form, ..Settings::default() }));
+            }
+        }
+    }
+    v
+}
+
+fn nmpc_step(c: &mut Criterion) {
+    let track = Track::resolve("IMS", Some(&kfc_benches::tracks_dir())).expect("IMS track (set KFC_TRACKS_DIR)");
+    let fs = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, ..FeasibleSettings::default() };
+    let traj = Trajectory::feasible(&track, &fs, &FrictionLimit::default()).expect("trajectory");
+    let states = record(&traj);
+    let params = Params::default();
+
+    // Side by side: every configuration over the whole recorded lap, each step timed.
+    println!("nmpc_step on {} recorded IMS states (one lap, 100 Hz):", states.len());
+    for (name, settings) in configs() {
+        let mut nmpc = Nmpc::new(params, settings).expect("nmpc");
+        let mut r = traj.sampler();
+        let mut times = Vec::with_capacity(states.len());
+        let (mut failures, mut iters) = (0u64, 0u64);
+        for pass in 0..2 {
+            nmpc.reset(0.0, &states[0]);
+            for (k, x) in states.iter().enumerate() {
+                let start = Instant::now();
+                let out = nmpc.step(k as f64 * PERIOD_S, x, &mut r).expect("step");
+                let dt = start.elapsed();
+                black_box(out);
+                if pass == 1 {
+                    times.push(dt.as_nanos() as f64);
+                    failures += u64::from(out.status.solver_failed);
+                    iters += u64::from(out.status.iterations);
+                }
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        let q = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
+        let (med, p99, max) = (q(0.5), q(0.99), q(1.0));
+        let over = times.iter().filter(|&&t| t > kfc_benches::BUDGET_NS).count();
+        println!(
+            "  {name:<22} median {:>8.1} us  p99 {:>8.1} us  max {:>8.1} us  = {:.3} % / {:.3} % of 10 ms; {over} steps over budget; SQP iterations/step {:.2}; failures {failures}",
+            med / 1e3,
+            p99 / 1e3,
+            max / 1e3,
+            100.0 * med / kfc_benches::BUDGET_NS,
+            100.0 * p99 / kfc_benches::BUDGET_NS,
+            iters as f64 / states.len() as f64,
+        );
+        kfc_benches::report_budget(&format!("nmpc_step/{name} median"), med);
+    }
+
+    // Criterion's own estimate of the mean, replaying the states cyclically.
+    let mut g = c.benchmark_group("nmpc_step");
+    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
+    for (name, settings) in configs() {
+        let mut nmpc = Nmpc::new(params, settings).expect("nmpc");
+        let mut r = traj.sampler();
+        let mut k = 0usize;
+        nmpc.reset(0.0, &states[0]);
+        g.bench_function(&name, |b| {
+            b.iter(|| {
+                if k == states.len() {
+                    k = 0;
+                    nmpc.reset(0.0, &states[0]);
+                }
+                let out = nmpc.step(k as f64 * PERIOD_S, &states[k], &mut r);
+                k += 1;
+                black_box(out)
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, nmpc_step);
+criterion_main!(benches);
