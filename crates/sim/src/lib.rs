@@ -7,6 +7,7 @@ mod error;
 pub mod experiment;
 pub mod grid;
 pub mod kinematic;
+pub mod log;
 pub mod metrics;
 pub mod noise;
 pub mod plant;

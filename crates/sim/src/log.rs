@@ -1,0 +1,909 @@
+//! MCAP logs of the control loop, and the paper's metrics computed back from a log.
+//!
+//! The loop hands one [`TickRecord`] per tick to a [`Recorder`]; the recorder's logger thread
+//! turns it into JSON messages on several channels of an MCAP file. The tick never waits: the
+//! queue is bounded, a full queue drops the record and counts it ([`Recorder::dropped`]).
+//!
+//! # Channels
+//!
+//! | topic | schema | when |
+//! | --- | --- | --- |
+//! | `/track` | `kfc.Track` | once, at the start: centre line and widths (the reference path is the periodic spline through these points) |
+//! | `/reference/path` | `foxglove.PosesInFrame` | once, at the start: the reference path for Foxglove's 3D panel |
+//! | `/car/pose` | `foxglove.PoseInFrame` | every tick with a state |
+//! | `/reference/pose` | `foxglove.PoseInFrame` | every tick |
+//! | `/car/state` | `kfc.State` | every tick with a state |
+//! | `/reference/sample` | `kfc.ReferenceSample` | every tick |
+//! | `/command` | `kfc.Command` | every tick |
+//! | `/controller/status` | `kfc.ControllerStatus` | every tick |
+//! | `/loop/timing` | `kfc.TickTiming` | every tick |
+//!
+//! Every per-tick message carries the tick number `tick`, so a reader joins them. Log times are
+//! `CLOCK_MONOTONIC` nanoseconds of the loop's deadlines (they increase strictly); the metadata
+//! record `kfc.run` holds the wall-clock start and the run's settings, and `kfc.log`, written at
+//! the end, the counts of written and dropped records.
+//!
+//! # Crash safety
+//!
+//! The logger thread flushes the open chunk every `flush_every_s` (default 1 s): after a SIGKILL
+//! the file is readable up to its last flush (without the summary); [`summarize`] reads such a
+//! file and says it was truncated. Dropping the recorder, or [`Recorder::finish`], writes a
+//! complete file.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use kfc_core::{BrakeReason, FlatSample, Output, Status};
+use kfc_trajectory::{PeriodicSpline, Track};
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::{self, RunMetrics};
+
+/// Error writing or reading a log.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LogError {
+    /// The file could not be created, read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The MCAP library refused a record, or the file is not MCAP.
+    #[error("{path}: MCAP: {source}")]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: mcap::McapError,
+    },
+    /// A message could not be encoded or decoded.
+    #[error("{path}: JSON on {topic}: {source}")]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The channel.
+        topic: String,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The log has no `/track` message, so the metrics cannot be computed.
+    #[error("{0}: no /track message (not a kfc-car log?)")]
+    NoTrack(PathBuf),
+    /// The logger thread panicked.
+    #[error("the logger thread of {0} stopped abnormally")]
+    Thread(PathBuf),
+}
+
+/// The measured state of one tick, as it came from the car.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StateRecord {
+    /// Sequence number of the state message.
+    pub seq: u64,
+    /// The sender's stamp, ns.
+    pub stamp_ns: u64,
+    /// Rear-axle x, m.
+    pub x_m: f64,
+    /// Rear-axle y, m.
+    pub y_m: f64,
+    /// Heading, rad.
+    pub theta_rad: f64,
+    /// Forward speed, m/s.
+    pub v_mps: f64,
+    /// Yaw rate, rad/s, when the car measures it.
+    pub yaw_rate_radps: Option<f64>,
+    /// Steering angle, rad, when the car measures it.
+    pub steer_rad: Option<f64>,
+}
+
+/// Timing of one tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimingRecord {
+    /// The tick's deadline (its start), `CLOCK_MONOTONIC` ns.
+    pub deadline_ns: u64,
+    /// How late the loop woke after the deadline, ns.
+    pub wake_late_ns: u64,
+    /// Compute time of the tick (read, step, write), ns.
+    pub step_ns: u64,
+    /// Deadline misses since the start (ticks that ended after the next deadline).
+    pub deadline_misses: u64,
+}
+
+/// Everything the loop logs about one tick. `Copy` and without heap data, so handing it to the
+/// recorder never allocates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TickRecord {
+    /// Tick number since the start of the run.
+    pub tick: u64,
+    /// Reference time of the tick, s.
+    pub t_ref_s: f64,
+    /// The state the tick acted on (`None`: none was available).
+    pub state: Option<StateRecord>,
+    /// The reference at `t_ref_s`.
+    pub reference: FlatSample,
+    /// The command sent and the step's status.
+    pub output: Output,
+    /// Why the tick braked, if it did.
+    pub brake: Option<BrakeReason>,
+    /// Timing.
+    pub timing: TimingRecord,
+}
+
+/// What a log is about: written once at the start.
+#[derive(Clone, Debug)]
+pub struct LogHeader<'a> {
+    /// The track (its centre line is the reference path).
+    pub track: &'a Track,
+    /// Laps the run is meant to drive (0: open-ended).
+    pub laps: u32,
+    /// Free-form settings of the run (controller, trajectory kind, speed, ...), stored in the
+    /// `kfc.run` metadata record.
+    pub metadata: BTreeMap<String, String>,
+    /// Log time of the start, `CLOCK_MONOTONIC` ns.
+    pub start_ns: u64,
+}
+
+/// Settings of a [`Recorder`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecorderSettings {
+    /// Records the queue holds before new ones are dropped (default 4096: 41 s at 100 Hz).
+    pub queue: usize,
+    /// Flush the open chunk this often, s (default 1).
+    pub flush_every_s: f64,
+}
+
+impl Default for RecorderSettings {
+    fn default() -> Self {
+        Self { queue: 4096, flush_every_s: 1.0 }
+    }
+}
+
+/// Counts of a finished log.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct LogStats {
+    /// Ticks written.
+    pub ticks_written: u64,
+    /// Ticks dropped because the queue was full.
+    pub ticks_dropped: u64,
+}
+
+const TOPICS: [(&str, &str); 9] = [
+    ("/track", "kfc.Track"),
+    ("/reference/path", "foxglove.PosesInFrame"),
+    ("/car/pose", "foxglove.PoseInFrame"),
+    ("/reference/pose", "foxglove.PoseInFrame"),
+    ("/car/state", "kfc.State"),
+    ("/reference/sample", "kfc.ReferenceSample"),
+    ("/command", "kfc.Command"),
+    ("/controller/status", "kfc.ControllerStatus"),
+    ("/loop/timing", "kfc.TickTiming"),
+];
+
+fn schema_of(name: &str) -> &'static str {
+    match name {
+        "foxglove.PoseInFrame" => concat!(
+            r#"{"title":"foxglove.PoseInFrame","description":"A timestamped pose for an object or reference frame in 3D space","type":"object","properties":{"timestamp":"#,
+            r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#,
+            r#","frame_id":{"type":"string"},"pose":"#,
+            r#"{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}"#,
+            "}}"
+        ),
+        "foxglove.PosesInFrame" => concat!(
+            r#"{"title":"foxglove.PosesInFrame","description":"An array of timestamped poses for an object or reference frame in 3D space","type":"object","properties":{"timestamp":"#,
+            r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#,
+            r#","frame_id":{"type":"string"},"poses":{"type":"array","items":"#,
+            r#"{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}"#,
+            "}}}"
+        ),
+        "kfc.Track" => {
+            r#"{"title":"kfc.Track","type":"object","properties":{"name":{"type":"string"},"laps":{"type":"integer"},"x_m":{"type":"array","items":{"type":"number"}},"y_m":{"type":"array","items":{"type":"number"}},"w_right_m":{"type":"array","items":{"type":"number"}},"w_left_m":{"type":"array","items":{"type":"number"}}},"required":["name","x_m","y_m","w_right_m","w_left_m"]}"#
+        }
+        "kfc.State" => {
+            r#"{"title":"kfc.State","description":"Rear-axle state measured by the car","type":"object","properties":{"tick":{"type":"integer"},"seq":{"type":"integer"},"stamp_ns":{"type":"integer"},"x_m":{"type":"number"},"y_m":{"type":"number"},"theta_rad":{"type":"number"},"v_mps":{"type":"number"},"yaw_rate_radps":{"type":["number","null"]},"steer_rad":{"type":["number","null"]}}}"#
+        }
+        "kfc.ReferenceSample" => {
+            r#"{"title":"kfc.ReferenceSample","description":"Flat-space reference at the tick's reference time","type":"object","properties":{"tick":{"type":"integer"},"t_ref_s":{"type":"number"},"x_m":{"type":"number"},"y_m":{"type":"number"},"vx_mps":{"type":"number"},"vy_mps":{"type":"number"},"ax_mps2":{"type":"number"},"ay_mps2":{"type":"number"}}}"#
+        }
+        "kfc.Command" => {
+            r#"{"title":"kfc.Command","type":"object","properties":{"tick":{"type":"integer"},"speed_mps":{"type":"number"},"steer_rad":{"type":"number"},"accel_mps2":{"type":"number"},"mode":{"type":"string","enum":["drive","brake","idle"]}}}"#
+        }
+        "kfc.ControllerStatus" => {
+            r#"{"title":"kfc.ControllerStatus","type":"object","properties":{"tick":{"type":"integer"},"speed_saturated":{"type":"boolean"},"steer_saturated":{"type":"boolean"},"threshold_active":{"type":"boolean"},"solver_failed":{"type":"boolean"},"fallback_active":{"type":"boolean"},"iterations":{"type":"integer"},"brake":{"type":["string","null"]}}}"#
+        }
+        "kfc.TickTiming" => {
+            r#"{"title":"kfc.TickTiming","type":"object","properties":{"tick":{"type":"integer"},"deadline_ns":{"type":"integer"},"wake_late_ns":{"type":"integer"},"step_ns":{"type":"integer"},"deadline_misses":{"type":"integer"}}}"#
+        }
+        _ => "{}",
+    }
+}
+
+/// JSON views of the records, as written.
+mod json {
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Serialize, Deserialize)]
+    pub struct Time {
+        pub sec: u64,
+        pub nsec: u32,
+    }
+
+    impl Time {
+        pub fn from_ns(ns: u64) -> Self {
+            Self { sec: ns / 1_000_000_000, nsec: (ns % 1_000_000_000) as u32 }
+        }
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct Vec3 {
+        pub x: f64,
+        pub y: f64,
+        pub z: f64,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct Quat {
+        pub x: f64,
+        pub y: f64,
+        pub z: f64,
+        pub w: f64,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct Pose {
+        pub position: Vec3,
+        pub orientation: Quat,
+    }
+
+    impl Pose {
+        /// A planar pose: position `(x, y, 0)`, yaw `theta` about z.
+        pub fn planar(x: f64, y: f64, theta: f64) -> Self {
+            let (s, c) = (0.5 * theta).sin_cos();
+            Self { position: Vec3 { x, y, z: 0.0 }, orientation: Quat { x: 0.0, y: 0.0, z: s, w: c } }
+        }
+    }
+
+    #[derive(Serialize)]
+    pub struct PoseInFrame<'a> {
+        pub timestamp: Time,
+        pub frame_id: &'a str,
+        pub pose: Pose,
+    }
+
+    #[derive(Serialize)]
+    pub struct PosesInFrame<'a> {
+        pub timestamp: Time,
+        pub frame_id: &'a str,
+        pub poses: Vec<Pose>,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct Track {
+        pub name: String,
+        pub laps: u32,
+        pub x_m: Vec<f64>,
+        pub y_m: Vec<f64>,
+        pub w_right_m: Vec<f64>,
+        pub w_left_m: Vec<f64>,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct State {
+        pub tick: u64,
+        #[serde(flatten)]
+        pub state: super::StateRecord,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct ReferenceSample {
+        pub tick: u64,
+        pub t_ref_s: f64,
+        pub x_m: f64,
+        pub y_m: f64,
+        pub vx_mps: f64,
+        pub vy_mps: f64,
+        pub ax_mps2: f64,
+        pub ay_mps2: f64,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct Command {
+        pub tick: u64,
+        pub speed_mps: f64,
+        pub steer_rad: f64,
+        pub accel_mps2: f64,
+        pub mode: kfc_core::DriveMode,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct ControllerStatus {
+        pub tick: u64,
+        #[serde(flatten)]
+        pub status: kfc_core::Status,
+        pub brake: Option<String>,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct TickTiming {
+        pub tick: u64,
+        #[serde(flatten)]
+        pub timing: super::TimingRecord,
+    }
+}
+
+/// The open MCAP file and its channel ids (owned by the logger thread after the header).
+struct Sink {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: [u16; TOPICS.len()],
+    sequence: u32,
+}
+
+impl Sink {
+    fn mcap_err(&self, source: mcap::McapError) -> LogError {
+        LogError::Mcap { path: self.path.clone(), source }
+    }
+
+    fn write<T: Serialize>(&mut self, topic: usize, log_time: u64, value: &T) -> Result<(), LogError> {
+        let data = serde_json::to_vec(value).map_err(|source| LogError::Json {
+            path: self.path.clone(),
+            topic: TOPICS[topic].0.to_string(),
+            source,
+        })?;
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: self.channels[topic],
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        self.writer.write_to_known_channel(&header, &data).map_err(|e| self.mcap_err(e))
+    }
+
+    fn write_tick(&mut self, r: &TickRecord) -> Result<(), LogError> {
+        let t = r.timing.deadline_ns;
+        let tick = r.tick;
+        if let Some(s) = r.state {
+            let pose = json::PoseInFrame {
+                timestamp: json::Time::from_ns(t),
+                frame_id: "map",
+                pose: json::Pose::planar(s.x_m, s.y_m, s.theta_rad),
+            };
+            self.write(2, t, &pose)?;
+        }
+        let f = &r.reference;
+        let pose = json::PoseInFrame {
+            timestamp: json::Time::from_ns(t),
+            frame_id: "map",
+            pose: json::Pose::planar(f.x_m, f.y_m, f.heading_rad()),
+        };
+        self.write(3, t, &pose)?;
+        if let Some(state) = r.state {
+            self.write(4, t, &json::State { tick, state })?;
+        }
+        let sample = json::ReferenceSample {
+            tick,
+            t_ref_s: r.t_ref_s,
+            x_m: f.x_m,
+            y_m: f.y_m,
+            vx_mps: f.vx_mps,
+            vy_mps: f.vy_mps,
+            ax_mps2: f.ax_mps2,
+            ay_mps2: f.ay_mps2,
+        };
+        self.write(5, t, &sample)?;
+        let c = &r.output.command;
+        let command = json::Command {
+            tick,
+            speed_mps: c.speed_mps,
+            steer_rad: c.steer_rad,
+            accel_mps2: c.accel_mps2,
+            mode: c.mode,
+        };
+        self.write(6, t, &command)?;
+        let status = json::ControllerStatus { tick, status: r.output.status, brake: r.brake.map(|b| b.to_string()) };
+        self.write(7, t, &status)?;
+        self.write(8, t, &json::TickTiming { tick, timing: r.timing })
+    }
+}
+
+/// Writes [`TickRecord`]s to an MCAP file from a logger thread.
+///
+/// # Allocation
+/// [`Recorder::record`] never allocates and never blocks.
+pub struct Recorder {
+    path: PathBuf,
+    tx: Option<SyncSender<TickRecord>>,
+    dropped: Arc<AtomicU64>,
+    thread: Option<JoinHandle<Result<u64, LogError>>>,
+}
+
+impl Recorder {
+    /// Create the file at `path`, write the header records (schemas, channels, `/track`,
+    /// `/reference/path`, `kfc.run` metadata) and start the logger thread.
+    ///
+    /// # Errors
+    /// [`LogError`] when the file cannot be created or written.
+    pub fn create(path: &Path, header: &LogHeader<'_>, settings: &RecorderSettings) -> Result<Self, LogError> {
+        let io = |source| LogError::Io { path: path.to_path_buf(), source };
+        let mcap_err = |source| LogError::Mcap { path: path.to_path_buf(), source };
+        let file = File::create(path).map_err(io)?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("")
+            .library(concat!("kfc-sim ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(mcap_err)?;
+        let mut channels = [0u16; TOPICS.len()];
+        let mut schemas: BTreeMap<&str, u16> = BTreeMap::new();
+        for (i, (topic, schema)) in TOPICS.iter().enumerate() {
+            let id = match schemas.get(schema) {
+                Some(&id) => id,
+                None => {
+                    let id = writer.add_schema(schema, "jsonschema", schema_of(schema).as_bytes()).map_err(mcap_err)?;
+                    schemas.insert(schema, id);
+                    id
+                }
+            };
+            channels[i] = writer.add_channel(id, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
+        }
+        let mut metadata = header.metadata.clone();
+        metadata.insert("clock".into(), "CLOCK_MONOTONIC".into());
+        metadata.insert("start_ns".into(), header.start_ns.to_string());
+        if let Ok(wall) = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH) {
+            metadata.insert("wall_start_unix_ns".into(), wall.as_nanos().to_string());
+        }
+        writer.write_metadata(&mcap::records::Metadata { name: "kfc.run".into(), metadata }).map_err(mcap_err)?;
+        let mut sink = Sink { path: path.to_path_buf(), writer, channels, sequence: 0 };
+        let t = header.start_ns;
+        let track = header.track;
+        let track_msg = json::Track {
+            name: track.name.clone(),
+            laps: header.laps,
+            x_m: track.points.iter().map(|p| p[0]).collect(),
+            y_m: track.points.iter().map(|p| p[1]).collect(),
+            w_right_m: track.w_right_m.clone(),
+            w_left_m: track.w_left_m.clone(),
+        };
+        sink.write(0, t, &track_msg)?;
+        let n = track.points.len();
+        let poses = (0..n)
+            .map(|i| {
+                let (p, q) = (track.points[i], track.points[(i + 1) % n]);
+                json::Pose::planar(p[0], p[1], (q[1] - p[1]).atan2(q[0] - p[0]))
+            })
+            .collect();
+        sink.write(1, t, &json::PosesInFrame { timestamp: json::Time::from_ns(t), frame_id: "map", poses })?;
+        sink.writer.flush().map_err(mcap_err)?;
+
+        let (tx, rx) = sync_channel(settings.queue.max(1));
+        let dropped = Arc::new(AtomicU64::new(0));
+        let flush_every = Duration::from_secs_f64(settings.flush_every_s.clamp(0.01, 3600.0));
+        let thread_dropped = Arc::clone(&dropped);
+        let thread = std::thread::Builder::new()
+            .name("kfc-logger".into())
+            .spawn(move || logger(sink, &rx, flush_every, &thread_dropped))
+            .map_err(io)?;
+        Ok(Self { path: path.to_path_buf(), tx: Some(tx), dropped, thread: Some(thread) })
+    }
+
+    /// Queue one tick for the log. Returns false (and counts it) when the queue is full.
+    ///
+    /// # Panics
+    /// Never.
+    pub fn record(&self, record: &TickRecord) -> bool {
+        let Some(tx) = &self.tx else { return false };
+        match tx.try_send(*record) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                false
+            }
+        }
+    }
+
+    /// Records dropped so far because the queue was full (or the logger failed).
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Drain the queue, write the `kfc.log` metadata and the summary, close the file.
+    ///
+    /// # Errors
+    /// The first [`LogError`] of the logger thread.
+    pub fn finish(mut self) -> Result<LogStats, LogError> {
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<LogStats, LogError> {
+        drop(self.tx.take());
+        let Some(thread) = self.thread.take() else { return Ok(LogStats::default()) };
+        let written = thread.join().map_err(|_| LogError::Thread(self.path.clone()))??;
+        Ok(LogStats { ticks_written: written, ticks_dropped: self.dropped() })
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        // Errors have no one to go to here; `finish` reports them.
+        let _ = self.close();
+    }
+}
+
+fn logger(
+    mut sink: Sink,
+    rx: &Receiver<TickRecord>,
+    flush_every: Duration,
+    dropped: &AtomicU64,
+) -> Result<u64, LogError> {
+    let mut written = 0u64;
+    let mut last_flush = Instant::now();
+    let mut first_error = None;
+    let mut last_t = 0;
+    loop {
+        match rx.recv_timeout(flush_every) {
+            Ok(r) => {
+                last_t = r.timing.deadline_ns;
+                if first_error.is_none() {
+                    match sink.write_tick(&r) {
+                        Ok(()) => written += 1,
+                        Err(e) => first_error = Some(e),
+                    }
+                } else {
+                    dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+        if first_error.is_none() && last_flush.elapsed() >= flush_every {
+            if let Err(e) = sink.writer.flush() {
+                first_error = Some(sink.mcap_err(e));
+            }
+            last_flush = Instant::now();
+        }
+    }
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    let mut metadata = BTreeMap::new();
+    metadata.insert("ticks_written".into(), written.to_string());
+    metadata.insert("ticks_dropped".into(), dropped.load(Ordering::Relaxed).to_string());
+    metadata.insert("end_ns".into(), last_t.to_string());
+    sink.writer
+        .write_metadata(&mcap::records::Metadata { name: "kfc.log".into(), metadata })
+        .map_err(|e| sink.mcap_err(e))?;
+    sink.writer.finish().map_err(|e| sink.mcap_err(e))?;
+    Ok(written)
+}
+
+/// Follows a car along a closed path by projection, counting the distance travelled along it
+/// across laps (backwards counts negative).
+#[derive(Clone, Debug)]
+pub struct PathProgress<'a> {
+    path: &'a PeriodicSpline,
+    segment: usize,
+    /// Path parameter of the last projection.
+    pub q: f64,
+    /// Distance travelled along the path since the start, m.
+    pub travelled_m: f64,
+}
+
+impl<'a> PathProgress<'a> {
+    /// Start at the projection of `p` (searching the whole path).
+    pub fn new(path: &'a PeriodicSpline, p: [f64; 2]) -> Self {
+        let (q, _) = path.project(p, None, 0);
+        Self { path, segment: path.segment_of(q), q, travelled_m: 0.0 }
+    }
+
+    /// Project `p` near the last position (wider when far from the path); returns the distance
+    /// from `p` to the path, m.
+    pub fn update(&mut self, p: [f64; 2]) -> f64 {
+        let (mut q, mut d) = self.path.project(p, Some(self.segment), 3);
+        if d > 1.0 {
+            (q, d) = self.path.project(p, Some(self.segment), 40);
+        }
+        let period = self.path.period();
+        let mut dq = q - self.q;
+        if dq > 0.5 * period {
+            dq -= period;
+        } else if dq < -0.5 * period {
+            dq += period;
+        }
+        self.travelled_m += dq;
+        self.q = q;
+        self.segment = self.path.segment_of(q);
+        d
+    }
+
+    /// The segment of the last projection.
+    pub fn segment(&self) -> usize {
+        self.segment
+    }
+}
+
+/// The paper's metrics and the loop's health, computed from a log.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct LogSummary {
+    /// The log file.
+    pub file: String,
+    /// Track name.
+    pub track: String,
+    /// Controller name (from the `kfc.run` metadata).
+    pub controller: Option<String>,
+    /// The `kfc.run` metadata.
+    pub run: BTreeMap<String, String>,
+    /// The file ended without its summary (the writer was killed); read up to the last flush.
+    pub truncated: bool,
+    /// Messages per topic.
+    pub messages: BTreeMap<String, u64>,
+    /// Ticks logged.
+    pub ticks: u64,
+    /// Ticks with a state.
+    pub state_ticks: u64,
+    /// Deadline misses reported by the last tick.
+    pub deadline_misses: u64,
+    /// Largest wake-up delay after a deadline, µs.
+    pub wake_late_us_max: f64,
+    /// Records dropped by the recorder (from the `kfc.log` metadata; `None` if truncated).
+    pub ticks_dropped: Option<u64>,
+    /// Gaps in the state sequence numbers (states lost between ticks).
+    pub state_seq_gaps: u64,
+    /// Log times increased strictly on every per-tick channel.
+    pub times_increasing: bool,
+    /// The paper's metrics over the ticks with a state, up to the end of the lap(s).
+    pub metrics: RunMetrics,
+}
+
+#[derive(Default, Clone, Copy)]
+struct Joined {
+    state: Option<StateRecord>,
+    reference: Option<[f64; 2]>,
+    deadline_ns: Option<u64>,
+    step_ns: Option<u64>,
+    brake: bool,
+    status: Status,
+}
+
+/// Read the log at `path` and compute the paper's metrics from it, like the in-process runner
+/// does from a simulated run: `rmse_t` from the logged state and reference sample of each tick,
+/// `rmse_p` and ε by projection on the track's spline, the lap time where the distance
+/// travelled along the path reaches the laps asked for (interpolated between ticks).
+///
+/// A truncated file (the loop was killed) is read up to its last flush.
+///
+/// # Errors
+/// [`LogError`] when the file cannot be read, is not MCAP, or has no `/track`.
+pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
+    let buf = std::fs::read(path).map_err(|source| LogError::Io { path: path.to_path_buf(), source })?;
+    let stream = mcap::MessageStream::new_with_options(&buf, mcap::read::Options::IgnoreEndMagic.into())
+        .map_err(|source| LogError::Mcap { path: path.to_path_buf(), source })?;
+    let json_err = |topic: &str, source| LogError::Json { path: path.to_path_buf(), topic: topic.to_string(), source };
+    let mut out = LogSummary { file: path.display().to_string(), times_increasing: true, ..LogSummary::default() };
+    let mut track: Option<json::Track> = None;
+    let mut ticks: BTreeMap<u64, Joined> = BTreeMap::new();
+    let mut last_time: BTreeMap<String, u64> = BTreeMap::new();
+    let mut truncated = false;
+    for message in stream {
+        let Ok(m) = message else {
+            truncated = true;
+            break;
+        };
+        let topic = m.channel.topic.as_str();
+        *out.messages.entry(topic.to_string()).or_insert(0) += 1;
+        if topic != "/track" && topic != "/reference/path" {
+            if let Some(&prev) = last_time.get(topic) {
+                out.times_increasing &= m.log_time > prev;
+            }
+            last_time.insert(topic.to_string(), m.log_time);
+        }
+        let data: &[u8] = &m.data;
+        match topic {
+            "/track" => track = Some(serde_json::from_slice(data).map_err(|e| json_err(topic, e))?),
+            "/car/state" => {
+                let s: json::State = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
+                ticks.entry(s.tick).or_default().state = Some(s.state);
+            }
+            "/reference/sample" => {
+                let s: json::ReferenceSample = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
+                ticks.entry(s.tick).or_default().reference = Some([s.x_m, s.y_m]);
+            }
+            "/controller/status" => {
+                let s: json::ControllerStatus = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
+                let j = ticks.entry(s.tick).or_default();
+                j.brake = s.brake.is_some();
+                j.status = s.status;
+            }
+            "/loop/timing" => {
+                let s: json::TickTiming = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
+                let j = ticks.entry(s.tick).or_default();
+                j.deadline_ns = Some(s.timing.deadline_ns);
+                j.step_ns = Some(s.timing.step_ns);
+                out.deadline_misses = out.deadline_misses.max(s.timing.deadline_misses);
+                out.wake_late_us_max = out.wake_late_us_max.max(s.timing.wake_late_ns as f64 / 1000.0);
+            }
+            _ => {}
+        }
+    }
+    // The metadata records sit in the data section; read them with a linear scan.
+    if let Ok(reader) = mcap::read::LinearReader::new_with_options(&buf, mcap::read::Options::IgnoreEndMagic.into()) {
+        for record in reader {
+            match record {
+                Ok(mcap::records::Record::Metadata(md)) if md.name == "kfc.run" => out.run = md.metadata,
+                Ok(mcap::records::Record::Metadata(md)) if md.name == "kfc.log" => {
+                    out.ticks_dropped = md.metadata.get("ticks_dropped").and_then(|v| v.parse().ok());
+                }
+                Ok(_) => {}
+                Err(_) => {
+                    truncated = true;
+                    break;
+                }
+            }
+        }
+    }
+    out.truncated = truncated || out.ticks_dropped.is_none();
+    out.controller = out.run.get("controller").cloned();
+    let track = track.ok_or_else(|| LogError::NoTrack(path.to_path_buf()))?;
+    out.track = track.name.clone();
+    let laps = track.laps;
+    let track = Track {
+        name: track.name,
+        points: track.x_m.iter().zip(&track.y_m).map(|(&x, &y)| [x, y]).collect(),
+        w_right_m: track.w_right_m,
+        w_left_m: track.w_left_m,
+    };
+    out.ticks = ticks.len() as u64;
+    out.metrics = metrics_of(&track, laps, &ticks);
+    out.state_ticks = ticks.values().filter(|j| j.state.is_some()).count() as u64;
+    let mut prev_seq: Option<u64> = None;
+    for s in ticks.values().filter_map(|j| j.state) {
+        if let Some(p) = prev_seq {
+            out.state_seq_gaps += s.seq.saturating_sub(p).saturating_sub(1);
+        }
+        prev_seq = Some(s.seq);
+    }
+    Ok(out)
+}
+
+/// Metrics over the joined ticks; `laps` of 0 means open-ended (no lap time).
+fn metrics_of(track: &Track, laps: u32, ticks: &BTreeMap<u64, Joined>) -> RunMetrics {
+    let mut m = RunMetrics::default();
+    let path = track.spline();
+    let Some(first) = ticks.values().find_map(|j| j.state) else { return m };
+    let start = [first.x_m, first.y_m];
+    // The reference path and the centre line are the same spline for kfc-car logs.
+    let mut on_path = PathProgress::new(&path, start);
+    let mut on_centre = PathProgress::new(&path, start);
+    let goal = if laps == 0 { f64::INFINITY } else { f64::from(laps) * path.period() };
+    let (mut sq_t, mut sq_p, mut step_ns) = (Vec::new(), Vec::new(), Vec::new());
+    let mut t0 = None;
+    let (mut prev_t, mut prev_travelled) = (0.0, 0.0);
+    for j in ticks.values() {
+        let (Some(s), Some(r), Some(deadline)) = (j.state, j.reference, j.deadline_ns) else { continue };
+        let t = (deadline - *t0.get_or_insert(deadline)) as f64 * 1e-9;
+        let p = [s.x_m, s.y_m];
+        sq_t.push((r[0] - p[0]).hypot(r[1] - p[1]));
+        sq_p.push(on_path.update(p));
+        let e_c = on_centre.update(p);
+        let seg = on_centre.segment().min(track.points.len().saturating_sub(1));
+        let half_width = track
+            .w_left_m
+            .get(seg)
+            .copied()
+            .unwrap_or(f64::INFINITY)
+            .min(track.w_right_m.get(seg).copied().unwrap_or(f64::INFINITY));
+        m.eps_m = m.eps_m.max(e_c);
+        m.left_track |= e_c > half_width;
+        step_ns.extend(j.step_ns);
+        m.steer_saturated_steps += usize::from(j.status.steer_saturated);
+        m.speed_saturated_steps += usize::from(j.status.speed_saturated);
+        m.solver_failures += usize::from(j.status.solver_failed);
+        m.fallback_steps += usize::from(j.status.fallback_active);
+        m.brake_steps += usize::from(j.brake);
+        if on_path.travelled_m >= goal {
+            let span = on_path.travelled_m - prev_travelled;
+            let frac = if span > 0.0 { ((goal - prev_travelled) / span).clamp(0.0, 1.0) } else { 1.0 };
+            m.lap_time_s = Some(prev_t + frac * (t - prev_t));
+            m.completed = true;
+            break;
+        }
+        prev_t = t;
+        prev_travelled = on_path.travelled_m;
+    }
+    m.steps = sq_t.len();
+    m.rmse_t_m = metrics::rms(&sq_t);
+    m.rmse_p_m = metrics::rms(&sq_p);
+    (m.step_us_median, m.step_us_p99, m.step_us_max) = metrics::step_stats_us(&step_ns);
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kfc_core::Command;
+
+    fn record(tick: u64, x: f64) -> TickRecord {
+        TickRecord {
+            tick,
+            t_ref_s: tick as f64 * 0.01,
+            state: Some(StateRecord { seq: tick, x_m: x, ..StateRecord::default() }),
+            reference: FlatSample { x_m: x, vx_mps: 1.0, ..FlatSample::default() },
+            output: Output { command: Command { speed_mps: 1.0, ..Command::default() }, status: Status::default() },
+            brake: None,
+            timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
+        }
+    }
+
+    #[test]
+    fn a_finished_log_reads_back_with_its_counts_and_metrics() {
+        let dir = std::env::temp_dir().join(format!("kfc-log-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.mcap");
+        let track = kfc_trajectory::builtin::by_name("loop").unwrap();
+        let header = LogHeader { track: &track, laps: 1, metadata: BTreeMap::new(), start_ns: 1_000_000_000 };
+        let rec = Recorder::create(&path, &header, &RecorderSettings::default()).unwrap();
+        for k in 0..100 {
+            assert!(rec.record(&record(k, 0.01 * k as f64)));
+        }
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats, LogStats { ticks_written: 100, ticks_dropped: 0 });
+        let s = summarize(&path).unwrap();
+        assert!(!s.truncated);
+        assert!(s.times_increasing);
+        assert_eq!(s.ticks, 100);
+        assert_eq!(s.messages["/car/pose"], 100);
+        assert_eq!(s.messages["/track"], 1);
+        assert_eq!(s.ticks_dropped, Some(0));
+        assert_eq!(s.metrics.steps, 100);
+        assert!(s.metrics.rmse_t_m < 1e-12, "state on the reference: {}", s.metrics.rmse_t_m);
+        assert!(s.metrics.rmse_p_m < 1e-3, "on the centre line: {}", s.metrics.rmse_p_m);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_full_queue_drops_and_counts() {
+        let dir = std::env::temp_dir().join(format!("kfc-log-test-q-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("q.mcap");
+        let track = kfc_trajectory::builtin::by_name("loop").unwrap();
+        let header = LogHeader { track: &track, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
+        let rec = Recorder::create(&path, &header, &RecorderSettings { queue: 1, flush_every_s: 1.0 }).unwrap();
+        let accepted = (0..10_000).filter(|&k| rec.record(&record(k, 0.0))).count() as u64;
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats.ticks_written, accepted);
+        assert_eq!(stats.ticks_written + stats.ticks_dropped, 10_000);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_truncated_log_reads_up_to_its_last_flush() {
+        let dir = std::env::temp_dir().join(format!("kfc-log-test-t-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.mcap");
+        let track = kfc_trajectory::builtin::by_name("loop").unwrap();
+        let header = LogHeader { track: &track, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
+        let rec = Recorder::create(&path, &header, &RecorderSettings::default()).unwrap();
+        for k in 0..50 {
+            rec.record(&record(k, 0.0));
+        }
+        rec.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        let s = summarize(&path).unwrap();
+        assert!(s.truncated);
+        assert_eq!(s.messages["/track"], 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
