@@ -189,10 +189,8 @@ impl Controller for Nmpc {
         match self.plan_t_s {
             Some(tp) if t_s >= tp && t_s - tp < horizon_s => sqp::shift_plan(&mut self.ws, t_s - tp, dt),
             _ => {
-                for j in 0..n {
-                    for c in 0..2 {
-                        self.ws.ubar[j][c] = self.ws.uref[j][c].clamp(-u_max[c], u_max[c]);
-                    }
+                for (ub, ur) in self.ws.ubar.iter_mut().zip(&self.ws.uref) {
+                    *ub = [ur[0].clamp(-u_max[0], u_max[0]), ur[1].clamp(-u_max[1], u_max[1])];
                 }
             }
         }
@@ -206,7 +204,7 @@ impl Controller for Nmpc {
         };
         let first = FirstRate { u_applied, delta0 };
         let out =
-            sqp::run(&self.params, state, &mut self.ws, &mut self.qp, first, dt, st.sqp_iterations, st.sqp_step_tol);
+            sqp::run(&self.params, state, &mut self.ws, &mut self.qp, first, dt, (st.sqp_iterations, st.sqp_step_tol));
         let failed = !out.status.is_ok();
         if failed {
             self.failures += 1;

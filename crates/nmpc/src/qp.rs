@@ -72,7 +72,7 @@ struct QpData {
 
 /// A CSC matrix from triplets `(col, row, value)`, keeping every entry (zeros included).
 fn csc_from_triplets(m: usize, n: usize, mut t: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
-    t.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+    t.sort_by_key(|e| (e.0, e.1));
     let mut colptr = vec![0usize; n + 1];
     for &(c, _, _) in &t {
         colptr[c + 1] += 1;

@@ -59,7 +59,7 @@ pub(crate) struct SqpOutcome {
 }
 
 /// Run the SQP from the linearization point in `ws.ubar`; on success `ws.ubar` holds the new
-/// plan. On a QP failure it stops and leaves `ws.ubar` at the last accepted iterate (the shifted
+/// plan; it stops after `max_iter` iterations or once the step is at most `step_tol`. On a QP failure it stops and leaves `ws.ubar` at the last accepted iterate (the shifted
 /// plan when the first QP fails).
 pub(crate) fn run(
     params: &Params,
@@ -68,8 +68,7 @@ pub(crate) fn run(
     qp: &mut Qp,
     first: FirstRate,
     dt_s: f64,
-    max_iter: u16,
-    step_tol: f64,
+    (max_iter, step_tol): (u16, f64),
 ) -> SqpOutcome {
     let mut out = SqpOutcome::default();
     for _ in 0..max_iter {
