@@ -89,6 +89,8 @@ pub struct TrajSummary {
     pub v_mean_mps: f64,
     /// Number of samples written.
     pub samples: usize,
+    /// Waypoints where the curvature limit was below u_min and u_min was used.
+    pub floored_waypoints: usize,
 }
 
 /// Build the trajectory the arguments describe.
@@ -159,7 +161,14 @@ pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
         v_max_mps: vmax,
         v_mean_mps: traj.length_m() / traj.lap_time_s(),
         samples: n,
+        floored_waypoints: traj.profile().floored_waypoints().len(),
     };
+    if summary.floored_waypoints > 0 {
+        eprintln!(
+            "warning: at {} waypoint(s) the curvature limit is below --umin {} m/s; u_min was used there",
+            summary.floored_waypoints, args.umin
+        );
+    }
     let to_stdout = args.output.as_deref().is_some_and(|p| p.as_os_str() == "-");
     match &args.output {
         Some(_) if to_stdout => print!("{csv}"),

@@ -12,6 +12,12 @@
 //! β̇  = μ / (v l) · ( Ff δ − (Fr + Ff) β + (lr Fr − lf Ff) r / v ) − r
 //! ```
 //!
+//! With `friction_limit` (the default, SPEC section 7's "friction limit") the same equations are
+//! evaluated in axle-force form, each axle's lateral force `μ m z C_S α` (normal load per mass
+//! `zf = (g lr − a h)/l`, `zr = (g lf + a h)/l`, slip angles `αf = δ − β − lf r / v`,
+//! `αr = −β + lr r / v`) clipped to `±μ m z`: linear tyres up to the friction circle, then
+//! sliding, so the car's lateral acceleration cannot exceed `μ g` and it skids when pushed.
+//!
 //! These are singular at `v = 0`. At low speed the kinematic bicycle at the CG is used instead, as
 //! in the kinematic branch of the CommonRoad / f1tenth_gym single-track model:
 //!
@@ -143,6 +149,10 @@ pub struct DynamicParams {
     pub speed_gain_down_per_s: f64,
     /// Steering-loop gain `k_δ`, 1/s (default 100).
     pub steer_gain_per_s: f64,
+    /// Saturate each axle's lateral force at `μ` times its normal load (default true: the
+    /// friction limit of SPEC section 7). `false` gives the purely linear tyres of SPEC 2b and the
+    /// f1tenth_gym, which corner at several g.
+    pub friction_limit: bool,
 }
 
 impl Default for DynamicParams {
@@ -170,6 +180,7 @@ impl Default for DynamicParams {
             speed_gain_up_per_s: 10.0 * accel_max_mps2 / speed_max_mps,
             speed_gain_down_per_s: 10.0 * accel_max_mps2 / -speed_min_mps,
             steer_gain_per_s: 100.0,
+            friction_limit: true,
         }
     }
 }
@@ -463,13 +474,20 @@ impl DynamicPlant {
         }
         if w > 0.0 {
             // w > 0 only for v > kinematic_below_mps > 0: no division by zero.
+            // Per unit mass: normal loads zf, zr, slip angles αf, αr, lateral forces
+            // yf = μ zf C_Sf αf, yr = μ zr C_Sr αr (each clipped to ±μ z with the friction limit),
+            // then ṙ = m (lf yf − lr yr) / I and β̇ = (yf + yr) / v − r: in the linear range this
+            // is exactly SPEC 2b's ṙ and β̇ (μ zf C_Sf = μ Ff / l).
             let g = GRAVITY_MPS2;
-            let ff = p.c_sf_per_rad * (g * p.lr_m - a * p.h_m);
-            let fr = p.c_sr_per_rad * (g * p.lf_m + a * p.h_m);
-            let r_dot = p.mu * p.mass_kg / (p.inertia_kgm2 * l)
-                * (p.lf_m * ff * delta + (p.lr_m * fr - p.lf_m * ff) * beta
-                    - (p.lf_m * p.lf_m * ff + p.lr_m * p.lr_m * fr) * r / v);
-            let beta_dot = p.mu / (v * l) * (ff * delta - (fr + ff) * beta + (p.lr_m * fr - p.lf_m * ff) * r / v) - r;
+            let zf = (g * p.lr_m - a * p.h_m) / l;
+            let zr = (g * p.lf_m + a * p.h_m) / l;
+            let alpha_f = delta - beta - p.lf_m * r / v;
+            let alpha_r = -beta + p.lr_m * r / v;
+            let sat = |x: f64| if p.friction_limit { x.clamp(-1.0, 1.0) } else { x };
+            let yf = p.mu * zf * sat(p.c_sf_per_rad * alpha_f);
+            let yr = p.mu * zr * sat(p.c_sr_per_rad * alpha_r);
+            let r_dot = p.mass_kg / p.inertia_kgm2 * (p.lf_m * yf - p.lr_m * yr);
+            let beta_dot = (yf + yr) / v - r;
             let fd = [v * (psi + beta).cos(), v * (psi + beta).sin(), v_delta, a, r, r_dot, beta_dot];
             for (fi, di) in f.iter_mut().zip(fd) {
                 *fi += w * di;

@@ -98,9 +98,9 @@ pub enum TrajectoryError {
     /// `u_min` is negative or not finite.
     #[error("trajectory setting `u_min_mps` must be finite and >= 0")]
     MinimumSpeed,
-    /// The curvature speed limit at some waypoint is below `u_min`.
+    /// The speed bound at some waypoint is not above 0 (with `u_min = 0` and a zero limit).
     #[error(
-        "the speed limit {limit_mps:.3} m/s at waypoint {waypoint} (curvature {kappa_radpm:.3} rad/m) is below u_min {u_min_mps} m/s"
+        "the speed limit {limit_mps:.3} m/s at waypoint {waypoint} (curvature {kappa_radpm:.3} rad/m) is not above 0 and u_min is {u_min_mps} m/s: raise u_min"
     )]
     LimitBelowMinimum {
         /// Waypoint index.

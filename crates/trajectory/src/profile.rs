@@ -19,6 +19,9 @@
 //! `w_{i+1} ← min(w_{i+1}, w_i + 2 a_max D_i)`, then one lap backward applying
 //! `w_i ← min(w_i, w_{i+1} + 2 a_max D_i)`.
 //!
+//! Where `u_max(κ)` falls below `u_min` (a bend tighter than the car can take at any speed), the
+//! bound is `u_min` and the waypoint is listed in [`Profile::floored_waypoints`].
+//!
 //! The bound `ū_i` uses the largest `|κ|` over the two segments next to waypoint `i` (sampled at
 //! 9 points each), so that the speed, which varies monotonically between waypoints, stays below
 //! `u_max(κ)` along the whole segment and not only at the waypoints.
@@ -59,6 +62,8 @@ pub struct Profile {
     pub(crate) d: Vec<f64>,
     /// Speed bound `ū_i` at each waypoint, m/s (`V` for the constant-speed law).
     pub(crate) bound: Vec<f64>,
+    /// Waypoints where `u_max(κ)` was below `u_min` and `u_min` was used instead.
+    pub(crate) floored: Vec<usize>,
 }
 
 impl Profile {
@@ -102,14 +107,21 @@ impl Profile {
             })
             .collect();
         let mut bound = Vec::with_capacity(n);
+        let mut floored = Vec::new();
         for i in 0..n {
             let kappa = seg_kappa[i].max(seg_kappa[(i + n - 1) % n]);
             let lim = limit.u_max(kappa);
-            if lim.is_nan() || lim <= 0.0 {
+            if lim.is_nan() || lim < 0.0 {
                 return Err(TrajectoryError::BadLimit { waypoint: i, limit_mps: lim });
             }
-            let b = lim.min(settings.v_max_mps);
-            if b < settings.u_min_mps || b <= 0.0 {
+            let mut b = lim.min(settings.v_max_mps);
+            if b < settings.u_min_mps {
+                // A bend the car cannot take at u_min (tighter than full lock, say): u_min wins,
+                // so the lap can still be driven, and the waypoint is reported.
+                b = settings.u_min_mps;
+                floored.push(i);
+            }
+            if b <= 0.0 {
                 return Err(TrajectoryError::LimitBelowMinimum {
                     waypoint: i,
                     limit_mps: b,
@@ -137,6 +149,7 @@ impl Profile {
         let a = (0..n).map(|i| (u[i + 1] * u[i + 1] - u[i] * u[i]) / (2.0 * d[i])).collect();
         let mut p = Self::from_speeds(d, u, a);
         p.bound = bound;
+        p.floored = floored;
         Ok(p)
     }
 
@@ -148,7 +161,7 @@ impl Profile {
             t.push(t[i] + 2.0 * d[i] / (u[i] + u[i + 1]));
         }
         let bound = u[..n].to_vec();
-        Self { u, a, t, d, bound }
+        Self { u, a, t, d, bound, floored: Vec::new() }
     }
 
     /// Lap time, s.
@@ -165,6 +178,12 @@ impl Profile {
     /// The speed bound `ū_i = min(V_max, u_max(κ))` each waypoint was held to, m/s.
     pub fn bounds_mps(&self) -> &[f64] {
         &self.bound
+    }
+
+    /// Waypoints where the curvature limit was below `u_min` and the bound was raised to `u_min`
+    /// (bends tighter than the car can take at `u_min`); empty for a fully feasible profile.
+    pub fn floored_waypoints(&self) -> &[usize] {
+        &self.floored
     }
 
     /// Tangential acceleration on each segment, m/s².

@@ -122,6 +122,21 @@ fn forward_backward_matches_an_independent_lp_on_small_tracks() {
 }
 
 #[test]
+fn limits_below_u_min_are_floored_and_reported() {
+    let track = builtin::by_name("loop").unwrap();
+    let settings = FeasibleSettings { v_max_mps: 5.0, a_max_mps2: 0.5, u_min_mps: 2.0 };
+    let traj = Trajectory::feasible(&track, &settings, &FrictionLimit { mu: 0.2 }).unwrap();
+    let p = traj.profile();
+    assert!(!p.floored_waypoints().is_empty());
+    for &i in p.floored_waypoints() {
+        assert_eq!(p.bounds_mps()[i], 2.0);
+        assert!((p.speeds_mps()[i] - 2.0).abs() < 1e-9);
+    }
+    let fine = Trajectory::feasible(&track, &settings, &FrictionLimit::default()).unwrap();
+    assert!(fine.profile().floored_waypoints().is_empty());
+}
+
+#[test]
 fn infeasible_laps_at_the_requested_speed() {
     let track = builtin::by_name("loop").unwrap();
     let t = Trajectory::infeasible(&track, 2.0).unwrap();
@@ -173,13 +188,10 @@ fn bad_settings_are_named() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("a_max_mps2"), "{e}");
-    let e = Trajectory::feasible(
-        &track,
-        &FeasibleSettings { u_min_mps: 4.0, ..Default::default() },
-        &FrictionLimit { mu: 0.2 },
-    )
-    .unwrap_err();
-    assert!(e.to_string().contains("below u_min"), "{e}");
+    let zero = HyperbolaLimit { u0_mps: -10.0, kappa0_radpm: 0.0, c: 1.0 };
+    let e = Trajectory::feasible(&track, &FeasibleSettings { u_min_mps: 0.0, ..Default::default() }, &zero)
+        .unwrap_err();
+    assert!(e.to_string().contains("raise u_min"), "{e}");
     assert!(Trajectory::infeasible(&track, f64::NAN).is_err());
     let _ = Track::resolve("loop", None).unwrap();
 }
