@@ -1,0 +1,233 @@
+//! `kfc.Controller` / `kfc.Kfc`: a controller stepped from Python, usable as the callback of
+//! someone else's simulator: state in, speed and steering angle out.
+
+use std::sync::{Mutex, PoisonError};
+
+use kfc_core::{Reference, Settings, State};
+use kfc_sim::{ControllerKind, SimConfig};
+use kfc_trajectory::Cursor;
+use pyo3::prelude::*;
+
+use crate::convert;
+use crate::error::Error;
+use crate::trajectory::Trajectory;
+
+/// The controller behind a `kfc.Controller`: the KFC by value (so its tuning can be read and
+/// changed), any other kind as the simulator's factory built it.
+enum Inner {
+    Kfc(kfc_core::Kfc),
+    Any(Box<dyn kfc_core::Controller + Send>),
+}
+
+/// A trajectory sampled with the controller's own cursor.
+struct Sampled<'a> {
+    traj: &'a kfc_trajectory::Trajectory,
+    cursor: &'a mut Cursor,
+}
+
+impl Reference for Sampled<'_> {
+    #[inline]
+    fn sample(&mut self, t_s: f64) -> kfc_core::FlatSample {
+        self.traj.sample_with(self.cursor, t_s)
+    }
+}
+
+/// How a control step went (none of these is an error).
+#[pyclass(module = "kfc", frozen)]
+pub struct Status {
+    inner: kfc_core::Status,
+}
+
+#[pymethods]
+impl Status {
+    /// The speed command (or its rate) was clipped to the vehicle limits.
+    #[getter]
+    fn speed_saturated(&self) -> bool {
+        self.inner.speed_saturated
+    }
+    /// The steering command was clipped to the steering limit.
+    #[getter]
+    fn steer_saturated(&self) -> bool {
+        self.inner.steer_saturated
+    }
+    /// KFC: the speed was below `V_T`, which replaced it in the inverse of `A`.
+    #[getter]
+    fn threshold_active(&self) -> bool {
+        self.inner.threshold_active
+    }
+    /// NMPC: the QP failed; the shifted previous plan was applied.
+    #[getter]
+    fn solver_failed(&self) -> bool {
+        self.inner.solver_failed
+    }
+    /// Composite controllers: the fallback produced this command.
+    #[getter]
+    fn fallback_active(&self) -> bool {
+        self.inner.fallback_active
+    }
+    /// NMPC: SQP iterations of this step.
+    #[getter]
+    fn iterations(&self) -> u16 {
+        self.inner.iterations
+    }
+    /// Every field as a dict (through the core's serde).
+    fn to_dict<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyAny>, Error> {
+        convert::to_py(py, &self.inner)
+    }
+    fn __repr__(&self) -> String {
+        format!("{:?}", self.inner)
+    }
+}
+
+/// A trajectory-tracking controller. Make one with `kfc.Kfc(...)` or `kfc.controller(name)`.
+///
+/// `step(t_s, x_m, y_m, theta_rad, v_mps, reference)` takes the measured rear-axle state and
+/// returns `(speed_mps, steer_rad, status)`; `reference` is a `kfc.Trajectory`, sampled at
+/// `t_s` with a cursor the controller keeps (cheap for increasing times).
+#[pyclass(module = "kfc", subclass)]
+pub struct Controller {
+    // pyo3 needs `Sync`; every method takes `&mut self`, so the mutex is never locked, only
+    // reached through `get_mut`.
+    inner: Mutex<Inner>,
+    cursor: Cursor,
+}
+
+impl Controller {
+    fn new(inner: Inner) -> Self {
+        Self { inner: Mutex::new(inner), cursor: Cursor::default() }
+    }
+
+    fn inner(&mut self) -> &mut Inner {
+        self.inner.get_mut().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    fn as_dyn(&mut self) -> &mut dyn kfc_core::Controller {
+        match self.inner() {
+            Inner::Kfc(c) => c,
+            Inner::Any(c) => c.as_mut(),
+        }
+    }
+
+    /// Move the controller out for a run on the Rust side, leaving it usable afterwards.
+    pub fn with_dyn<R>(&mut self, f: impl FnOnce(&mut dyn kfc_core::Controller) -> R) -> R {
+        f(self.as_dyn())
+    }
+}
+
+#[pymethods]
+impl Controller {
+    /// Short name (`"kfc"`, `"nmpc"`).
+    #[getter]
+    fn name(&mut self) -> &'static str {
+        self.as_dyn().name()
+    }
+
+    /// Prepare for a run that starts at reference time `t_s` (s) from the state `x_m`, `y_m`
+    /// (m), `theta_rad` (rad), `v_mps` (m/s): clears integrators and plans.
+    fn reset(&mut self, t_s: f64, x_m: f64, y_m: f64, theta_rad: f64, v_mps: f64) {
+        self.cursor = Cursor::default();
+        self.as_dyn().reset(t_s, &State { x_m, y_m, theta_rad, v_mps });
+    }
+
+    /// One control step at reference time `t_s` (s) from the measured rear-axle state
+    /// (`x_m`, `y_m` m, `theta_rad` rad, `v_mps` m/s) along `reference`. Returns
+    /// `(speed_mps, steer_rad, status)`: the speed (m/s) and steering angle (rad, positive
+    /// left) to command. Raises `kfc.StepError` when no safe command exists (non-finite input):
+    /// brake then.
+    fn step(
+        &mut self,
+        t_s: f64,
+        x_m: f64,
+        y_m: f64,
+        theta_rad: f64,
+        v_mps: f64,
+        reference: &Bound<'_, Trajectory>,
+    ) -> Result<(f64, f64, Status), Error> {
+        let state = State { x_m, y_m, theta_rad, v_mps };
+        let traj = &reference.get().inner;
+        let mut cursor = self.cursor;
+        let out = self.as_dyn().step(t_s, &state, &mut Sampled { traj, cursor: &mut cursor });
+        self.cursor = cursor;
+        let out = out?;
+        Ok((out.command.speed_mps, out.command.steer_rad, Status { inner: out.status }))
+    }
+
+    fn __repr__(&mut self) -> String {
+        format!("Controller({:?})", self.as_dyn().name())
+    }
+}
+
+/// The Kinematic Flat Controller. `params`: vehicle `Params` (a `kfc.Params` or a dict);
+/// `settings`: dict of the KFC `Settings` (`k1`..`k4`, `v_threshold_mps`, `dt_s`). Missing
+/// fields take the core's defaults; a bad field raises `kfc.SettingsError` naming it.
+#[pyclass(module = "kfc", extends = Controller)]
+pub struct Kfc;
+
+impl Kfc {
+    fn core(slf: PyRef<'_, Self>) -> Option<kfc_core::Kfc> {
+        let base = slf.as_super();
+        let inner = base.inner.lock().unwrap_or_else(PoisonError::into_inner);
+        match &*inner {
+            Inner::Kfc(k) => Some(k.clone()),
+            Inner::Any(_) => None,
+        }
+    }
+}
+
+#[pymethods]
+impl Kfc {
+    #[new]
+    #[pyo3(signature = (params = None, settings = None))]
+    fn new(
+        params: Option<&Bound<'_, PyAny>>,
+        settings: Option<&Bound<'_, PyAny>>,
+    ) -> Result<PyClassInitializer<Self>, Error> {
+        let params = crate::params::extract(params)?;
+        let settings: Settings = convert::from_py("settings", settings)?;
+        let kfc = kfc_core::Kfc::new(params, settings)?;
+        Ok(PyClassInitializer::from(Controller::new(Inner::Kfc(kfc))).add_subclass(Self))
+    }
+
+    /// The tuning in use, as a dict.
+    #[getter]
+    fn settings<'py>(slf: PyRef<'py, Self>) -> Result<Bound<'py, PyAny>, Error> {
+        let py = slf.py();
+        let kfc = Self::core(slf).ok_or_else(|| Error::Sim("not a KFC".into()))?;
+        convert::to_py(py, kfc.settings())
+    }
+
+    /// Retune live from a dict (missing fields take the defaults); rejected, and nothing
+    /// changed, when invalid.
+    #[setter]
+    fn set_settings(mut slf: PyRefMut<'_, Self>, settings: &Bound<'_, PyAny>) -> Result<(), Error> {
+        let settings: Settings = convert::from_py("settings", Some(settings))?;
+        match slf.as_super().inner() {
+            Inner::Kfc(k) => Ok(k.set_settings(settings)?),
+            Inner::Any(_) => Err(Error::Sim("not a KFC".into())),
+        }
+    }
+
+    /// The vehicle parameters in use.
+    #[getter]
+    fn params(slf: PyRef<'_, Self>) -> Result<crate::params::PyParams, Error> {
+        let kfc = Self::core(slf).ok_or_else(|| Error::Sim("not a KFC".into()))?;
+        Ok(crate::params::PyParams { inner: *kfc.params() })
+    }
+}
+
+/// A controller of any kind the simulator knows, by name (`"kfc"`, and `"nmpc"` once the
+/// simulator has it), built by the simulator's factory from `config` (a dict of its `SimConfig`:
+/// `vehicle`, `kfc`, `nmpc`, ... sections, as the CLI's `--config` TOML file).
+#[pyfunction]
+#[pyo3(signature = (kind = "kfc", config = None))]
+pub fn controller(kind: &str, config: Option<&Bound<'_, PyAny>>) -> Result<Controller, Error> {
+    let kind: ControllerKind = kind.parse().map_err(Error::Settings)?;
+    let config: SimConfig = convert::from_py("config", config)?;
+    Ok(Controller::new(Inner::Any(config.controller(kind)?)))
+}
+
+/// Names of the controllers the simulator knows.
+#[pyfunction]
+pub fn controller_names() -> Vec<&'static str> {
+    ControllerKind::ALL.iter().map(|c| c.as_str()).collect()
+}

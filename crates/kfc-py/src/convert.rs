@@ -1,0 +1,83 @@
+//! Settings cross as dicts through the core's serde: Python object → `json.dumps` →
+//! `serde_json` into the core type (its `#[serde(default, deny_unknown_fields)]` fills the
+//! defaults and rejects unknown fields), and back with `serde_json` → `json.loads`. No field list
+//! is restated here.
+
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::error::Error;
+
+/// `obj` (a dict, or anything `json.dumps` takes) as the core type `T`; `None` gives
+/// `T::default()`. A bad field is named in the `kfc.SettingsError` as `what.field: problem`.
+///
+/// # Errors
+/// [`Error::Settings`] naming the field, or the `TypeError` of `json.dumps`.
+pub fn from_py<T: DeserializeOwned + Default>(what: &str, obj: Option<&Bound<'_, PyAny>>) -> Result<T, Error> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(T::default());
+    };
+    let text: String = obj.py().import("json")?.call_method1("dumps", (obj,))?.extract()?;
+    parse(what, &text)
+}
+
+/// `text` (JSON) as the core type `T`, naming the path of a bad field.
+///
+/// # Errors
+/// [`Error::Settings`] naming the field.
+pub fn parse<T: DeserializeOwned>(what: &str, text: &str) -> Result<T, Error> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        let message = strip_position(&inner.to_string());
+        Error::Settings(if path == "." { format!("{what}: {message}") } else { format!("{what}.{path}: {message}") })
+    })
+}
+
+/// serde_json appends ` at line 1 column N`, which means nothing to the caller of a dict.
+fn strip_position(message: &str) -> String {
+    match message.rfind(" at line ") {
+        Some(i) => message[..i].to_string(),
+        None => message.to_string(),
+    }
+}
+
+/// A core value as Python objects (dicts, lists, floats, `None`) through its serde.
+///
+/// # Errors
+/// A Python exception from `json.loads` (none expected).
+pub fn to_py<'py, T: Serialize + ?Sized>(py: Python<'py>, value: &T) -> Result<Bound<'py, PyAny>, Error> {
+    let text = serde_json::to_string(value).map_err(|e| Error::Sim(e.to_string()))?;
+    Ok(py.import("json")?.call_method1("loads", (text,))?)
+}
+
+/// A core record of equal-length columns (e.g. a run's `Trace`) as a dict of numpy arrays, one
+/// per serialized field: integer columns as `uint64`, the others as `float64`.
+///
+/// # Errors
+/// [`Error::Sim`] if the record does not serialize to an object of numeric arrays.
+pub fn columns<'py, T: Serialize>(py: Python<'py>, value: &T) -> Result<Bound<'py, PyDict>, Error> {
+    let value = serde_json::to_value(value).map_err(|e| Error::Sim(e.to_string()))?;
+    let serde_json::Value::Object(map) = value else {
+        return Err(Error::Sim("record is not a struct of columns".into()));
+    };
+    let out = PyDict::new(py);
+    for (key, column) in map {
+        let serde_json::Value::Array(items) = column else {
+            return Err(Error::Sim(format!("column `{key}` is not an array")));
+        };
+        if !items.is_empty() && items.iter().all(serde_json::Value::is_u64) {
+            let v: Vec<u64> = items.iter().filter_map(serde_json::Value::as_u64).collect();
+            out.set_item(key, PyArray1::from_vec(py, v))?;
+        } else {
+            // serde_json writes a non-finite float as null: it comes back as NaN.
+            let v: Vec<f64> = items.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect();
+            out.set_item(key, PyArray1::from_vec(py, v))?;
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,265 @@
+//! Closed-loop runs, experiment grids and calibration: the simulator's functions with the same
+//! arguments and results as `kfc run`, `kfc grid` and `kfc calibrate`.
+
+use std::path::PathBuf;
+
+use kfc_sim::experiment::{self, Cell, ControllerKind, PlantKind, SimConfig};
+use kfc_sim::grid::{self, PaperGrid};
+use kfc_sim::runner::Start;
+use kfc_sim::{NoiseSettings, RunSettings};
+use kfc_trajectory::{FeasibleSettings, Kind};
+use pyo3::prelude::*;
+use pyo3::types::PyList;
+
+use crate::controller::Controller;
+use crate::convert;
+use crate::error::Error;
+use crate::track::{self, Track};
+use crate::trajectory::Trajectory;
+
+/// The configuration as the CLI builds it: the `SimConfig` dict, then the overrides.
+fn sim_config(config: Option<&Bound<'_, PyAny>>, no_noise: bool, delay_steps: Option<u32>) -> Result<SimConfig, Error> {
+    let mut config: SimConfig = convert::from_py("config", config)?;
+    if no_noise {
+        config.noise = Some(NoiseSettings::NONE);
+    }
+    if delay_steps.is_some() {
+        config.delay_steps = delay_steps;
+    }
+    Ok(config)
+}
+
+/// A `kfc.Track`, or a name or path resolved as the CLI does; with the name a cell records.
+fn track_arg(track: &Bound<'_, PyAny>, tracks_dir: Option<PathBuf>) -> Result<(kfc_trajectory::Track, String), Error> {
+    if let Ok(t) = track.cast::<Track>() {
+        let inner = t.get().inner.clone();
+        let name = inner.name.clone();
+        return Ok((inner, name));
+    }
+    let name: String = track.extract()?;
+    let dir = track::tracks_dir(tracks_dir);
+    Ok((kfc_trajectory::Track::resolve(&name, dir.as_deref())?, name))
+}
+
+fn parse<T: std::str::FromStr<Err = String>>(s: &str) -> Result<T, Error> {
+    s.parse().map_err(Error::Settings)
+}
+
+/// The arguments of one cell, as `kfc run` takes them.
+struct CellArgs<'a> {
+    kind: &'a str,
+    speed: f64,
+    controller: &'a str,
+    plant: &'a str,
+    runs: u32,
+    seed: u64,
+    start: &'a str,
+    amax: Option<f64>,
+    umin: Option<f64>,
+}
+
+impl CellArgs<'_> {
+    fn cell(&self, track: String) -> Result<Cell, Error> {
+        let defaults = FeasibleSettings::default();
+        Ok(Cell {
+            table: None,
+            track,
+            kind: parse::<Kind>(self.kind)?,
+            speed_mps: self.speed,
+            a_max_mps2: self.amax.unwrap_or(defaults.a_max_mps2),
+            u_min_mps: self.umin.unwrap_or(defaults.u_min_mps),
+            controller: parse::<ControllerKind>(self.controller)?,
+            plant: parse::<PlantKind>(self.plant)?,
+            runs: self.runs,
+            seed: self.seed,
+            start: parse::<Start>(self.start)?,
+        })
+    }
+}
+
+/// Closed-loop runs of one controller on one track, summarized: the dict `kfc run --json`
+/// prints, for the same arguments (`kind`: `"feasible"` or `"infeasible"`; `speed`: V_max or
+/// the average speed, m/s; `amax`: a_max, m/s² and `umin`: u_min, m/s for feasible references;
+/// `plant`: `"dynamic"` or `"kinematic"`; run `i` uses noise seed `seed + i`; `start`:
+/// `"flying"` or `"rest"`). `config` is a dict of the `SimConfig` (the `--config` TOML file's
+/// sections); `no_noise` and `delay_steps` are the CLI's flags. `track` is a `kfc.Track` or a
+/// name / path looked up in `tracks_dir` (default `$KFC_TRACKS_DIR`).
+#[pyfunction]
+#[pyo3(signature = (track, kind, speed, controller = "kfc", plant = "dynamic", runs = 1, seed = 1, start = "flying",
+    amax = None, umin = None, config = None, no_noise = false, delay_steps = None, tracks_dir = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn run<'py>(
+    py: Python<'py>,
+    track: &Bound<'py, PyAny>,
+    kind: &str,
+    speed: f64,
+    controller: &str,
+    plant: &str,
+    runs: u32,
+    seed: u64,
+    start: &str,
+    amax: Option<f64>,
+    umin: Option<f64>,
+    config: Option<&Bound<'py, PyAny>>,
+    no_noise: bool,
+    delay_steps: Option<u32>,
+    tracks_dir: Option<PathBuf>,
+) -> Result<Bound<'py, PyAny>, Error> {
+    let config = sim_config(config, no_noise, delay_steps)?;
+    let (track, name) = track_arg(track, tracks_dir)?;
+    let cell = CellArgs { kind, speed, controller, plant, runs, seed, start, amax, umin }.cell(name)?;
+    let (summary, _) = py.detach(|| experiment::run_cell(&cell, &track, &config))?;
+    convert::to_py(py, &summary)
+}
+
+/// One closed-loop run with its trace: the run `kfc run --trace` records (seed `seed`), as
+/// `(trace, metrics)`: `trace` a dict of numpy arrays, one value per control step (`t_s`,
+/// `x_m`, `y_m`, `theta_rad`, `v_mps`, `ref_x_m`, ..., `err_t_m`, `err_p_m`, `err_c_m`,
+/// `step_ns`), `metrics` the run's metrics dict. Arguments as `run`; `controller` may also be
+/// a `kfc.Controller` (reset, then driven by the Rust runner).
+#[pyfunction]
+#[pyo3(signature = (track, kind, speed, controller = None, plant = "dynamic", seed = 1, start = "flying",
+    amax = None, umin = None, config = None, no_noise = false, delay_steps = None, tracks_dir = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn run_trace<'py>(
+    py: Python<'py>,
+    track: &Bound<'py, PyAny>,
+    kind: &str,
+    speed: f64,
+    controller: Option<&Bound<'py, PyAny>>,
+    plant: &str,
+    seed: u64,
+    start: &str,
+    amax: Option<f64>,
+    umin: Option<f64>,
+    config: Option<&Bound<'py, PyAny>>,
+    no_noise: bool,
+    delay_steps: Option<u32>,
+    tracks_dir: Option<PathBuf>,
+) -> Result<(Bound<'py, PyAny>, Bound<'py, PyAny>), Error> {
+    let config = sim_config(config, no_noise, delay_steps)?;
+    let (track, name) = track_arg(track, tracks_dir)?;
+    let instance = controller.and_then(|c| c.cast::<Controller>().ok());
+    let by_name: String = match (controller, instance) {
+        (Some(c), None) => c.extract()?,
+        _ => ControllerKind::Kfc.as_str().to_string(),
+    };
+    let args = CellArgs { kind, speed, controller: &by_name, plant, runs: 1, seed, start, amax, umin };
+    let cell = args.cell(name)?;
+    let traj = experiment::reference(&cell, &track, &config)?;
+    let settings =
+        RunSettings { start: cell.start, seed: cell.seed, record_trace: true, ..config.run_settings(cell.plant) };
+    let mut sim_plant = config.plant(cell.plant)?;
+    let result = match instance {
+        Some(c) => {
+            let mut c = c.borrow_mut();
+            c.with_dyn(|c| kfc_sim::run(c, sim_plant.as_mut(), &traj, &track, &settings))?
+        }
+        None => {
+            let mut c = config.controller(cell.controller)?;
+            py.detach(|| kfc_sim::run(c.as_mut(), sim_plant.as_mut(), &traj, &track, &settings))?
+        }
+    };
+    let trace = convert::columns(py, &result.trace.unwrap_or_default())?.into_any();
+    Ok((trace, convert::to_py(py, &result.metrics)?))
+}
+
+/// The reference a run of these arguments follows (feasible references use the friction bound
+/// on the kinematic plant and the calibrated hyperbola on the dynamic plant).
+#[pyfunction]
+#[pyo3(signature = (track, kind, speed, plant = "dynamic", amax = None, umin = None, config = None, tracks_dir = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn reference(
+    track: &Bound<'_, PyAny>,
+    kind: &str,
+    speed: f64,
+    plant: &str,
+    amax: Option<f64>,
+    umin: Option<f64>,
+    config: Option<&Bound<'_, PyAny>>,
+    tracks_dir: Option<PathBuf>,
+) -> Result<Trajectory, Error> {
+    let config = sim_config(config, false, None)?;
+    let (track, name) = track_arg(track, tracks_dir)?;
+    let args = CellArgs { kind, speed, controller: "kfc", plant, runs: 1, seed: 1, start: "flying", amax, umin };
+    Ok(Trajectory { inner: experiment::reference(&args.cell(name)?, &track, &config)? })
+}
+
+/// The cells of the paper's Tables I-IV (`tables`: a subset such as `["III", "IV"]`), as a list
+/// of dicts that `run_grid` takes back (and `pandas.DataFrame` loads).
+#[pyfunction]
+#[pyo3(signature = (controllers = None, plant = "dynamic", runs = 5, seed = 1, amax = 2.0, start = "flying", tables = None))]
+pub fn paper_cells<'py>(
+    py: Python<'py>,
+    controllers: Option<Vec<String>>,
+    plant: &str,
+    runs: u32,
+    seed: u64,
+    amax: f64,
+    start: &str,
+    tables: Option<Vec<String>>,
+) -> Result<Bound<'py, PyAny>, Error> {
+    let mut spec = PaperGrid {
+        plant: parse(plant)?,
+        runs,
+        seed,
+        a_max_large_mps2: amax,
+        start: parse(start)?,
+        ..PaperGrid::default()
+    };
+    if let Some(names) = controllers {
+        spec.controllers = names.iter().map(|n| parse::<ControllerKind>(n)).collect::<Result<_, _>>()?;
+    }
+    let mut cells = spec.cells();
+    if let Some(tables) = tables {
+        cells.retain(|c| c.table.as_ref().is_some_and(|t| tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
+    }
+    convert::to_py(py, &cells)
+}
+
+/// Run the `cells` (dicts as `paper_cells` gives them) on `jobs` threads (default: every core)
+/// and return one summary dict per cell, in order: records for `pandas.DataFrame`.
+#[pyfunction]
+#[pyo3(signature = (cells, config = None, jobs = None, no_noise = false, delay_steps = None, tracks_dir = None))]
+pub fn run_grid<'py>(
+    py: Python<'py>,
+    cells: &Bound<'py, PyAny>,
+    config: Option<&Bound<'py, PyAny>>,
+    jobs: Option<usize>,
+    no_noise: bool,
+    delay_steps: Option<u32>,
+    tracks_dir: Option<PathBuf>,
+) -> Result<Bound<'py, PyAny>, Error> {
+    let cells: Vec<Cell> = convert::from_py("cells", Some(cells))?;
+    let config = sim_config(config, no_noise, delay_steps)?;
+    let dir = track::tracks_dir(tracks_dir);
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let summaries = py.detach(|| grid::run_grid(&cells, dir.as_deref(), &config, jobs, &|_, _| {}))?;
+    if summaries.is_empty() {
+        return Ok(PyList::empty(py).into_any());
+    }
+    convert::to_py(py, &summaries)
+}
+
+/// The calibration experiment on the dynamic car: full-lock arcs at a set of speeds and the
+/// fitted `u_max(κ)` hyperbola (`fit`, usable as a `Trajectory.feasible` limit). `vehicle`: a
+/// dict of the car's `DynamicParams`; `settings`: a dict of `CalibrationSettings`.
+#[pyfunction]
+#[pyo3(signature = (vehicle = None, settings = None))]
+pub fn calibrate<'py>(
+    py: Python<'py>,
+    vehicle: Option<&Bound<'py, PyAny>>,
+    settings: Option<&Bound<'py, PyAny>>,
+) -> Result<Bound<'py, PyAny>, Error> {
+    let vehicle: kfc_sim::DynamicParams = convert::from_py("vehicle", vehicle)?;
+    let settings: kfc_sim::CalibrationSettings = convert::from_py("settings", settings)?;
+    let result = py.detach(|| kfc_sim::calibrate(&vehicle, &settings))?;
+    convert::to_py(py, &result)
+}
+
+/// The simulator's default configuration as a dict (every section and field of `SimConfig`,
+/// the shape `config` arguments take).
+#[pyfunction]
+pub fn default_config(py: Python<'_>) -> Result<Bound<'_, PyAny>, Error> {
+    convert::to_py(py, &SimConfig::default())
+}

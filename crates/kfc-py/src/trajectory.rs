@@ -1,0 +1,181 @@
+//! `kfc.Trajectory`: a reference trajectory, sampled at one time or an array of times.
+
+use kfc_bicycle::FlatSample;
+use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit};
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use serde::Deserialize;
+
+use crate::convert;
+use crate::error::Error;
+use crate::track::Track;
+
+/// A curvature speed limit as a dict: `{"mu": ...}` (friction) or
+/// `{"u0_mps": ..., "kappa0_radpm": ..., "c": ...}` (fitted hyperbola).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Limit {
+    Friction(FrictionLimit),
+    Hyperbola(HyperbolaLimit),
+}
+
+impl Default for Limit {
+    fn default() -> Self {
+        Self::Friction(FrictionLimit::default())
+    }
+}
+
+impl Limit {
+    fn as_dyn(&self) -> &dyn CurvatureSpeedLimit {
+        match self {
+            Self::Friction(l) => l,
+            Self::Hyperbola(l) => l,
+        }
+    }
+}
+
+/// Names of the per-sample values `sample` returns: the flat sample and what the flatness
+/// relations give from it.
+const SAMPLE_KEYS: [&str; 11] = [
+    "t_s",
+    "x_m",
+    "y_m",
+    "vx_mps",
+    "vy_mps",
+    "ax_mps2",
+    "ay_mps2",
+    "heading_rad",
+    "speed_mps",
+    "curvature_radpm",
+    "tangential_accel_mps2",
+];
+
+fn values(s: &FlatSample) -> [f64; 11] {
+    [
+        s.t_s,
+        s.x_m,
+        s.y_m,
+        s.vx_mps,
+        s.vy_mps,
+        s.ax_mps2,
+        s.ay_mps2,
+        s.heading_rad(),
+        s.speed_mps(),
+        s.curvature_radpm(),
+        s.tangential_accel_mps2(),
+    ]
+}
+
+/// A reference trajectory over a closed track: a periodic spline path with a time law
+/// (`feasible` or `infeasible`). Sampling wraps laps.
+#[pyclass(module = "kfc", frozen)]
+pub struct Trajectory {
+    /// The core trajectory.
+    pub inner: kfc_trajectory::Trajectory,
+}
+
+#[pymethods]
+impl Trajectory {
+    /// The feasible, time-optimal trajectory. `settings`: dict of `FeasibleSettings`
+    /// (`v_max_mps`, `a_max_mps2`, `u_min_mps`); `limit`: `{"mu": ...}` (friction, default
+    /// μ = 1.0489) or `{"u0_mps", "kappa0_radpm", "c"}` (a fitted hyperbola, see `calibrate`).
+    #[staticmethod]
+    #[pyo3(signature = (track, settings = None, limit = None))]
+    fn feasible(
+        track: &Track,
+        settings: Option<&Bound<'_, PyAny>>,
+        limit: Option<&Bound<'_, PyAny>>,
+    ) -> Result<Self, Error> {
+        let settings: FeasibleSettings = convert::from_py("settings", settings)?;
+        let limit: Limit = convert::from_py("limit", limit)?;
+        Ok(Self { inner: kfc_trajectory::Trajectory::feasible(&track.inner, &settings, limit.as_dyn())? })
+    }
+
+    /// The constant-speed ("infeasible") trajectory at `speed_mps`, m/s.
+    #[staticmethod]
+    fn infeasible(track: &Track, speed_mps: f64) -> Result<Self, Error> {
+        Ok(Self { inner: kfc_trajectory::Trajectory::infeasible(&track.inner, speed_mps)? })
+    }
+
+    /// The constant-speed trajectory that laps the track in `lap_time_s`, s.
+    #[staticmethod]
+    fn infeasible_lap_time(track: &Track, lap_time_s: f64) -> Result<Self, Error> {
+        Ok(Self { inner: kfc_trajectory::Trajectory::infeasible_lap_time(&track.inner, lap_time_s)? })
+    }
+
+    /// Name of the track.
+    #[getter]
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    /// `"feasible"` or `"infeasible"`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.inner.kind().as_str()
+    }
+
+    /// Lap time, s.
+    #[getter]
+    fn lap_time_s(&self) -> f64 {
+        self.inner.lap_time_s()
+    }
+
+    /// Path length, m.
+    #[getter]
+    fn length_m(&self) -> f64 {
+        self.inner.length_m()
+    }
+
+    /// The reference at time `t_s` (s): for a float, a dict of floats; for an array of times, a
+    /// dict of numpy arrays. Keys: `t_s`, `x_m`, `y_m`, `vx_mps`, `vy_mps`, `ax_mps2`, `ay_mps2`
+    /// (the flat sample) and `heading_rad`, `speed_mps`, `curvature_radpm`,
+    /// `tangential_accel_mps2` (the flatness relations).
+    fn sample<'py>(&self, py: Python<'py>, t_s: &Bound<'py, PyAny>) -> Result<Bound<'py, PyDict>, Error> {
+        let out = PyDict::new(py);
+        if let Ok(t) = t_s.extract::<f64>() {
+            for (k, v) in SAMPLE_KEYS.iter().zip(values(&self.inner.sample(t))) {
+                out.set_item(k, v)?;
+            }
+            return Ok(out);
+        }
+        let times: PyArrayLike1<'py, f64, AllowTypeChange> = t_s.extract()?;
+        let times = times.as_array();
+        let mut cols: Vec<Vec<f64>> = (0..SAMPLE_KEYS.len()).map(|_| Vec::with_capacity(times.len())).collect();
+        let mut cursor = self.inner.cursor();
+        for &t in times.iter() {
+            for (col, v) in cols.iter_mut().zip(values(&self.inner.sample_with(&mut cursor, t))) {
+                col.push(v);
+            }
+        }
+        for (k, col) in SAMPLE_KEYS.iter().zip(cols) {
+            out.set_item(k, PyArray1::from_vec(py, col))?;
+        }
+        Ok(out)
+    }
+
+    /// The time law per waypoint: `speeds_mps` and `times_s` (n + 1 values, the last closes the
+    /// lap), `bounds_mps` (the bound each waypoint was held to), `accels_mps2` and
+    /// `segment_lengths_m` (per segment).
+    fn profile<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>, Error> {
+        let p = self.inner.profile();
+        let out = PyDict::new(py);
+        out.set_item("speeds_mps", PyArray1::from_slice(py, p.speeds_mps()))?;
+        out.set_item("times_s", PyArray1::from_slice(py, p.times_s()))?;
+        out.set_item("bounds_mps", PyArray1::from_slice(py, p.bounds_mps()))?;
+        out.set_item("accels_mps2", PyArray1::from_slice(py, p.accels_mps2()))?;
+        out.set_item("segment_lengths_m", PyArray1::from_slice(py, p.segment_lengths_m()))?;
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Trajectory({:?}, {}, lap {:.2} s, {:.1} m)",
+            self.inner.name(),
+            self.inner.kind(),
+            self.inner.lap_time_s(),
+            self.inner.length_m()
+        )
+    }
+}
