@@ -87,6 +87,12 @@ pub struct RunArgs {
     /// Write the per-step trace of the first run as CSV here.
     #[arg(long, value_name = "FILE")]
     pub trace: Option<PathBuf>,
+    /// NMPC horizon N (default: the configuration's, 10).
+    #[arg(long)]
+    pub nmpc_n: Option<usize>,
+    /// NMPC prediction step dt, s (default: the configuration's, 0.1).
+    #[arg(long)]
+    pub nmpc_dt: Option<f64>,
     #[command(flatten)]
     pub sim: SimOpts,
 }
@@ -107,12 +113,15 @@ pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
         runs: args.runs,
         seed: args.seed,
         start: args.start,
+        nmpc_horizon: args.nmpc_n,
+        nmpc_dt_s: args.nmpc_dt,
     };
     if args.runs == 0 {
         return Err("--runs must be at least 1".into());
     }
     let (summary, _) = run_cell(&cell, &track, &config)?;
     if let Some(path) = &args.trace {
+        let config = cell.config(&config);
         let traj = kfc_sim::experiment::reference(&cell, &track, &config)?;
         let settings = kfc_sim::RunSettings {
             start: cell.start,
@@ -171,7 +180,7 @@ pub struct GridArgs {
     #[arg(long)]
     pub paper: bool,
     /// Controllers, comma separated.
-    #[arg(long, value_delimiter = ',', default_value = "kfc")]
+    #[arg(long, value_delimiter = ',', default_value = "kfc,nmpc")]
     pub controllers: Vec<ControllerKind>,
     /// Runs per cell.
     #[arg(long, default_value_t = 5)]
@@ -191,6 +200,12 @@ pub struct GridArgs {
     /// Start of every run.
     #[arg(long, default_value = "flying")]
     pub start: Start,
+    /// NMPC horizons N to sweep, comma separated (default: the configuration's).
+    #[arg(long, value_delimiter = ',')]
+    pub nmpc_n: Vec<usize>,
+    /// NMPC prediction steps dt to sweep, s, comma separated (default: the configuration's).
+    #[arg(long, value_delimiter = ',')]
+    pub nmpc_dt: Vec<f64>,
     /// Worker threads (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -220,8 +235,15 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
         seed: args.seed,
         a_max_large_mps2: args.amax,
         start: args.start,
+        nmpc_horizons: args.nmpc_n.clone(),
+        nmpc_dts_s: args.nmpc_dt.clone(),
     };
     let mut cells = spec.cells();
+    if cells.iter().all(|c| c.controller != ControllerKind::Nmpc)
+        && !(args.nmpc_n.is_empty() && args.nmpc_dt.is_empty())
+    {
+        return Err("--nmpc-n / --nmpc-dt sweep the NMPC: add nmpc to --controllers".into());
+    }
     if !args.tables.is_empty() {
         cells.retain(|c| c.table.as_ref().is_some_and(|t| args.tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
     }
@@ -311,6 +333,8 @@ pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
             runs: args.runs.max(1),
             seed: 1,
             start: Start::Flying,
+            nmpc_horizon: None,
+            nmpc_dt_s: None,
         };
         out.push(run_cell(&cell, &track, &config)?.0);
     }
@@ -330,12 +354,12 @@ pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
 /// A readable table of summaries.
 pub fn print_table(rows: &[Summary]) {
     println!(
-        "{:<5} {:<13} {:<10} {:>5} {:<6} {:>6} {:>15} {:>15} {:>15} {:>8} {:>9} {:>8} {:>8}",
+        "{:<5} {:<13} {:<10} {:>5} {:<12} {:>6} {:>15} {:>15} {:>15} {:>8} {:>9} {:>8} {:>8}",
         "table",
         "track",
         "kind",
         "speed",
-        "ctrl",
+        "controller",
         "done",
         "rmse_t m",
         "rmse_p m",
@@ -347,12 +371,15 @@ pub fn print_table(rows: &[Summary]) {
     );
     for s in rows {
         println!(
-            "{:<5} {:<13} {:<10} {:>5} {:<6} {:>6} {:>7.4} ±{:<6.4} {:>7.4} ±{:<6.4} {:>7.4} ±{:<6.4} {:>8} {:>9.2} {:>8.2} {:>8.1}",
+            "{:<5} {:<13} {:<10} {:>5} {:<12} {:>6} {:>7.4} ±{:<6.4} {:>7.4} ±{:<6.4} {:>7.4} ±{:<6.4} {:>8} {:>9.2} {:>8.2} {:>8.1}",
             s.table.as_deref().unwrap_or("-"),
             s.track,
             s.kind.as_str(),
             s.speed_mps,
-            s.controller,
+            match (s.nmpc_horizon, s.nmpc_dt_s) {
+                (Some(n), Some(dt)) => format!("{} N{n}/{dt}", s.controller),
+                _ => s.controller.clone(),
+            },
             format!("{}/{}", s.completed_runs, s.runs),
             s.rmse_t_m_mean,
             s.rmse_t_m_std,

@@ -13,6 +13,9 @@ pub enum SimError {
     /// Invalid controller settings.
     #[error(transparent)]
     Controller(#[from] kfc_core::SettingsError),
+    /// Invalid NMPC settings, or its QP could not be set up.
+    #[error("NMPC: {0}")]
+    Nmpc(#[from] kfc_nmpc::NewError),
     /// Invalid vehicle parameters of the dynamic plant.
     #[error(transparent)]
     Vehicle(#[from] crate::dynamic::DynamicParamsError),

@@ -17,16 +17,19 @@ use crate::{KinematicPlant, SimError, SimPlant};
 pub enum ControllerKind {
     /// The Kinematic Flat Controller of SPEC section 4 (`kfc-core`).
     Kfc,
+    /// The kinematic NMPC baseline of SPEC section 5 (`kfc-nmpc`).
+    Nmpc,
 }
 
 impl ControllerKind {
     /// Every controller, in table order.
-    pub const ALL: [Self; 1] = [Self::Kfc];
+    pub const ALL: [Self; 2] = [Self::Kfc, Self::Nmpc];
 
     /// Lower-case name, as on the command line and in JSON.
     pub fn as_str(&self) -> &'static str {
         match self {
             Self::Kfc => "kfc",
+            Self::Nmpc => "nmpc",
         }
     }
 
@@ -34,6 +37,7 @@ impl ControllerKind {
     pub fn paper_name(&self) -> &'static str {
         match self {
             Self::Kfc => "KFC",
+            Self::Nmpc => "NMPC",
         }
     }
 }
@@ -117,6 +121,8 @@ pub struct SimConfig {
     pub vehicle: DynamicParams,
     /// KFC tuning.
     pub kfc: kfc_core::Settings,
+    /// NMPC tuning.
+    pub nmpc: kfc_nmpc::Settings,
     /// Run settings; `noise` and `delay_steps` of `None` take the plant's defaults.
     pub run: RunSettings,
     /// Measurement noise override (default: the plant's).
@@ -134,10 +140,11 @@ impl SimConfig {
     /// A fresh controller of `kind`.
     ///
     /// # Errors
-    /// [`SimError::Controller`] for invalid settings.
+    /// [`SimError::Controller`] or [`SimError::Nmpc`] for invalid settings.
     pub fn controller(&self, kind: ControllerKind) -> Result<Box<dyn Controller + Send>, SimError> {
         Ok(match kind {
             ControllerKind::Kfc => Box::new(Kfc::new(self.params(), self.kfc)?),
+            ControllerKind::Nmpc => Box::new(kfc_nmpc::Nmpc::new(self.params(), self.nmpc)?),
         })
     }
 
@@ -187,6 +194,26 @@ pub struct Cell {
     pub seed: u64,
     /// Start flying or from rest.
     pub start: Start,
+    /// NMPC only: horizon N override (default: the configuration's).
+    #[serde(default)]
+    pub nmpc_horizon: Option<usize>,
+    /// NMPC only: prediction step dt override, s (default: the configuration's).
+    #[serde(default)]
+    pub nmpc_dt_s: Option<f64>,
+}
+
+impl Cell {
+    /// The configuration this cell runs with: `config` with the cell's NMPC overrides.
+    pub fn config(&self, config: &SimConfig) -> SimConfig {
+        let mut c = config.clone();
+        if let Some(n) = self.nmpc_horizon {
+            c.nmpc.horizon = n;
+        }
+        if let Some(dt) = self.nmpc_dt_s {
+            c.nmpc.dt_s = dt;
+        }
+        c
+    }
 }
 
 /// Mean and standard deviation over a cell's runs: the fields of `kfc run --json`.
@@ -208,6 +235,10 @@ pub struct Summary {
     pub a_max_mps2: Option<f64>,
     /// Start of the runs.
     pub start: Start,
+    /// NMPC horizon N (NMPC cells only).
+    pub nmpc_horizon: Option<usize>,
+    /// NMPC prediction step, s (NMPC cells only).
+    pub nmpc_dt_s: Option<f64>,
     /// Seed of the first run.
     pub seed: u64,
     /// Runs done.
@@ -285,6 +316,7 @@ pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Traje
 /// # Errors
 /// [`SimError`] for invalid settings.
 pub fn run_cell(cell: &Cell, track: &Track, config: &SimConfig) -> Result<(Summary, Vec<RunMetrics>), SimError> {
+    let config = &cell.config(config);
     let traj = reference(cell, track, config)?;
     let base = RunSettings { start: cell.start, ..config.run_settings(cell.plant) };
     let mut all = Vec::with_capacity(cell.runs as usize);
@@ -297,10 +329,18 @@ pub fn run_cell(cell: &Cell, track: &Track, config: &SimConfig) -> Result<(Summa
         step_ns.extend_from_slice(&r.step_ns);
         all.push(r.metrics);
     }
-    Ok((summarize(cell, track, &traj, &all, &step_ns), all))
+    Ok((summarize(cell, track, &traj, &all, &step_ns, config), all))
 }
 
-fn summarize(cell: &Cell, track: &Track, traj: &Trajectory, runs: &[RunMetrics], step_ns: &[u64]) -> Summary {
+fn summarize(
+    cell: &Cell,
+    track: &Track,
+    traj: &Trajectory,
+    runs: &[RunMetrics],
+    step_ns: &[u64],
+    config: &SimConfig,
+) -> Summary {
+    let is_nmpc = cell.controller == ControllerKind::Nmpc;
     let col = |f: fn(&RunMetrics) -> f64| metrics::mean_std(&runs.iter().map(f).collect::<Vec<_>>());
     let (rmse_t_m_mean, rmse_t_m_std) = col(|m| m.rmse_t_m);
     let (rmse_p_m_mean, rmse_p_m_std) = col(|m| m.rmse_p_m);
@@ -317,6 +357,8 @@ fn summarize(cell: &Cell, track: &Track, traj: &Trajectory, runs: &[RunMetrics],
         speed_mps: cell.speed_mps,
         a_max_mps2: (cell.kind == Kind::Feasible).then_some(cell.a_max_mps2),
         start: cell.start,
+        nmpc_horizon: is_nmpc.then_some(config.nmpc.horizon),
+        nmpc_dt_s: is_nmpc.then_some(config.nmpc.dt_s),
         seed: cell.seed,
         runs: cell.runs,
         completed_runs: count(|m| m.completed),

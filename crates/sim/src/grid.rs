@@ -36,6 +36,10 @@ pub struct PaperGrid {
     pub a_max_large_mps2: f64,
     /// Start of every run.
     pub start: Start,
+    /// NMPC horizons to sweep (empty: the configuration's).
+    pub nmpc_horizons: Vec<usize>,
+    /// NMPC prediction steps to sweep, s (empty: the configuration's).
+    pub nmpc_dts_s: Vec<f64>,
 }
 
 impl Default for PaperGrid {
@@ -47,6 +51,8 @@ impl Default for PaperGrid {
             seed: 1,
             a_max_large_mps2: 2.0,
             start: Start::Flying,
+            nmpc_horizons: Vec::new(),
+            nmpc_dts_s: Vec::new(),
         }
     }
 }
@@ -79,6 +85,8 @@ impl PaperGrid {
                     runs: self.runs,
                     seed: self.seed,
                     start: self.start,
+                    nmpc_horizon: None,
+                    nmpc_dt_s: None,
                 });
             }
         };
@@ -103,7 +111,34 @@ impl PaperGrid {
                 add("IV", track, Kind::Infeasible, v, 0.5);
             }
         }
-        cells
+        self.sweep_nmpc(cells)
+    }
+
+    /// Replace every NMPC cell by one per (N, dt) of the sweep lists.
+    fn sweep_nmpc(&self, cells: Vec<Cell>) -> Vec<Cell> {
+        if self.nmpc_horizons.is_empty() && self.nmpc_dts_s.is_empty() {
+            return cells;
+        }
+        let ns: Vec<Option<usize>> = if self.nmpc_horizons.is_empty() {
+            vec![None]
+        } else {
+            self.nmpc_horizons.iter().map(|&n| Some(n)).collect()
+        };
+        let dts: Vec<Option<f64>> =
+            if self.nmpc_dts_s.is_empty() { vec![None] } else { self.nmpc_dts_s.iter().map(|&d| Some(d)).collect() };
+        let mut out = Vec::new();
+        for c in cells {
+            if c.controller != ControllerKind::Nmpc {
+                out.push(c);
+                continue;
+            }
+            for &n in &ns {
+                for &dt in &dts {
+                    out.push(Cell { nmpc_horizon: n, nmpc_dt_s: dt, ..c.clone() });
+                }
+            }
+        }
+        out
     }
 }
 
@@ -155,7 +190,7 @@ pub fn run_grid(
 
 /// The header of the paper-comparable CSV: the columns of `paper_tables.csv`, then ours.
 pub const CSV_HEADER: &str = "table,track,speed,controller,rmse_t_mean,rmse_t_std,rmse_p_mean,rmse_p_std,eps_mean,eps_std,\
-source,kind,plant,runs,completed_runs,left_track_runs,lap_time_s_mean";
+source,kind,plant,runs,completed_runs,left_track_runs,lap_time_s_mean,nmpc_horizon,nmpc_dt_s";
 
 /// One summary as a CSV row under [`CSV_HEADER`] (controller in the paper's capitals).
 pub fn csv_row(s: &Summary) -> String {
@@ -165,7 +200,7 @@ pub fn csv_row(s: &Summary) -> String {
         .map(|c| c.paper_name().to_string())
         .unwrap_or(s.controller.to_uppercase());
     format!(
-        "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},ours,{},{},{},{},{},{}",
+        "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},ours,{},{},{},{},{},{},{},{}",
         s.table.as_deref().unwrap_or(""),
         s.track,
         s.speed_mps,
@@ -181,6 +216,8 @@ pub fn csv_row(s: &Summary) -> String {
         s.runs,
         s.completed_runs,
         s.left_track_runs,
-        s.lap_time_s_mean.map(|v| format!("{v:.3}")).unwrap_or_default()
+        s.lap_time_s_mean.map(|v| format!("{v:.3}")).unwrap_or_default(),
+        s.nmpc_horizon.map(|v| v.to_string()).unwrap_or_default(),
+        s.nmpc_dt_s.map(|v| v.to_string()).unwrap_or_default()
     )
 }

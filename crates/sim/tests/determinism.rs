@@ -19,6 +19,8 @@ fn cell(seed: u64, start: Start) -> Cell {
         runs: 2,
         seed,
         start,
+        nmpc_horizon: None,
+        nmpc_dt_s: None,
     }
 }
 
@@ -44,7 +46,8 @@ fn same_seed_gives_identical_metrics_on_the_noisy_dynamic_plant() {
 #[test]
 fn a_run_from_rest_completes_the_lap() {
     let track = common::track("loop");
-    let (s, _) = run_cell(&Cell { track: "loop".into(), ..cell(1, Start::Rest) }, &track, &SimConfig::default()).unwrap();
+    let (s, _) =
+        run_cell(&Cell { track: "loop".into(), ..cell(1, Start::Rest) }, &track, &SimConfig::default()).unwrap();
     assert_eq!(s.completed_runs, s.runs, "{s:?}");
     assert!(s.lap_time_s_mean.unwrap() > s.ref_lap_time_s * 0.9);
 }
