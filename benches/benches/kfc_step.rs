@@ -1,0 +1,58 @@
+//! Cost of one KFC step (reference sample included), on the states of a closed-loop lap.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use kfc_core::{Controller, Kfc, Params, Settings, State};
+use kfc_sim::{KinematicPlant, RunSettings};
+use kfc_trajectory::{FeasibleSettings, FrictionLimit, Track, Trajectory};
+
+/// States of one recorded lap of IMS (feasible, V_max 8, kinematic plant).
+fn lap_states() -> (Trajectory, Vec<(f64, State)>) {
+    let track = Track::resolve("IMS", Some(&kfc_benches::tracks_dir())).expect("IMS track (set KFC_TRACKS_DIR)");
+    let traj =
+        Trajectory::feasible(&track, &FeasibleSettings::default(), &FrictionLimit::default()).expect("reference");
+    let mut kfc = Kfc::new(Params::default(), Settings::default()).expect("settings");
+    let mut plant = KinematicPlant::new(Params::default());
+    let r =
+        kfc_sim::run(&mut kfc, &mut plant, &traj, &track, &RunSettings { record_trace: true, ..Default::default() })
+            .expect("run");
+    let tr = r.trace.expect("trace");
+    let states = (0..tr.t_s.len())
+        .map(|i| (tr.t_s[i], State { x_m: tr.x_m[i], y_m: tr.y_m[i], theta_rad: tr.theta_rad[i], v_mps: tr.v_mps[i] }))
+        .collect();
+    (traj, states)
+}
+
+fn kfc_step(c: &mut Criterion) {
+    let (traj, states) = lap_states();
+    let mut kfc = Kfc::new(Params::default(), Settings::default()).expect("settings");
+    let mut reference = traj.sampler();
+    kfc.reset(0.0, &states[0].1);
+    let mut i = 0;
+    c.bench_function("kfc_step", |b| {
+        b.iter(|| {
+            let (t, s) = states[i % states.len()];
+            i += 1;
+            black_box(kfc.step(black_box(t), black_box(&s), &mut reference))
+        })
+    });
+    // Per-step distribution over the lap, timed one by one as the runner does.
+    let mut ns: Vec<f64> = Vec::with_capacity(states.len() * 20);
+    for _ in 0..20 {
+        kfc.reset(0.0, &states[0].1);
+        for (t, s) in &states {
+            let start = Instant::now();
+            black_box(kfc.step(*t, s, &mut reference).ok());
+            ns.push(start.elapsed().as_nanos() as f64);
+        }
+    }
+    ns.sort_by(f64::total_cmp);
+    let q = |p: f64| ns[((p * ns.len() as f64) as usize).min(ns.len() - 1)];
+    kfc_benches::report_budget("kfc_step median", q(0.5));
+    kfc_benches::report_budget("kfc_step p99", q(0.99));
+}
+
+criterion_group!(benches, kfc_step);
+criterion_main!(benches);
