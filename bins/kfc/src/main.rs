@@ -1,5 +1,6 @@
 //! `kfc`: the command line of the KFC racing stack.
 
+mod log_cmd;
 mod output;
 mod sim_cmd;
 mod track_cmd;
@@ -42,6 +43,11 @@ enum Command {
     Compare(sim_cmd::CompareArgs),
     /// The paper's calibration experiment on the dynamic plant: full-lock arcs, fitted u_max(kappa).
     Calibrate(sim_cmd::CalibrateArgs),
+    /// MCAP logs of kfc-car: the paper's metrics from a log.
+    Log {
+        #[command(subcommand)]
+        command: log_cmd::LogCommand,
+    },
 }
 
 /// Context shared by every command.
@@ -62,6 +68,7 @@ fn main() -> ExitCode {
         Command::Grid(args) => sim_cmd::grid(&ctx, *args),
         Command::Compare(args) => sim_cmd::compare(&ctx, args),
         Command::Calibrate(args) => sim_cmd::calibrate(&ctx, args),
+        Command::Log { command } => log_cmd::run(&ctx, command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

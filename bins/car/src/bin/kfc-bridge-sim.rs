@@ -1,0 +1,141 @@
+//! `kfc-bridge-sim`: the dynamic single-track plant of kfc-sim acting as the car behind the
+//! wire messages, in real time.
+//!
+//! Integrates the plant in 1 ms steps on absolute deadlines, publishes its rear-axle state at
+//! `[transport] state_rate_hz` and applies the newest command. Its watchdog brakes when no
+//! command arrived for `[transport] command_timeout_s` (default 100 ms) and says so on stderr;
+//! before the first command, and on idle, it holds the car. SIGINT/SIGTERM: exit 0.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use kfc_car::clock::{Pacer, monotonic_ns};
+use kfc_car::config::CarConfig;
+use kfc_car::transport::Services;
+use kfc_car::wire::{STATE_HAS_STEER, STATE_HAS_YAW_RATE, StateMsg};
+use kfc_core::{Command, DriveMode, State};
+use kfc_sim::runner::Start;
+use kfc_sim::{DynamicPlant, SimPlant};
+
+/// A simulated car behind the kfc-car wire messages.
+#[derive(Parser)]
+#[command(name = "kfc-bridge-sim", version, about)]
+struct Args {
+    /// The TOML configuration (`[vehicle]`, `[trajectory]` for the start, `[transport]`).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Override `[transport] prefix`.
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Exit after this many seconds.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+}
+
+const STEP_NS: u64 = 1_000_000;
+
+fn main() -> ExitCode {
+    match run(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("kfc-bridge-sim: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    let mut config = CarConfig::load(args.config.as_deref())?;
+    if let Some(p) = &args.prefix {
+        config.transport.prefix.clone_from(p);
+    }
+    config.validate()?;
+    let (_, traj) = config.trajectory()?;
+    let first = traj.sample(0.0);
+    let v0 = match config.trajectory.start {
+        Start::Flying => first.speed_mps(),
+        Start::Rest => 0.0,
+    };
+    let mut plant = DynamicPlant::new(config.vehicle)?;
+    plant.reset(&State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 });
+    let mut link = Services::open(&config.transport.prefix, "kfc-bridge-sim")?.bridge_link()?;
+    let timeout_ns = (config.transport.command_timeout_s * 1e9) as u64;
+    let publish_every = ((1e9 / config.transport.state_rate_hz) / STEP_NS as f64).round().max(1.0) as u64;
+    eprintln!(
+        "kfc-bridge-sim: dynamic car at ({:.2}, {:.2}), services {}/state and {}/command, watchdog {:.0} ms",
+        first.x_m,
+        first.y_m,
+        config.transport.prefix,
+        config.transport.prefix,
+        config.transport.command_timeout_s * 1e3
+    );
+    let mut pacer = Pacer::new(STEP_NS);
+    let end_index = args.duration.map(|d| (d * 1e9 / STEP_NS as f64) as u64);
+    let mut applied = Command::brake(0.0);
+    let mut last_rx_ns: Option<u64> = None;
+    let mut watchdog = false;
+    let mut commanded = false;
+    let mut last_index = 0;
+    loop {
+        let Some(wake) = pacer.wait(|| link.services().termination_requested()) else {
+            eprintln!("kfc-bridge-sim: SIGINT/SIGTERM: stopping");
+            break;
+        };
+        let now = monotonic_ns();
+        match link.receive() {
+            Ok(Some(msg)) => {
+                let c = msg.command();
+                applied = if c.mode == DriveMode::Drive { c } else { Command::brake(c.steer_rad) };
+                last_rx_ns = Some(now);
+                commanded = true;
+                if watchdog {
+                    watchdog = false;
+                    eprintln!("kfc-bridge-sim: commands again: watchdog released");
+                }
+            }
+            Ok(None) => {}
+            Err(e) => eprintln!("kfc-bridge-sim: command receive: {e}"),
+        }
+        if let Some(rx) = last_rx_ns {
+            let silent = now.saturating_sub(rx);
+            if silent > timeout_ns && !watchdog {
+                watchdog = true;
+                applied = Command::brake(applied.steer_rad);
+                eprintln!("kfc-bridge-sim: WATCHDOG: no command for {:.1} ms: braking", silent as f64 * 1e-6);
+            }
+            if watchdog {
+                // Removes a killed loop's resources so a restarted one connects cleanly.
+                let _ = link.peer_gone();
+            }
+        }
+        // Integrate the time since the last step (1 ms, or more after a stall).
+        let steps = if commanded { wake.index.saturating_sub(last_index).max(1) } else { 1 };
+        last_index = wake.index;
+        if commanded {
+            plant.advance(&applied, steps as f64 * STEP_NS as f64 * 1e-9);
+        }
+        if wake.index % publish_every == 0 {
+            let s = plant.state();
+            let msg = StateMsg {
+                flags: STATE_HAS_YAW_RATE | STATE_HAS_STEER,
+                stamp_ns: monotonic_ns(),
+                x_m: s.x_m,
+                y_m: s.y_m,
+                theta_rad: s.theta_rad,
+                v_mps: s.v_mps,
+                yaw_rate_radps: plant.yaw_rate_radps(),
+                steer_rad: plant.steer_rad(),
+                ..StateMsg::default()
+            };
+            if let Err(e) = link.publish(&msg) {
+                eprintln!("kfc-bridge-sim: state publish: {e}");
+            }
+        }
+        pacer.end_tick();
+        if end_index.is_some_and(|e| wake.index >= e) {
+            break;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,327 @@
+//! The one TOML file both binaries read.
+//!
+//! ```toml
+//! [vehicle]            # kfc_sim::DynamicParams: the simulated car; the controllers' Params derive from it
+//! mu = 1.0489
+//!
+//! [controller]
+//! kind = "kfc"         # a kfc_sim::ControllerKind name: "kfc" (and "nmpc" once kfc-sim has it)
+//! rate_hz = 100.0      # control rate, Hz (0 < rate <= 1000)
+//! stale_after_s = 0.05 # a state older than this is stale: brake
+//!
+//! [kfc]                # kfc_core::Settings
+//! k1 = 3.0
+//!
+//! [nmpc]               # the NMPC's settings, handed to kfc_sim::SimConfig unchanged
+//!
+//! [trajectory]
+//! track = "loop"       # built-in name, CSV file, or a name in tracks_dir
+//! kind = "infeasible"  # or "feasible"
+//! speed_mps = 2.0      # average speed (infeasible) or V_max (feasible)
+//! a_max_mps2 = 2.0     # feasible only
+//! u_min_mps = 0.5      # feasible only
+//! start = "rest"       # where the simulated bridge puts the car: "rest" or "flying"
+//! laps = 1             # the loop brakes and stops after this many laps; 0 = until stopped
+//!
+//! [transport]
+//! prefix = "kfc"             # services <prefix>/state and <prefix>/command
+//! use_sender_stamp = true    # judge staleness by the bridge's stamp_ns (same CLOCK_MONOTONIC)
+//! command_timeout_s = 0.1    # the bridge brakes when commands stop this long
+//! state_rate_hz = 100.0      # how often the simulated bridge publishes the state
+//!
+//! [log]
+//! path = "run.mcap"    # no path: no log
+//! queue = 4096
+//! flush_every_s = 1.0
+//! ```
+//!
+//! Every section and field is optional; unknown ones are errors that name the file, the line
+//! and the field.
+
+use std::path::{Path, PathBuf};
+
+use kfc_core::TickSettings;
+use kfc_sim::experiment::{self, Cell, ControllerKind, PlantKind, SimConfig};
+use kfc_sim::log::RecorderSettings;
+use kfc_sim::runner::Start;
+use kfc_sim::{DynamicParams, DynamicPlant};
+use kfc_trajectory::{FeasibleSettings, Kind, Track, Trajectory};
+use serde::{Deserialize, Serialize};
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct ConfigError {
+    /// The file (or `<defaults>`).
+    pub file: String,
+    /// What is wrong, naming the section and field.
+    pub message: String,
+}
+
+/// `[controller]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerSection {
+    /// Which controller (default `kfc`).
+    pub kind: ControllerKind,
+    /// Control rate, Hz (default 100).
+    pub rate_hz: f64,
+    /// A state older than this is stale and the loop brakes, s (default 0.05).
+    pub stale_after_s: f64,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        Self { kind: ControllerKind::Kfc, rate_hz: 100.0, stale_after_s: TickSettings::default().stale_after_s }
+    }
+}
+
+/// `[trajectory]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrajectorySection {
+    /// Built-in name, CSV file, or a name in `tracks_dir` (default `loop`).
+    pub track: String,
+    /// Where track names are looked up (default `$KFC_TRACKS_DIR`).
+    pub tracks_dir: Option<PathBuf>,
+    /// Time law (default infeasible).
+    pub kind: Kind,
+    /// Average speed (infeasible) or `V_max` (feasible), m/s (default 2).
+    pub speed_mps: f64,
+    /// Feasible: `a_max`, m/s² (default 2).
+    pub a_max_mps2: f64,
+    /// Feasible: `u_min`, m/s (default 0.5).
+    pub u_min_mps: f64,
+    /// How the simulated bridge starts the car (default rest).
+    pub start: Start,
+    /// Laps before the loop brakes and exits; 0 runs until stopped (default 1).
+    pub laps: u32,
+}
+
+impl Default for TrajectorySection {
+    fn default() -> Self {
+        let f = FeasibleSettings::default();
+        Self {
+            track: "loop".into(),
+            tracks_dir: None,
+            kind: Kind::Infeasible,
+            speed_mps: 2.0,
+            a_max_mps2: f.a_max_mps2,
+            u_min_mps: f.u_min_mps,
+            start: Start::Rest,
+            laps: 1,
+        }
+    }
+}
+
+/// `[transport]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TransportSection {
+    /// Service name prefix (default `kfc`).
+    pub prefix: String,
+    /// Staleness from the sender's stamp (true, default) or from the receive time.
+    pub use_sender_stamp: bool,
+    /// The bridge brakes when no command arrived for this long, s (default 0.1).
+    pub command_timeout_s: f64,
+    /// State publication rate of the simulated bridge, Hz (default 100).
+    pub state_rate_hz: f64,
+}
+
+impl Default for TransportSection {
+    fn default() -> Self {
+        Self { prefix: "kfc".into(), use_sender_stamp: true, command_timeout_s: 0.1, state_rate_hz: 100.0 }
+    }
+}
+
+/// `[log]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LogSection {
+    /// MCAP file to write (default none: no log).
+    pub path: Option<PathBuf>,
+    /// Queue and flush settings.
+    #[serde(flatten)]
+    pub recorder: RecorderSettings,
+}
+
+/// The whole file.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CarConfig {
+    /// The car (the simulated bridge's plant; the controllers' `Params` derive from it).
+    pub vehicle: DynamicParams,
+    /// Controller choice and loop timing.
+    pub controller: ControllerSection,
+    /// KFC tuning.
+    pub kfc: kfc_core::Settings,
+    /// NMPC tuning, passed to [`SimConfig`] as is.
+    pub nmpc: Option<toml::Table>,
+    /// The reference.
+    pub trajectory: TrajectorySection,
+    /// Service names and timeouts.
+    pub transport: TransportSection,
+    /// The MCAP log.
+    pub log: LogSection,
+    /// The file it came from (not a TOML field).
+    #[serde(skip)]
+    pub file: String,
+}
+
+impl CarConfig {
+    /// Read and validate `path`; `None` gives the defaults.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the file and the field.
+    pub fn load(path: Option<&Path>) -> Result<Self, ConfigError> {
+        let Some(path) = path else {
+            let c = Self { file: "<defaults>".into(), ..Self::default() };
+            c.validate()?;
+            return Ok(c);
+        };
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError { file: file.clone(), message: format!("cannot read: {e}") })?;
+        Self::parse(&text, &file)
+    }
+
+    /// Parse and validate TOML text that came from `file`.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the file and the field.
+    pub fn parse(text: &str, file: &str) -> Result<Self, ConfigError> {
+        let mut c: Self = toml::from_str(text)
+            .map_err(|e| ConfigError { file: file.into(), message: e.to_string().trim_end().to_string() })?;
+        c.file = file.into();
+        c.validate()?;
+        Ok(c)
+    }
+
+    fn err(&self, message: impl Into<String>) -> ConfigError {
+        ConfigError { file: self.file.clone(), message: message.into() }
+    }
+
+    /// Check the fields no type can: ranges, names, and that the simulator accepts the vehicle
+    /// and controller settings.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let c = &self.controller;
+        if !(positive(c.rate_hz) && c.rate_hz <= 1000.0) {
+            return Err(self.err(format!("[controller] rate_hz = {}: must be in (0, 1000]", c.rate_hz)));
+        }
+        if !positive(c.stale_after_s) {
+            return Err(self.err(format!("[controller] stale_after_s = {}: must be finite and > 0", c.stale_after_s)));
+        }
+        let t = &self.trajectory;
+        for (name, v) in [("speed_mps", t.speed_mps), ("a_max_mps2", t.a_max_mps2), ("u_min_mps", t.u_min_mps)] {
+            if !positive(v) {
+                return Err(self.err(format!("[trajectory] {name} = {v}: must be finite and > 0")));
+            }
+        }
+        let tr = &self.transport;
+        let name_ok = !tr.prefix.is_empty()
+            && tr.prefix.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '-' | '_' | '/' | '.'));
+        if !name_ok {
+            return Err(self.err(format!(
+                "[transport] prefix = {:?}: must be non-empty ASCII letters, digits, - _ / .",
+                tr.prefix
+            )));
+        }
+        for (name, v) in [("command_timeout_s", tr.command_timeout_s), ("state_rate_hz", tr.state_rate_hz)] {
+            if !positive(v) {
+                return Err(self.err(format!("[transport] {name} = {v}: must be finite and > 0")));
+            }
+        }
+        let r = &self.log.recorder;
+        if r.queue == 0 || !positive(r.flush_every_s) {
+            return Err(self.err("[log] queue must be > 0 and flush_every_s finite and > 0"));
+        }
+        DynamicPlant::new(self.vehicle).map_err(|e| self.err(format!("[vehicle] {e}")))?;
+        let sim = self.sim_config()?;
+        sim.controller(c.kind).map_err(|e| self.err(format!("[kfc]/[nmpc] for controller {}: {e}", c.kind)))?;
+        Ok(())
+    }
+
+    /// The simulator's configuration: vehicle, KFC and NMPC settings. The `[nmpc]` table goes
+    /// through [`SimConfig`]'s own deserializer, so its fields are whatever kfc-sim defines.
+    ///
+    /// # Errors
+    /// [`ConfigError`] when `[nmpc]` does not fit.
+    pub fn sim_config(&self) -> Result<SimConfig, ConfigError> {
+        let mut sim = SimConfig { vehicle: self.vehicle, kfc: self.kfc, ..SimConfig::default() };
+        if let Some(nmpc) = &self.nmpc {
+            let mut table = toml::Table::new();
+            table.insert("nmpc".into(), toml::Value::Table(nmpc.clone()));
+            let parsed: SimConfig =
+                toml::Value::Table(table).try_into().map_err(|e| self.err(format!("[nmpc] {e}")))?;
+            sim = SimConfig { vehicle: self.vehicle, kfc: self.kfc, ..parsed };
+        }
+        Ok(sim)
+    }
+
+    /// The track and the reference trajectory, built as the simulator builds them (feasible
+    /// trajectories with the dynamic car's calibrated speed limit).
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming `[trajectory]` for an unknown track or bad trajectory settings.
+    pub fn trajectory(&self) -> Result<(Track, Trajectory), ConfigError> {
+        let t = &self.trajectory;
+        let dir = t.tracks_dir.clone().or_else(|| std::env::var_os("KFC_TRACKS_DIR").map(PathBuf::from));
+        let track =
+            Track::resolve(&t.track, dir.as_deref()).map_err(|e| self.err(format!("[trajectory] track: {e}")))?;
+        // Built through serde so that fields kfc-sim adds to `Cell` later take their defaults.
+        let cell: Cell = serde_json::from_value(serde_json::json!({
+            "table": null,
+            "track": t.track,
+            "kind": t.kind,
+            "speed_mps": t.speed_mps,
+            "a_max_mps2": t.a_max_mps2,
+            "u_min_mps": t.u_min_mps,
+            "controller": self.controller.kind,
+            "plant": PlantKind::Dynamic,
+            "runs": 1,
+            "seed": 0,
+            "start": t.start,
+        }))
+        .map_err(|e| self.err(format!("[trajectory] {e}")))?;
+        let sim = self.sim_config()?;
+        let traj = experiment::reference(&cell, &track, &sim).map_err(|e| self.err(format!("[trajectory] {e}")))?;
+        Ok((track, traj))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_file_gives_the_defaults() {
+        let c = CarConfig::parse("", "x.toml").unwrap();
+        assert_eq!(c.controller.kind, ControllerKind::Kfc);
+        assert_eq!(c.controller.stale_after_s, 0.05);
+        assert_eq!(c.transport.command_timeout_s, 0.1);
+        assert!(c.trajectory().is_ok());
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_values_name_file_and_field() {
+        let e = CarConfig::parse("[controller]\nrate = 100\n", "car.toml").unwrap_err().to_string();
+        assert!(e.contains("car.toml") && e.contains("rate"), "{e}");
+        let e = CarConfig::parse("[controller]\nkind = \"pid\"\n", "car.toml").unwrap_err().to_string();
+        assert!(e.contains("car.toml") && e.contains("pid"), "{e}");
+        let e = CarConfig::parse("[controller]\nstale_after_s = -1.0\n", "car.toml").unwrap_err().to_string();
+        assert!(e.contains("stale_after_s"), "{e}");
+        let e = CarConfig::parse("[kfc]\nk1 = -3.0\n", "car.toml").unwrap_err().to_string();
+        assert!(e.contains("k1"), "{e}");
+        let e = CarConfig::parse("[vehicle]\nmass_kg = 0.0\n", "car.toml").unwrap_err().to_string();
+        assert!(e.contains("mass_kg"), "{e}");
+        let c = CarConfig::parse("[trajectory]\ntrack = \"nowhere\"\n", "car.toml");
+        assert!(c.is_ok(), "tracks resolve when the trajectory is built");
+        assert!(c.unwrap().trajectory().unwrap_err().to_string().contains("[trajectory] track"));
+        let e = CarConfig::parse("[transport]\nprefix = \"a b\"\n", "car.toml").unwrap_err().to_string();
+        assert!(e.contains("prefix"), "{e}");
+    }
+}
