@@ -2,74 +2,122 @@
 //!
 //! The paper drove its real car at full steering lock at several speeds, measured the radius of
 //! each arc and fitted a hyperbola to the (speed, curvature) pairs; the fit is the curvature speed
-//! limit `u_max(κ)` of the feasible time law. [`calibrate`] repeats that in simulation:
+//! limit `u_max(κ)` of the feasible time law. On the real car, at speeds where it cannot hold the
+//! lock arc, the arc simply widens (the front tyres slide). The simulated car with the friction
+//! limit ([`DynamicParams::friction_limit`]) is neutral at the limit (`lf zf = lr zr`: both axles
+//! saturate at the same lateral acceleration `μ g`), so at full lock above about 3 m/s it does not
+//! widen its arc but spins (`β → −1.7 rad`, the rear axle's forward speed negative). [`calibrate`]
+//! therefore measures, at each speed, the **tightest steady arc** the car can hold: the full-lock
+//! arc where that is steady, otherwise the arc of the largest steady steering angle. That is the
+//! paper's procedure, generalized so that the simulated car's limit is found rather than a spin.
 //!
-//! 1. For each speed `u` of [`CalibrationSettings::speeds_mps`], place the car's rear axle at the
-//!    origin moving straight at `u`, and command `u` with the steering at full lock `δ_max`.
-//! 2. After `settle_s` (steering at the lock, yaw and slip transients gone) average over
-//!    `measure_s`, every integration step, the rear axle's path speed `|v_P|` (the speed the
-//!    reference trajectory prescribes; `v_P` has the forward part `v cos β` and the lateral part
-//!    `v sin β − r lr`), the yaw rate `r`, and the curvature of the rear-axle path `κ = r / |v_P|`
-//!    (on a steady circle every body point turns at `r`). A least-squares (Kåsa) circle fit to the
-//!    rear-axle positions over the same window gives an independent radius as a check.
-//! 3. Fit `u_max(κ) = u0 + c / (|κ| − κ0)` ([`HyperbolaLimit`]) by least squares in speed: for a
-//!    fixed `κ0` the model is linear in `(u0, c)`, so `κ0` is searched over `[0, κ_min)` (a grid,
-//!    then golden-section refinement) with `(u0, c)` solved in closed form, keeping only `c > 0`.
-//!    `κ0 ≥ 0` and `c > 0` make the fit non-increasing in `|κ|`, as the time law requires.
+//! # Procedure
+//!
+//! 1. A *run* at commanded speed `u` and steering angle `δ`: place the car's rear axle at the
+//!    origin moving straight at `u` and command `(u, δ)` (the steering moves in at the rate limit,
+//!    3.2 rad/s, as on the real car). After `settle_s` average over `measure_s`, every integration
+//!    step, the rear axle's path speed `|v_P|` (the speed the reference trajectory prescribes;
+//!    `v_P` has the forward part `v cos β` and the lateral part `v sin β − r lr`), the yaw rate
+//!    `r`, and the curvature of the rear-axle path `κ = r / |v_P|` (on a steady circle every body
+//!    point turns at `r`). A least-squares (Kåsa) circle fit to the rear-axle positions over the
+//!    same window gives an independent radius.
+//! 2. A run is **steady** when all of these hold ([`CalibrationSettings`] holds the bounds):
+//!    - at every step of the run (settling included) the state is finite, the rear axle moves
+//!      forward (`v cos β > 0`) and `|β| ≤ beta_max_rad` (0.35 rad); a spinning car fails here and
+//!      the run stops early;
+//!    - `κ > 0` (the car turns the way it is steered);
+//!    - the two radii agree: `|R_circle κ − 1| ≤ radius_tolerance` (0.2 %);
+//!    - `κ` is constant: `(κ_max − κ_min) / κ ≤ kappa_spread_tolerance` (0.1 %) over the window;
+//!    - `β` is constant: `|β_end − β_start| / measure_s ≤ slip_drift_max_radps` (2e-4 rad/s).
+//!
+//!    Runs inside the limit meet these by orders of magnitude (radii agree to 1e-6, drift below
+//!    2e-6 rad/s). Just beyond the limit the car slides on both axles at `μ g`, which for this
+//!    neutral car is a continuum of equilibria: `β` drifts, at a rate growing from 0 with the
+//!    excess steering (1e-2 rad/s and more a few mrad beyond), until the car spins, and
+//!    `κ = r / |v_P|` no longer describes the path (the radii disagree by up to 8 %). The drift
+//!    bound is the sharp test. Where the limit is such a slide the bisection converges onto the
+//!    bound (4-8 m/s below: drift 1.5-2e-4 rad/s), and a run that passes it has
+//!    `v β̇ ≤ 12 · 2e-4 = 0.0024 m/s²`: its `v r` is the CG's lateral acceleration, and its `κ` the
+//!    path's curvature, to 0.02 %.
+//! 3. At each speed, the full-lock run if it is steady (`full_lock = true`); otherwise bisection
+//!    on `δ ∈ (0, δ_max)`: `bisection_iterations` (14) halvings of the bracket `[lo, hi]`, starting
+//!    at `[0, δ_max]`, keeping `lo` steady and `hi` not, and the point is the steady run at the
+//!    final `lo` (to `δ_max / 2¹⁴ ≈ 2.6e-5 rad`). The bisection assumes a single threshold in `δ`
+//!    (steady below, not above); scans of `δ` at 4 and 12 m/s found exactly one.
+//! 4. Fit `u_max(κ) = u0 + c / (|κ| − κ0)` ([`HyperbolaLimit`]) by least squares in speed
+//!    ([`fit_hyperbola`]): for a fixed `κ0` the model is linear in `(u0, c)`, so `κ0 < κ_min` is
+//!    searched (a grid, then golden-section refinement) with `(u0, c)` in closed form, keeping
+//!    only `c > 0` (non-increasing in `|κ|`) and, when `κ0 < 0`, `u_max(0) ≥ v_max`.
 //!
 //! # What the default car gives
 //!
-//! Default [`DynamicParams`] (f1tenth_gym), speeds 1..=12 m/s, full lock 0.4189 rad (path speed
-//! `|v_P|` of the rear axle, which exceeds the commanded forward speed when the rear slides):
+//! Default [`DynamicParams`] (f1tenth_gym, with the friction limit), speeds 1..=12 m/s, full lock
+//! 0.4189 rad, `μ g = 10.290 m/s²`; `|v_P|` is the speed of the fit, `u²κ = |v_P|² κ` the rear
+//! axle's lateral acceleration, `v r` the CG's, `√(μg/κ)` the friction bound
+//! ([`kfc_trajectory::FrictionLimit`]) at the measured `κ`:
 //!
 //! ```text
-//! cmd m/s  |v_P| m/s  κ rad/m  R m    β rad   u²κ m/s²  fit m/s  resid m/s
-//!   1       1.008     1.2806   0.781   0.192    1.3      1.333    +0.33
-//!   2       2.047     1.2284   0.814   0.118    5.2      1.968    −0.08
-//!   3       3.139     1.1522   0.868   0.003   11.3      2.930    −0.21
-//!   4       4.287     1.0635   0.940  −0.143   19.6      4.110    −0.18
-//!   6       6.691     0.8845   1.131  −0.484   39.6      6.707    +0.02
-//!   8       9.085     0.7308   1.369  −0.832   60.3      9.201    +0.12
-//!  10      11.350     0.6073   1.647  −1.145   78.2     11.412    +0.06
-//!  12      13.477     0.5084   1.967  −1.408   92.4     13.334    −0.14
-//! fit: u0 = −38.78 m/s, κ0 = −2.072 rad/m, c = 134.5; rms 0.14 m/s, max 0.33 m/s (at 1 m/s)
+//! cmd  δ rad    lock  |v_P| m/s  κ rad/m  u²κ    v r    β rad   fit m/s  fit−u  √(μg/κ)
+//!   1  0.41890  yes    1.008    1.2806   1.30   1.32  +0.192   2.295   +1.29    2.835
+//!   2  0.41890  yes    2.047    1.2284   5.15   5.16  +0.118   2.347   +0.30    2.894
+//!   3  0.41890  yes    3.130    1.0675  10.46  10.29  +0.003   2.536   −0.59    3.105
+//!   4  0.24136  no     4.089    0.6241  10.43  10.29  −0.075   3.497   −0.59    4.060
+//!   5  0.16437  no     5.070    0.4044  10.40  10.29  −0.113   4.605   −0.47    5.044
+//!   6  0.12293  no     6.059    0.2825  10.37  10.29  −0.135   5.776   −0.28    6.035
+//!   7  0.09792  no     7.050    0.2082  10.35  10.29  −0.147   6.950   −0.10    7.029
+//!   8  0.08154  no     8.045    0.1597  10.34  10.29  −0.157   8.086   +0.04    8.026
+//!   9  0.07011  no     9.039    0.1256  10.26  10.22  −0.160   9.186   +0.15    9.052
+//!  10  0.06182  no    10.035    0.1012  10.19  10.16  −0.164  10.205   +0.17   10.084
+//!  11  0.05556  no    11.031    0.0830  10.10  10.08  −0.165  11.145   +0.11   11.134
+//!  12  0.05068  no    12.029    0.0691  10.00   9.98  −0.166  12.005   −0.02   12.202
+//! fit: u0 = 0.9769 m/s, κ0 = −0.09532 rad/m, c = 1.8133; rms 0.48 m/s, max 1.29 m/s (at 1 m/s)
 //! ```
 //!
-//! Two caveats, both from the model of SPEC 2b rather than from the fit:
+//! Reading it:
 //!
-//! - **No friction saturation.** The *linear* tyres (as in the f1tenth_gym) only understeer: the
-//!   lateral acceleration `u² κ` at full lock reaches 92 m/s² at 12 m/s, against `μ g ≈ 10.3
-//!   m/s²` (reached at about 3 m/s), with CG slip angles beyond 1 rad. The calibrated `u_max` is
-//!   therefore far above the friction-circle bound `sqrt(μ g / |κ|)`
-//!   ([`kfc_trajectory::FrictionLimit`]): 10.7 against 3.9 m/s at κ = 0.667 rad/m. A saturating
-//!   tyre model would be needed for the paper's "friction limit".
-//! - **The shape.** The measured `u(κ)` is nearly a straight line (its end at 1 m/s is steeper),
-//!   so the best hyperbola has `κ0 < 0` (finite `u_max(0) = 26 m/s`, above the car's 20 m/s, so
-//!   straights are not limited) and `u0 < 0`: `u_max` reaches 0 at `κ0 + c / (−u0) = 1.39
-//!   rad/m`, just beyond the full-lock curvature (1.348 rad/m kinematic, 1.28 measured). A path
-//!   tighter than that cannot be driven at any speed; Monza's centre line has one bend of
-//!   κ = 1.50 rad/m, so `Trajectory::feasible` with this fit rejects it (limit 0 m/s there) unless
-//!   the limit is floored at `u_min` (see the tests). With `κ0 ≥ 0` imposed the best fit had
-//!   1.9 m/s rms (12 points), a poor fit.
+//! - **1-3 m/s: full lock.** At 1 and 2 m/s the steering limits the arc (`κ` near the low-speed
+//!   `δ / l = 1.27 rad/m`, understeer growing with speed). At 3 m/s the lock arc would need more
+//!   than `μ g`; both axles slide at `μ g` (`v r = 10.29`) on a wider, steady arc (1.07 against
+//!   1.15 rad/m without the friction limit): the real car's behaviour.
+//! - **4-12 m/s: friction.** The largest steady angle gives `v r` within 0.1 % of `μ g` up to 8
+//!   m/s, then slightly less (99.3 % at 9, 97.0 % at 12 m/s): the yaw overshoot of the steer-in
+//!   (at the rate limit) saturates both axles for an instant when the steady lateral acceleration
+//!   is within a few % of `μ g`, and the neutral car does not recover from a slide. Steering in
+//!   over 2 s instead holds 99.3 % of `μ g` at 12 m/s; the calibration keeps the step, as the
+//!   paper's experiment did, which leaves a small margin at high speed.
+//! - **`u²κ` above `μ g`.** The rear axle's `|v_P| r` exceeds the CG's `v r ≤ μ g` by the factor
+//!   `|v_P| / v` (`|v_P|² = v² − 2 v r lr sin β + r² lr²`): up to 1.7 % at 3 m/s (`lr κ = 0.18`),
+//!   0.2-1.4 % beyond. The measured speeds therefore sit up to 0.8 % above `√(μg/κ)` at 3-8 m/s
+//!   and, where `v r` falls short of `μ g`, up to 1.4 % below it at 9-12 m/s.
+//! - **The fit.** The measured `u(κ)` has two regimes, the friction branch `u ≈ √(μg/κ)` and the
+//!   nearly vertical full-lock wall (1.07-1.28 rad/m for 1-3 m/s), which a 3-parameter hyperbola
+//!   cannot both follow: RMS 0.48 m/s. On the friction branch it is within −0.6/+0.2 m/s of the
+//!   points, below `√(μg/κ)` by up to 0.56 m/s at 4-7 m/s and above it by up to 1.5 % at 8-11
+//!   m/s. At the wall it over-promises (2.3 m/s at the 1 m/s point's 1.28 rad/m) but stays below
+//!   the friction bound there. The straight-line constraint `u_max(0) ≥ 20 m/s` binds
+//!   (`u0 − c / κ0 = 20.0`), and the asymptote `u0 ≈ 1 m/s` means `u_max` never falls below
+//!   about 1 m/s: Monza's bend of 1.50 rad/m (tighter than the car's tightest steady arc,
+//!   1.28 rad/m) gets 2.1 m/s.
 //!
-//! Reproduce the table with
+//! The default calibration makes 138 runs (0.07 s in a release build, about 1.2 s in a debug build) and is cached by
+//! [`default_calibration`]. Reproduce the table with
 //! `cargo test -p kfc-sim --test calibration prints_the_calibration_table -- --nocapture`.
 
 use std::sync::OnceLock;
 
 use kfc_core::{Command, DriveMode, State};
-use kfc_trajectory::{CurvatureSpeedLimit, HyperbolaLimit};
+use kfc_trajectory::{CurvatureSpeedLimit, FrictionLimit, HyperbolaLimit};
 use thiserror::Error;
 
 use crate::SimPlant;
 use crate::dynamic::{DynamicParams, DynamicParamsError, DynamicPlant};
 
-/// Settings of the calibration experiment.
+/// Settings of the calibration experiment, including the steadiness criterion (module doc).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CalibrationSettings {
-    /// Commanded (rear-axle forward) speeds of the full-lock runs, m/s (default 1, 2, …, 12; at
-    /// least 3 distinct values, each in `(0, v_max]`).
+    /// Commanded (rear-axle forward) speeds of the runs, m/s (default 1, 2, …, 12; at least 3
+    /// distinct values, each in `(0, v_max]`).
     pub speeds_mps: Vec<f64>,
     /// Time from the start of each run to the start of the measurement, s (default 2.0; > 0).
     pub settle_s: f64,
@@ -77,11 +125,36 @@ pub struct CalibrationSettings {
     pub measure_s: f64,
     /// Integration step, s (default 0.001, the runner's substep; in `(0, 0.01]`).
     pub dt_s: f64,
+    /// Bisection steps on the steering angle when full lock is not steady (default 14: the
+    /// bracket shrinks to `δ_max / 2¹⁴ ≈ 2.6e-5 rad`; in `1..=40`).
+    pub bisection_iterations: u32,
+    /// Steadiness: bound on the CG slip angle `|β|` at every step of the run, rad (default 0.35,
+    /// 20°; in `(0, π/2)`).
+    pub beta_max_rad: f64,
+    /// Steadiness: bound on the relative disagreement of the two radii, `|R_circle κ − 1|` (default
+    /// 0.02; > 0).
+    pub radius_tolerance: f64,
+    /// Steadiness: bound on the relative spread of the instantaneous curvature over the
+    /// measurement window, `(κ_max − κ_min) / κ` (default 0.01; > 0).
+    pub kappa_spread_tolerance: f64,
+    /// Steadiness: bound on the drift of the CG slip angle over the measurement window,
+    /// `|β_end − β_start| / measure_s`, rad/s (default 0.0002; > 0).
+    pub slip_drift_max_radps: f64,
 }
 
 impl Default for CalibrationSettings {
     fn default() -> Self {
-        Self { speeds_mps: (1..=12).map(f64::from).collect(), settle_s: 2.0, measure_s: 1.0, dt_s: 0.001 }
+        Self {
+            speeds_mps: (1..=12).map(f64::from).collect(),
+            settle_s: 2.0,
+            measure_s: 1.0,
+            dt_s: 0.001,
+            bisection_iterations: 14,
+            beta_max_rad: 0.35,
+            radius_tolerance: 0.002,
+            kappa_spread_tolerance: 0.001,
+            slip_drift_max_radps: 0.0002,
+        }
     }
 }
 
@@ -95,25 +168,30 @@ pub enum CalibrationError {
     /// The named setting is out of range.
     #[error("calibration setting `{0}` is out of range")]
     Setting(&'static str),
-    /// The run at this commanded speed did not give a finite, turning steady state.
-    #[error("the full-lock run at {speed_mps} m/s did not reach a steady turn")]
+    /// No steering angle in `(0, δ_max]` gave a steady turn at this commanded speed.
+    #[error("no steering angle gave a steady turn at {speed_mps} m/s")]
     NotSteady {
-        /// Commanded speed of the failed run, m/s.
+        /// Commanded speed of the failed runs, m/s.
         speed_mps: f64,
     },
     /// Fewer than 3 distinct curvatures to fit 3 parameters.
     #[error("need at least 3 distinct measured points to fit a hyperbola, got {0}")]
     TooFewPoints(usize),
-    /// No hyperbola with `κ0 ≥ 0` and `c > 0` (non-increasing) fits the points.
+    /// No hyperbola with `c > 0` (non-increasing) fits the points.
     #[error("no non-increasing hyperbola fits the measured points")]
     NoFit,
 }
 
-/// One full-lock run at steady state (averages over the measurement window).
+/// The tightest steady arc at one speed (averages over the measurement window).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct CalibrationPoint {
     /// Commanded rear-axle forward speed, m/s.
     pub command_speed_mps: f64,
+    /// Steering angle of the run, rad: the full lock, or the largest steady angle found by the
+    /// bisection.
+    pub steer_rad: f64,
+    /// True when the run is at full lock (full lock was steady at this speed).
+    pub full_lock: bool,
     /// Rear-axle path speed `|v_P|`, m/s: the speed of the fit.
     pub speed_mps: f64,
     /// Rear-axle forward speed `v cos β` (what the plant reports), m/s.
@@ -134,10 +212,17 @@ pub struct CalibrationPoint {
     /// Slip angle of the rear axle, `atan2(v sin β − r lr, v cos β)`, rad (0 for the kinematic
     /// model).
     pub rear_slip_angle_rad: f64,
-    /// Lateral acceleration of the rear axle `|v_P|² κ`, m/s².
+    /// Lateral acceleration of the rear axle `|v_P|² κ = |v_P| r`, m/s².
     pub lateral_accel_mps2: f64,
+    /// Lateral acceleration of the CG `v r` (the tyres' total lateral force per mass at steady
+    /// state), m/s²; at most `μ g` with the friction limit.
+    pub cg_lateral_accel_mps2: f64,
     /// Largest minus smallest instantaneous `κ` over the window, rad/m (how steady the turn was).
     pub kappa_spread_radpm: f64,
+    /// Drift of the CG slip angle over the window, `(β_end − β_start) / measure_s`, rad/s.
+    pub slip_drift_radps: f64,
+    /// Friction-circle speed at this curvature `sqrt(μ g / |κ|)`, m/s (for comparison).
+    pub friction_speed_mps: f64,
     /// The fit's `u_max(κ)` at this point, m/s.
     pub fitted_speed_mps: f64,
     /// `fitted_speed_mps − speed_mps`, m/s.
@@ -147,7 +232,7 @@ pub struct CalibrationPoint {
 /// Outcome of [`calibrate`]: the measured points and the fitted hyperbola.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CalibrationResult {
-    /// Steering angle of every run (the car's full lock), rad.
+    /// The car's full lock `δ_max`, rad (each point's own angle is its `steer_rad`).
     pub steer_rad: f64,
     /// The measured points, in the order of the settings' speeds.
     pub points: Vec<CalibrationPoint>,
@@ -157,6 +242,8 @@ pub struct CalibrationResult {
     pub rms_residual_mps: f64,
     /// Largest `|u_max(κ_i) − u_i|`, m/s.
     pub max_abs_residual_mps: f64,
+    /// Number of simulated runs (full-lock tries plus bisection steps).
+    pub runs: usize,
 }
 
 impl CalibrationSettings {
@@ -168,14 +255,29 @@ impl CalibrationSettings {
         if self.speeds_mps.iter().any(|u| !(u.is_finite() && *u > 0.0 && *u <= params.speed_max_mps)) {
             return Err(CalibrationError::Setting("speeds_mps"));
         }
-        if !(self.settle_s.is_finite() && self.settle_s > 0.0) {
-            return Err(CalibrationError::Setting("settle_s"));
-        }
-        if !(self.measure_s.is_finite() && self.measure_s > 0.0) {
-            return Err(CalibrationError::Setting("measure_s"));
+        let positive = [
+            ("settle_s", self.settle_s),
+            ("measure_s", self.measure_s),
+            ("radius_tolerance", self.radius_tolerance),
+            ("kappa_spread_tolerance", self.kappa_spread_tolerance),
+            ("slip_drift_max_radps", self.slip_drift_max_radps),
+        ];
+        for (name, x) in positive {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(CalibrationError::Setting(name));
+            }
         }
         if !(self.dt_s.is_finite() && self.dt_s > 0.0 && self.dt_s <= 0.01) {
             return Err(CalibrationError::Setting("dt_s"));
+        }
+        if !(1..=40).contains(&self.bisection_iterations) {
+            return Err(CalibrationError::Setting("bisection_iterations"));
+        }
+        if !(self.beta_max_rad.is_finite()
+            && self.beta_max_rad > 0.0
+            && self.beta_max_rad < core::f64::consts::FRAC_PI_2)
+        {
+            return Err(CalibrationError::Setting("beta_max_rad"));
         }
         Ok(())
     }
@@ -184,8 +286,8 @@ impl CalibrationSettings {
 /// Run the calibration experiment on the car `params` and fit the hyperbola (module doc).
 ///
 /// # Errors
-/// [`CalibrationError`] for invalid parameters or settings, a run that does not settle, or too few
-/// points to fit.
+/// [`CalibrationError`] for invalid parameters or settings, a speed at which no steering angle
+/// gives a steady turn, or too few points to fit.
 pub fn calibrate(
     params: &DynamicParams,
     settings: &CalibrationSettings,
@@ -193,8 +295,9 @@ pub fn calibrate(
     params.validate()?;
     settings.validate(params)?;
     let mut points = Vec::with_capacity(settings.speeds_mps.len());
+    let mut runs = 0;
     for &u in &settings.speeds_mps {
-        points.push(full_lock_run(params, settings, u)?);
+        points.push(tightest_steady_arc(params, settings, u, &mut runs)?);
     }
     let speeds: Vec<f64> = points.iter().map(|p| p.speed_mps).collect();
     let kappas: Vec<f64> = points.iter().map(|p| p.kappa_radpm).collect();
@@ -214,6 +317,7 @@ pub fn calibrate(
         fit,
         rms_residual_mps,
         max_abs_residual_mps: max_abs,
+        runs,
     })
 }
 
@@ -340,34 +444,71 @@ pub fn fit_hyperbola(
     Ok(fit_best)
 }
 
-/// One full-lock run at commanded speed `u_cmd`, measured at steady state.
-fn full_lock_run(
+/// The tightest steady arc at commanded speed `u_cmd`: full lock if that run is steady, else the
+/// steady run of largest steering angle found by bisection on `(0, δ_max)` (module doc).
+fn tightest_steady_arc(
     params: &DynamicParams,
     settings: &CalibrationSettings,
     u_cmd: f64,
+    runs: &mut usize,
 ) -> Result<CalibrationPoint, CalibrationError> {
-    let not_steady = CalibrationError::NotSteady { speed_mps: u_cmd };
+    *runs += 1;
+    if let Some(p) = steady_run(params, settings, u_cmd, params.steer_max_rad)? {
+        return Ok(CalibrationPoint { full_lock: true, ..p });
+    }
+    let (mut lo, mut hi) = (0.0, params.steer_max_rad);
+    let mut best = None;
+    for _ in 0..settings.bisection_iterations {
+        let mid = 0.5 * (lo + hi);
+        *runs += 1;
+        match steady_run(params, settings, u_cmd, mid)? {
+            Some(p) => {
+                lo = mid;
+                best = Some(p);
+            }
+            None => hi = mid,
+        }
+    }
+    best.ok_or(CalibrationError::NotSteady { speed_mps: u_cmd })
+}
+
+/// One run at commanded speed `u_cmd` and steering angle `steer_rad`; `None` when it is not
+/// steady by the criterion of the module doc (the run stops at the first violation).
+fn steady_run(
+    params: &DynamicParams,
+    settings: &CalibrationSettings,
+    u_cmd: f64,
+    steer_rad: f64,
+) -> Result<Option<CalibrationPoint>, CalibrationError> {
     let mut plant = DynamicPlant::new(*params)?;
     plant.reset(&State { x_m: 0.0, y_m: 0.0, theta_rad: 0.0, v_mps: u_cmd });
-    let command =
-        Command { speed_mps: u_cmd, steer_rad: params.steer_max_rad, accel_mps2: 0.0, mode: DriveMode::Drive };
+    let command = Command { speed_mps: u_cmd, steer_rad, accel_mps2: 0.0, mode: DriveMode::Drive };
     let dt = settings.dt_s;
     let settle_steps = (settings.settle_s / dt).round().max(1.0) as usize;
     let measure_steps = (settings.measure_s / dt).round().max(3.0) as usize;
+    // Holding: finite, the rear axle moving forward, |β| within the bound, at every step.
+    let holding = |p: &DynamicPlant| {
+        let x = p.dynamic_state();
+        x.is_finite() && p.rear_forward_speed_mps() > 0.0 && x.beta_rad.abs() <= settings.beta_max_rad
+    };
     for _ in 0..settle_steps {
         plant.advance(&command, dt);
+        if !holding(&plant) {
+            return Ok(None);
+        }
     }
     let mut sum = Averages::default();
     let mut circle = CircleFit::new(plant.state());
+    let beta_start = plant.dynamic_state().beta_rad;
     for _ in 0..measure_steps {
         plant.advance(&command, dt);
+        if !holding(&plant) {
+            return Ok(None);
+        }
         let x = plant.dynamic_state();
         let forward = plant.rear_forward_speed_mps();
         let lateral = plant.rear_lateral_speed_mps();
         let speed = forward.hypot(lateral);
-        if !(x.is_finite() && speed > 0.0) {
-            return Err(not_steady);
-        }
         let kappa = x.r_radps / speed;
         sum.add(speed, forward, kappa, x.r_radps, x.beta_rad, lateral.atan2(forward));
         sum.cg_speed += x.v_mps;
@@ -377,25 +518,41 @@ fn full_lock_run(
     let n = measure_steps as f64;
     let kappa = sum.kappa / n;
     let speed = sum.speed / n;
-    if !(kappa.is_finite() && kappa.abs() > 0.0) {
-        return Err(not_steady);
+    let yaw_rate = sum.yaw_rate / n;
+    let cg_speed = sum.cg_speed / n;
+    let circle_fit_radius_m = circle.radius_m();
+    let spread = sum.kappa_max - sum.kappa_min;
+    let slip_drift = (plant.dynamic_state().beta_rad - beta_start) / (n * dt);
+    // Steady: turning the way it is steered, the two radii agreeing, κ nearly constant.
+    let steady = kappa.is_finite()
+        && kappa > 0.0
+        && (circle_fit_radius_m * kappa - 1.0).abs() <= settings.radius_tolerance
+        && spread <= settings.kappa_spread_tolerance * kappa
+        && slip_drift.abs() <= settings.slip_drift_max_radps;
+    if !steady {
+        return Ok(None);
     }
-    Ok(CalibrationPoint {
+    Ok(Some(CalibrationPoint {
         command_speed_mps: u_cmd,
+        steer_rad,
+        full_lock: false,
         speed_mps: speed,
         forward_speed_mps: sum.forward / n,
-        cg_speed_mps: sum.cg_speed / n,
+        cg_speed_mps: cg_speed,
         kappa_radpm: kappa,
         radius_m: 1.0 / kappa,
-        circle_fit_radius_m: circle.radius_m(),
-        yaw_rate_radps: sum.yaw_rate / n,
+        circle_fit_radius_m,
+        yaw_rate_radps: yaw_rate,
         slip_angle_rad: sum.beta / n,
         rear_slip_angle_rad: sum.rear_slip / n,
         lateral_accel_mps2: speed * speed * kappa,
-        kappa_spread_radpm: sum.kappa_max - sum.kappa_min,
+        cg_lateral_accel_mps2: cg_speed * yaw_rate,
+        kappa_spread_radpm: spread,
+        slip_drift_radps: slip_drift,
+        friction_speed_mps: FrictionLimit { mu: params.mu }.u_max(kappa),
         fitted_speed_mps: f64::NAN,
         residual_mps: f64::NAN,
-    })
+    }))
 }
 
 /// Running sums over the measurement window.
@@ -542,6 +699,30 @@ mod tests {
     }
 
     #[test]
+    fn full_lock_is_steady_at_low_speed_and_spins_at_high_speed() {
+        let p = DynamicParams::default();
+        let s = CalibrationSettings::default();
+        let slow = steady_run(&p, &s, 1.0, p.steer_max_rad).unwrap().unwrap();
+        assert!((slow.kappa_radpm * p.wheelbase_m() / p.steer_max_rad - 1.0).abs() < 0.02, "{slow:?}");
+        assert_eq!(steady_run(&p, &s, 6.0, p.steer_max_rad).unwrap(), None);
+    }
+
+    #[test]
+    fn the_bisection_stops_at_the_steady_limit() {
+        let p = DynamicParams::default();
+        let s = CalibrationSettings::default();
+        let mut runs = 0;
+        let point = tightest_steady_arc(&p, &s, 6.0, &mut runs).unwrap();
+        assert_eq!(runs, 1 + s.bisection_iterations as usize);
+        assert!(!point.full_lock && point.steer_rad < p.steer_max_rad, "{point:?}");
+        // One bracket width further is not steady: the point is the limit to δ_max / 2¹⁴.
+        let width = p.steer_max_rad / f64::from(1u32 << s.bisection_iterations);
+        assert_eq!(steady_run(&p, &s, 6.0, point.steer_rad + width).unwrap(), None);
+        let mu_g = p.mu * 9.81;
+        assert!((point.cg_lateral_accel_mps2 / mu_g - 1.0).abs() < 1e-3, "{point:?}");
+    }
+
+    #[test]
     fn settings_validation_names_the_bad_field() {
         let p = DynamicParams::default();
         assert_eq!(CalibrationSettings::default().validate(&p), Ok(()));
@@ -549,7 +730,15 @@ mod tests {
         assert_eq!(s.validate(&p), Err(CalibrationError::Setting("speeds_mps")));
         let s = CalibrationSettings { dt_s: 0.1, ..Default::default() };
         assert_eq!(s.validate(&p), Err(CalibrationError::Setting("dt_s")));
-        let s = CalibrationSettings { speeds_mps: vec![2.0, 4.0], ..Default::default() };
+        let s = CalibrationSettings { bisection_iterations: 0, ..Default::default() };
+        assert_eq!(s.validate(&p), Err(CalibrationError::Setting("bisection_iterations")));
+        let s = CalibrationSettings { beta_max_rad: 2.0, ..Default::default() };
+        assert_eq!(s.validate(&p), Err(CalibrationError::Setting("beta_max_rad")));
+        let s = CalibrationSettings { slip_drift_max_radps: 0.0, ..Default::default() };
+        assert_eq!(s.validate(&p), Err(CalibrationError::Setting("slip_drift_max_radps")));
+        let s = CalibrationSettings { speeds_mps: vec![1.0, 2.0], ..Default::default() };
         assert_eq!(calibrate(&p, &s), Err(CalibrationError::TooFewPoints(2)));
+        let s: CalibrationSettings = serde_json::from_str(r#"{"bisection_iterations": 12}"#).unwrap();
+        assert_eq!(s, CalibrationSettings { bisection_iterations: 12, ..Default::default() });
     }
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use kfc_sim::{CalibrationSettings, DynamicParams, calibrate, default_calibration, default_hyperbola};
-use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, Track, Trajectory, TrajectoryError, builtin};
+use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, Track, Trajectory, builtin};
 
 fn tracks_dir() -> PathBuf {
     std::env::var_os("KFC_TRACKS_DIR").map_or_else(|| PathBuf::from("/work/shared/tracks"), PathBuf::from)
@@ -15,25 +15,43 @@ fn prints_the_calibration_table() {
     let t0 = Instant::now();
     let r = calibrate(&DynamicParams::default(), &CalibrationSettings::default()).unwrap();
     let elapsed = t0.elapsed();
-    println!("full lock δ = {} rad, computed in {elapsed:?}", r.steer_rad);
+    println!("full lock δ = {} rad, {} runs, computed in {elapsed:?}", r.steer_rad, r.runs);
     println!(
-        "{:>6} {:>8} {:>9} {:>8} {:>9} {:>8} {:>8} {:>9} {:>9} {:>8} {:>8}",
-        "cmd", "speed", "kappa", "radius", "circ_fit", "yaw", "beta", "rear_slip", "lat_acc", "fit", "resid"
+        "{:>5} {:>8} {:>5} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}",
+        "cmd",
+        "delta",
+        "lock",
+        "speed",
+        "kappa",
+        "radius",
+        "circ_fit",
+        "spread",
+        "drift",
+        "beta",
+        "lat_acc",
+        "cg_acc",
+        "fit",
+        "resid",
+        "fric"
     );
     for p in &r.points {
         println!(
-            "{:>6.2} {:>8.4} {:>9.5} {:>8.4} {:>9.4} {:>8.4} {:>8.4} {:>9.5} {:>9.2} {:>8.4} {:>8.4}",
+            "{:>5.1} {:>8.5} {:>5} {:>7.3} {:>8.4} {:>8.4} {:>8.4} {:>8.1e} {:>8.1e} {:>7.3} {:>7.2} {:>7.2} {:>7.3} {:>7.3} {:>7.3}",
             p.command_speed_mps,
+            p.steer_rad,
+            p.full_lock,
             p.speed_mps,
             p.kappa_radpm,
             p.radius_m,
             p.circle_fit_radius_m,
-            p.yaw_rate_radps,
+            p.kappa_spread_radpm,
+            p.slip_drift_radps,
             p.slip_angle_rad,
-            p.rear_slip_angle_rad,
             p.lateral_accel_mps2,
+            p.cg_lateral_accel_mps2,
             p.fitted_speed_mps,
-            p.residual_mps
+            p.residual_mps,
+            p.friction_speed_mps
         );
     }
     println!(
@@ -44,38 +62,80 @@ fn prints_the_calibration_table() {
 }
 
 #[test]
-fn each_arc_is_steady_and_the_circle_fit_agrees_with_the_yaw_rate() {
+fn every_point_is_steady_by_the_criterion() {
     let r = default_calibration().unwrap();
     let params = DynamicParams::default();
+    let s = CalibrationSettings::default();
     assert_eq!(r.points.len(), 12);
     for p in &r.points {
-        // Steady: κ varies by less than 0.1 % over the window.
-        assert!(p.kappa_spread_radpm < 1e-3 * p.kappa_radpm, "{p:?}");
-        // Two independent radius measurements agree to 0.1 %.
-        assert!((p.circle_fit_radius_m / p.radius_m - 1.0).abs() < 1e-3, "{p:?}");
+        assert!(p.forward_speed_mps > 0.0 && p.kappa_radpm > 0.0, "{p:?}");
+        assert!(p.slip_angle_rad.abs() <= s.beta_max_rad, "{p:?}");
+        assert!((p.circle_fit_radius_m / p.radius_m - 1.0).abs() <= s.radius_tolerance, "{p:?}");
+        assert!(p.kappa_spread_radpm <= s.kappa_spread_tolerance * p.kappa_radpm, "{p:?}");
+        assert!(p.slip_drift_radps.abs() <= s.slip_drift_max_radps, "{p:?}");
+        assert!(p.steer_rad > 0.0 && p.steer_rad <= params.steer_max_rad, "{p:?}");
+        assert_eq!(p.full_lock, p.steer_rad == params.steer_max_rad, "{p:?}");
         // The speed loop holds the CG speed at the slip-free value of the commanded rear-axle speed.
-        let ratio = r.steer_rad.tan() * params.lr_m / params.wheelbase_m();
+        let ratio = p.steer_rad.tan() * params.lr_m / params.wheelbase_m();
         assert!((p.cg_speed_mps - p.command_speed_mps * (1.0 + ratio * ratio).sqrt()).abs() < 1e-3, "{p:?}");
     }
-    // Curvature falls with speed (understeer) from about the low-speed δ / l.
+    // Full lock is steady at low speed only; the lock points come first.
+    let locks: Vec<bool> = r.points.iter().map(|p| p.full_lock).collect();
+    assert!(locks[0] && locks[1] && !locks[11], "{locks:?}");
+    assert!(locks.windows(2).all(|w| w[0] || !w[1]), "{locks:?}");
+    // The tightest steady arc widens with speed; at 1 m/s it is about the low-speed δ / l.
     for w in r.points.windows(2) {
-        assert!(w[1].kappa_radpm < w[0].kappa_radpm);
+        assert!(w[1].kappa_radpm < w[0].kappa_radpm && w[1].steer_rad <= w[0].steer_rad);
     }
     let l = params.wheelbase_m();
     assert!((r.points[0].kappa_radpm * l / r.steer_rad - 1.0).abs() < 0.02, "{:?}", r.points[0]);
 }
 
 #[test]
+fn the_measured_lateral_acceleration_stays_at_the_friction_limit() {
+    let r = default_calibration().unwrap();
+    let params = DynamicParams::default();
+    let mu_g = params.mu * 9.81;
+    for p in &r.points {
+        // At steady speed (no drag: a ≈ 0) the tyres' total lateral force per mass is at most
+        // μ (zf + zr) = μ g, and at steady state it equals the CG's v r up to v β̇, which the drift
+        // bound keeps below 12 · 2e-4 m/s² (0.02 %): 0.1 % covers it.
+        assert!(p.cg_lateral_accel_mps2 <= mu_g * 1.001, "{p:?}");
+        // The rear axle turns at the same r at its own path speed |v_P|: u²κ = |v_P| r exceeds v r
+        // by |v_P| / v, with |v_P|² = v² − 2 v r lr sin β + r² lr², at most about 1 + lr κ |β| +
+        // (lr κ)² / 2 (1.7 % at the 3 m/s slide, lr κ = 0.18); 3 % bounds it.
+        let factor = p.speed_mps / p.cg_speed_mps;
+        assert!(p.lateral_accel_mps2 <= mu_g * factor * 1.001, "{p:?}");
+        assert!(p.lateral_accel_mps2 <= mu_g * 1.03, "{p:?}");
+    }
+    // Beyond full lock the car runs at the limit: within 3.5 % of μ g (the steer-in overshoot leaves
+    // 3 % at 12 m/s, module doc).
+    for p in r.points.iter().filter(|p| !p.full_lock) {
+        assert!(p.cg_lateral_accel_mps2 >= 0.965 * mu_g, "{p:?}");
+    }
+}
+
+#[test]
 fn the_fit_reproduces_the_measured_points() {
     let r = default_calibration().unwrap();
-    // The measured u(κ) is nearly straight with a steeper end at the low-speed point (module doc);
-    // a 3-parameter hyperbola leaves a shape error of about 1 % of the 1-13.5 m/s range (0.14 m/s
-    // rms, 0.33 m/s at 1 m/s). 0.25 m/s rms and 0.5 m/s at any point bound it with margin, and are
-    // well below the speed steps of the experiment (1 m/s).
-    assert!(r.rms_residual_mps < 0.25, "rms {}", r.rms_residual_mps);
-    assert!(r.max_abs_residual_mps < 0.5, "max {}", r.max_abs_residual_mps);
+    // The measured u(κ) has a friction branch u ≈ sqrt(μ g / κ) and a nearly vertical full-lock
+    // wall (1.07-1.28 rad/m for 1-3 m/s); the best 3-parameter hyperbola leaves a shape error of
+    // 0.48 m/s rms, largest (1.29 m/s) at the 1 m/s point of the wall (module doc). 0.6 m/s rms and
+    // 1.5 m/s at any point bound it with margin.
+    assert!(r.rms_residual_mps < 0.6, "rms {}", r.rms_residual_mps);
+    assert!(r.max_abs_residual_mps < 1.5, "max {}", r.max_abs_residual_mps);
     for p in &r.points {
-        assert!((p.fitted_speed_mps - p.speed_mps).abs() < 0.5 + 0.05 * p.speed_mps, "{p:?}");
+        assert!((p.fitted_speed_mps - p.speed_mps - p.residual_mps).abs() < 1e-12, "{p:?}");
+        if !p.full_lock {
+            // On the friction branch the fit over-promises by at most 0.17 m/s (2 % at 9-11 m/s)
+            // and under-promises by at most 0.6 m/s (at 3-4 m/s, next to the wall).
+            assert!(p.residual_mps < 0.25 && p.residual_mps > -0.7, "{p:?}");
+            // ... and never exceeds the friction bound by more than 1.5 % (2.5 % asserted).
+            assert!(p.fitted_speed_mps <= 1.025 * p.friction_speed_mps, "{p:?}");
+        } else {
+            // At the wall it over-promises, but stays below the friction bound.
+            assert!(p.fitted_speed_mps <= p.friction_speed_mps, "{p:?}");
+        }
     }
 }
 
@@ -95,36 +155,33 @@ fn the_fitted_limit_is_non_increasing_in_curvature() {
     }
 }
 
-/// The calibrated limit floored at `floor_mps`: "as slow as allowed" where the path is tighter
-/// than the car's full lock.
-struct Floored<L>(L, f64);
-
-impl<L: CurvatureSpeedLimit> CurvatureSpeedLimit for Floored<L> {
-    fn u_max(&self, kappa_radpm: f64) -> f64 {
-        self.0.u_max(kappa_radpm).max(self.1)
+#[test]
+fn the_linear_tyre_car_holds_full_lock_until_its_slip_angle_bound() {
+    // Without the friction limit the car only understeers (the old experiment): full lock is steady
+    // up to 5 m/s at several times μ g; beyond, the |β| ≤ 0.35 rad bound (not a spin) limits δ
+    // (the transient β reaches the bound, the steady one stays within 5 % of it).
+    let params = DynamicParams { friction_limit: false, ..DynamicParams::default() };
+    let s = CalibrationSettings::default();
+    let r = calibrate(&params, &s).unwrap();
+    let mu_g = params.mu * 9.81;
+    for (i, p) in r.points.iter().enumerate() {
+        assert_eq!(p.full_lock, i < 5, "{p:?}");
+        assert!(i < 3 || p.lateral_accel_mps2 > 1.8 * mu_g, "{p:?}");
+        assert!(p.full_lock || p.slip_angle_rad.abs() > 0.95 * s.beta_max_rad, "{p:?}");
     }
 }
 
 #[test]
 fn feasible_trajectories_build_on_the_small_tracks_and_the_race_tracks() {
     let fit = default_hyperbola().unwrap();
-    let settings = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, ..FeasibleSettings::default() };
-    let mut tracks = builtin::all();
+    let settings = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, u_min_mps: 0.5 };
+    let mut tracks: Vec<Track> = builtin::NAMES.iter().map(|name| builtin::by_name(name).unwrap()).collect();
+    assert_eq!(tracks.len(), 3);
     for name in ["Monza", "IMS", "Silverstone", "Oschersleben"] {
         tracks.push(Track::resolve(name, Some(&tracks_dir())).unwrap());
     }
     for track in &tracks {
-        let traj = match Trajectory::feasible(track, &settings, &fit) {
-            Ok(t) => t,
-            Err(TrajectoryError::BadLimit { limit_mps, .. }) if track.name == "Monza" => {
-                // Monza's centre line has a bend of κ = 1.50 rad/m (radius 0.67 m), tighter than the
-                // car's full-lock 1.348 rad/m: no speed follows it, and the fit (which reaches 0 at
-                // 1.39 rad/m) says so. Flooring the limit at u_min builds the trajectory.
-                assert_eq!(limit_mps, 0.0);
-                Trajectory::feasible(track, &settings, &Floored(fit, settings.u_min_mps)).unwrap()
-            }
-            Err(e) => panic!("{}: {e}", track.name),
-        };
+        let traj = Trajectory::feasible(track, &settings, &fit).unwrap_or_else(|e| panic!("{}: {e}", track.name));
         let speeds = traj.profile().speeds_mps();
         let slowest = speeds.iter().copied().fold(f64::INFINITY, f64::min);
         println!("{}: lap {:.2} s, slowest {slowest:.2} m/s", track.name, traj.lap_time_s());
