@@ -21,6 +21,7 @@ create_exception!(
 );
 create_exception!(kfc, StepError, KfcError, "A control step could not produce a safe command (non-finite input).");
 create_exception!(kfc, SimError, KfcError, "A simulation, grid or calibration could not run.");
+create_exception!(kfc, LogError, KfcError, "An MCAP log could not be read: the message names the file.");
 
 /// Any error of the bindings, converted to its Python exception at the boundary.
 #[derive(Debug)]
@@ -37,6 +38,8 @@ pub enum Error {
     Step(kfc_core::StepError),
     /// `kfc.SimError`.
     Sim(String),
+    /// `kfc.LogError`.
+    Log(String),
 }
 
 impl From<Error> for PyErr {
@@ -48,6 +51,7 @@ impl From<Error> for PyErr {
             Error::Settings(m) => SettingsError::new_err(m),
             Error::Step(e) => StepError::new_err(e.to_string()),
             Error::Sim(m) => SimError::new_err(m),
+            Error::Log(m) => LogError::new_err(m),
         }
     }
 }
@@ -106,6 +110,12 @@ impl From<kfc_sim::CalibrationError> for Error {
     }
 }
 
+impl From<kfc_sim::log::LogError> for Error {
+    fn from(e: kfc_sim::log::LogError) -> Self {
+        Self::Log(e.to_string())
+    }
+}
+
 impl From<kfc_sim::SimError> for Error {
     /// The class follows the cause; the message is the simulator's own.
     fn from(e: kfc_sim::SimError) -> Self {
@@ -129,5 +139,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SettingsError", py.get_type::<SettingsError>())?;
     m.add("StepError", py.get_type::<StepError>())?;
     m.add("SimError", py.get_type::<SimError>())?;
+    m.add("LogError", py.get_type::<LogError>())?;
     Ok(())
 }

@@ -31,6 +31,7 @@ fn _kfc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::run_grid, m)?)?;
     m.add_function(wrap_pyfunction!(sim::calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::default_config, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::read_log, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

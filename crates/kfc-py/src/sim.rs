@@ -56,24 +56,35 @@ struct CellArgs<'a> {
     start: &'a str,
     amax: Option<f64>,
     umin: Option<f64>,
+    nmpc_n: Option<usize>,
+    nmpc_dt: Option<f64>,
 }
 
 impl CellArgs<'_> {
+    /// The cell, built through its serde so that fields the simulator adds later with a default
+    /// need no change here; names are parsed by the core (its messages list the valid ones).
     fn cell(&self, track: String) -> Result<Cell, Error> {
         let defaults = FeasibleSettings::default();
-        Ok(Cell {
-            table: None,
-            track,
-            kind: parse::<Kind>(self.kind)?,
-            speed_mps: self.speed,
-            a_max_mps2: self.amax.unwrap_or(defaults.a_max_mps2),
-            u_min_mps: self.umin.unwrap_or(defaults.u_min_mps),
-            controller: parse::<ControllerKind>(self.controller)?,
-            plant: parse::<PlantKind>(self.plant)?,
-            runs: self.runs,
-            seed: self.seed,
-            start: parse::<Start>(self.start)?,
-        })
+        let mut cell = serde_json::json!({
+            "table": null,
+            "track": track,
+            "kind": parse::<Kind>(self.kind)?,
+            "speed_mps": self.speed,
+            "a_max_mps2": self.amax.unwrap_or(defaults.a_max_mps2),
+            "u_min_mps": self.umin.unwrap_or(defaults.u_min_mps),
+            "controller": parse::<ControllerKind>(self.controller)?,
+            "plant": parse::<PlantKind>(self.plant)?,
+            "runs": self.runs,
+            "seed": self.seed,
+            "start": parse::<Start>(self.start)?,
+        });
+        if let Some(n) = self.nmpc_n {
+            cell["nmpc_horizon"] = n.into();
+        }
+        if let Some(dt) = self.nmpc_dt {
+            cell["nmpc_dt_s"] = dt.into();
+        }
+        convert::parse("cell", &cell.to_string())
     }
 }
 
@@ -86,7 +97,8 @@ impl CellArgs<'_> {
 /// name / path looked up in `tracks_dir` (default `$KFC_TRACKS_DIR`).
 #[pyfunction]
 #[pyo3(signature = (track, kind, speed, controller = "kfc", plant = "dynamic", runs = 1, seed = 1, start = "flying",
-    amax = None, umin = None, config = None, no_noise = false, delay_steps = None, tracks_dir = None))]
+    amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
+    tracks_dir = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run<'py>(
     py: Python<'py>,
@@ -100,6 +112,8 @@ pub fn run<'py>(
     start: &str,
     amax: Option<f64>,
     umin: Option<f64>,
+    nmpc_n: Option<usize>,
+    nmpc_dt: Option<f64>,
     config: Option<&Bound<'py, PyAny>>,
     no_noise: bool,
     delay_steps: Option<u32>,
@@ -107,7 +121,8 @@ pub fn run<'py>(
 ) -> Result<Bound<'py, PyAny>, Error> {
     let config = sim_config(config, no_noise, delay_steps)?;
     let (track, name) = track_arg(track, tracks_dir)?;
-    let cell = CellArgs { kind, speed, controller, plant, runs, seed, start, amax, umin }.cell(name)?;
+    let args = CellArgs { kind, speed, controller, plant, runs, seed, start, amax, umin, nmpc_n, nmpc_dt };
+    let cell = args.cell(name)?;
     let (summary, _) = py.detach(|| experiment::run_cell(&cell, &track, &config))?;
     convert::to_py(py, &summary)
 }
@@ -119,7 +134,8 @@ pub fn run<'py>(
 /// a `kfc.Controller` (reset, then driven by the Rust runner).
 #[pyfunction]
 #[pyo3(signature = (track, kind, speed, controller = None, plant = "dynamic", seed = 1, start = "flying",
-    amax = None, umin = None, config = None, no_noise = false, delay_steps = None, tracks_dir = None))]
+    amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
+    tracks_dir = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_trace<'py>(
     py: Python<'py>,
@@ -132,6 +148,8 @@ pub fn run_trace<'py>(
     start: &str,
     amax: Option<f64>,
     umin: Option<f64>,
+    nmpc_n: Option<usize>,
+    nmpc_dt: Option<f64>,
     config: Option<&Bound<'py, PyAny>>,
     no_noise: bool,
     delay_steps: Option<u32>,
@@ -144,8 +162,9 @@ pub fn run_trace<'py>(
         (Some(c), None) => c.extract()?,
         _ => ControllerKind::Kfc.as_str().to_string(),
     };
-    let args = CellArgs { kind, speed, controller: &by_name, plant, runs: 1, seed, start, amax, umin };
+    let args = CellArgs { kind, speed, controller: &by_name, plant, runs: 1, seed, start, amax, umin, nmpc_n, nmpc_dt };
     let cell = args.cell(name)?;
+    let config = cell.config(&config);
     let traj = experiment::reference(&cell, &track, &config)?;
     let settings =
         RunSettings { start: cell.start, seed: cell.seed, record_trace: true, ..config.run_settings(cell.plant) };
@@ -181,7 +200,19 @@ pub fn reference(
 ) -> Result<Trajectory, Error> {
     let config = sim_config(config, false, None)?;
     let (track, name) = track_arg(track, tracks_dir)?;
-    let args = CellArgs { kind, speed, controller: "kfc", plant, runs: 1, seed: 1, start: "flying", amax, umin };
+    let args = CellArgs {
+        kind,
+        speed,
+        controller: "kfc",
+        plant,
+        runs: 1,
+        seed: 1,
+        start: "flying",
+        amax,
+        umin,
+        nmpc_n: None,
+        nmpc_dt: None,
+    };
     Ok(Trajectory { inner: experiment::reference(&args.cell(name)?, &track, &config)? })
 }
 
@@ -189,6 +220,7 @@ pub fn reference(
 /// of dicts that `run_grid` takes back (and `pandas.DataFrame` loads).
 #[pyfunction]
 #[pyo3(signature = (controllers = None, plant = "dynamic", runs = 5, seed = 1, amax = 2.0, start = "flying", tables = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn paper_cells<'py>(
     py: Python<'py>,
     controllers: Option<Vec<String>>,
@@ -262,4 +294,15 @@ pub fn calibrate<'py>(
 #[pyfunction]
 pub fn default_config(py: Python<'_>) -> Result<Bound<'_, PyAny>, Error> {
     convert::to_py(py, &SimConfig::default())
+}
+
+/// Read an MCAP log of the control loop (as `kfc-car` writes it) and compute the paper's
+/// metrics from it: a dict with the file, track, controller, the `kfc.run` metadata, message
+/// counts per topic, loop health (ticks, deadline misses, dropped records, sequence gaps,
+/// `truncated` for a file cut short by a kill, read up to its last flush) and `metrics` (the
+/// same fields as a run's). Raises `kfc.LogError` naming the file.
+#[pyfunction]
+pub fn read_log(py: Python<'_>, path: PathBuf) -> Result<Bound<'_, PyAny>, Error> {
+    let summary = py.detach(|| kfc_sim::log::summarize(&path))?;
+    convert::to_py(py, &summary)
 }

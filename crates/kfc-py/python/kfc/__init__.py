@@ -11,6 +11,7 @@ Plots are in :mod:`kfc.plot` (``pip install .[plot]``).
 from ._kfc import (
     Controller,
     KfcError,
+    LogError,
     Kfc,
     Params,
     Plant,
@@ -28,6 +29,7 @@ from ._kfc import (
     controller_names,
     default_config,
     paper_cells,
+    read_log,
     reference,
     run,
     run_grid,
@@ -37,6 +39,7 @@ from ._kfc import (
 __all__ = [
     "Controller",
     "KfcError",
+    "LogError",
     "Kfc",
     "Params",
     "Plant",
@@ -54,6 +57,7 @@ __all__ = [
     "controller_names",
     "default_config",
     "paper_cells",
+    "read_log",
     "reference",
     "run",
     "run_grid",

@@ -1,0 +1,254 @@
+"""Type stubs of the compiled module ``kfc._kfc`` (checked against it by the test suite)."""
+
+from os import PathLike
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_Path = Union[str, PathLike]
+_Dict = Mapping[str, Any]
+_Times = Union[float, npt.ArrayLike]
+
+__version__: str
+
+class KfcError(ValueError):
+    """Base class of every error raised by the kfc module."""
+
+class TrackError(KfcError):
+    """A track could not be loaded: ``file:line: problem``."""
+
+class TrajectoryError(KfcError):
+    """A reference trajectory could not be built from its settings."""
+
+class SettingsError(KfcError):
+    """Invalid settings, parameters or names: the message names the bad field."""
+
+class StepError(KfcError):
+    """A control step could not produce a safe command (non-finite input): brake."""
+
+class SimError(KfcError):
+    """A simulation, grid or calibration could not run."""
+
+class LogError(KfcError):
+    """An MCAP log could not be read: the message names the file."""
+
+class Track:
+    """A closed race track: centre line (m) and widths to the right and left (m)."""
+
+    @staticmethod
+    def resolve(name_or_path: str, tracks_dir: Optional[_Path] = None) -> Track:
+        """Built-in name (loop, figure8, uloop), a CSV file, or ``<name>_centerline.csv`` in
+        ``tracks_dir`` (default ``$KFC_TRACKS_DIR``)."""
+    @staticmethod
+    def load(path: _Path) -> Track:
+        """Load a track file (either F1tenth CSV format)."""
+    @staticmethod
+    def parse(text: str, name: str = "track", file: str = "<string>") -> Track:
+        """Parse track text; ``file`` only names it in error messages."""
+    @staticmethod
+    def builtin_names() -> List[str]:
+        """Names of the built-in tracks."""
+    @property
+    def name(self) -> str: ...
+    @property
+    def points(self) -> npt.NDArray[np.float64]:
+        """Centre-line points, shape (n, 2), m."""
+    @property
+    def w_right_m(self) -> npt.NDArray[np.float64]:
+        """Width to the right of each point, m."""
+    @property
+    def w_left_m(self) -> npt.NDArray[np.float64]:
+        """Width to the left of each point, m."""
+    @property
+    def length_m(self) -> float:
+        """Length of the closed centre-line polyline, m."""
+    def to_centerline_csv(self) -> str: ...
+    def __len__(self) -> int: ...
+
+class Trajectory:
+    """A reference trajectory (spline path + time law); sampling wraps laps."""
+
+    @staticmethod
+    def feasible(track: Track, settings: Optional[_Dict] = None, limit: Optional[_Dict] = None) -> Trajectory:
+        """Time-optimal within ``settings`` (``v_max_mps``, ``a_max_mps2``, ``u_min_mps``) and the
+        curvature limit ``{"mu": ...}`` (friction, default) or ``{"u0_mps", "kappa0_radpm", "c"}``."""
+    @staticmethod
+    def infeasible(track: Track, speed_mps: float) -> Trajectory:
+        """Constant speed ``speed_mps`` (m/s) along the path."""
+    @staticmethod
+    def infeasible_lap_time(track: Track, lap_time_s: float) -> Trajectory:
+        """Constant speed that laps the track in ``lap_time_s`` (s)."""
+    @property
+    def name(self) -> str: ...
+    @property
+    def kind(self) -> str:
+        """``"feasible"`` or ``"infeasible"``."""
+    @property
+    def lap_time_s(self) -> float: ...
+    @property
+    def length_m(self) -> float: ...
+    def sample(self, t_s: _Times) -> Dict[str, Any]:
+        """The reference at ``t_s`` (s): floats for a float, numpy arrays for an array. Keys
+        ``t_s x_m y_m vx_mps vy_mps ax_mps2 ay_mps2 heading_rad speed_mps curvature_radpm
+        tangential_accel_mps2``."""
+    def profile(self) -> Dict[str, npt.NDArray[np.float64]]:
+        """``speeds_mps``, ``times_s``, ``bounds_mps`` per waypoint; ``accels_mps2``,
+        ``segment_lengths_m`` per segment."""
+
+class Params:
+    """Vehicle constants of the kinematic bicycle from a dict of the core's fields."""
+
+    def __init__(self, fields: Optional[_Dict] = None) -> None: ...
+    def to_dict(self) -> Dict[str, float]: ...
+    def validate(self) -> None:
+        """Raise :class:`SettingsError` naming the first bad field."""
+    @property
+    def wheelbase_m(self) -> float: ...
+    def __eq__(self, other: object) -> bool: ...
+
+class Status:
+    """How a control step went (none of these is an error)."""
+
+    @property
+    def speed_saturated(self) -> bool: ...
+    @property
+    def steer_saturated(self) -> bool: ...
+    @property
+    def threshold_active(self) -> bool: ...
+    @property
+    def solver_failed(self) -> bool: ...
+    @property
+    def fallback_active(self) -> bool: ...
+    @property
+    def iterations(self) -> int: ...
+    def to_dict(self) -> Dict[str, Any]: ...
+
+class Controller:
+    """A trajectory-tracking controller: state in, speed and steering angle out."""
+
+    @property
+    def name(self) -> str: ...
+    def reset(self, t_s: float, x_m: float, y_m: float, theta_rad: float, v_mps: float) -> None:
+        """Prepare a run starting at reference time ``t_s`` (s) from this rear-axle state."""
+    def step(
+        self, t_s: float, x_m: float, y_m: float, theta_rad: float, v_mps: float, reference: Trajectory
+    ) -> Tuple[float, float, Status]:
+        """``(speed_mps, steer_rad, status)`` for the measured rear-axle state at reference time
+        ``t_s``; raises :class:`StepError` when no safe command exists."""
+
+class Kfc(Controller):
+    """The Kinematic Flat Controller; ``settings``: dict of ``k1..k4``, ``v_threshold_mps``,
+    ``dt_s``."""
+
+    def __init__(self, params: Union[Params, _Dict, None] = None, settings: Optional[_Dict] = None) -> None: ...
+    @property
+    def settings(self) -> Dict[str, float]: ...
+    @settings.setter
+    def settings(self, value: _Dict) -> None: ...
+    @property
+    def params(self) -> Params: ...
+
+class Plant:
+    """A simulated car: ``"dynamic"`` or ``"kinematic"``."""
+
+    def __init__(self, kind: str = "dynamic", config: Optional[_Dict] = None) -> None: ...
+    @property
+    def name(self) -> str: ...
+    def reset(self, x_m: float, y_m: float, theta_rad: float, v_mps: float) -> None: ...
+    def advance(
+        self, speed_mps: float, steer_rad: float, dt_s: float, mode: str = "drive", substeps: int = 1
+    ) -> None:
+        """``substeps`` integration steps of ``dt_s`` (s) towards the command."""
+    def state(self) -> Tuple[float, float, float, float]:
+        """True rear-axle ``(x_m, y_m, theta_rad, v_mps)``."""
+    @property
+    def steer_rad(self) -> float: ...
+    @property
+    def yaw_rate_radps(self) -> float: ...
+
+def controller(kind: str = "kfc", config: Optional[_Dict] = None) -> Controller:
+    """Any controller the simulator knows, by name (``"kfc"``, ``"nmpc"``), from a
+    ``SimConfig`` dict."""
+
+def controller_names() -> List[str]: ...
+def run(
+    track: Union[Track, str],
+    kind: str,
+    speed: float,
+    controller: str = "kfc",
+    plant: str = "dynamic",
+    runs: int = 1,
+    seed: int = 1,
+    start: str = "flying",
+    amax: Optional[float] = None,
+    umin: Optional[float] = None,
+    nmpc_n: Optional[int] = None,
+    nmpc_dt: Optional[float] = None,
+    config: Optional[_Dict] = None,
+    no_noise: bool = False,
+    delay_steps: Optional[int] = None,
+    tracks_dir: Optional[_Path] = None,
+) -> Dict[str, Any]:
+    """Summary of ``runs`` closed-loop runs: the dict ``kfc run --json`` prints."""
+
+def run_trace(
+    track: Union[Track, str],
+    kind: str,
+    speed: float,
+    controller: Union[Controller, str, None] = None,
+    plant: str = "dynamic",
+    seed: int = 1,
+    start: str = "flying",
+    amax: Optional[float] = None,
+    umin: Optional[float] = None,
+    nmpc_n: Optional[int] = None,
+    nmpc_dt: Optional[float] = None,
+    config: Optional[_Dict] = None,
+    no_noise: bool = False,
+    delay_steps: Optional[int] = None,
+    tracks_dir: Optional[_Path] = None,
+) -> Tuple[Dict[str, npt.NDArray[Any]], Dict[str, Any]]:
+    """One run: ``(trace, metrics)``, the trace a dict of numpy arrays per control step."""
+
+def reference(
+    track: Union[Track, str],
+    kind: str,
+    speed: float,
+    plant: str = "dynamic",
+    amax: Optional[float] = None,
+    umin: Optional[float] = None,
+    config: Optional[_Dict] = None,
+    tracks_dir: Optional[_Path] = None,
+) -> Trajectory:
+    """The reference a run of these arguments follows."""
+
+def paper_cells(
+    controllers: Optional[Sequence[str]] = None,
+    plant: str = "dynamic",
+    runs: int = 5,
+    seed: int = 1,
+    amax: float = 2.0,
+    start: str = "flying",
+    tables: Optional[Sequence[str]] = None,
+) -> List[Dict[str, Any]]:
+    """The cells of the paper's Tables I-IV as dicts."""
+
+def run_grid(
+    cells: Sequence[_Dict],
+    config: Optional[_Dict] = None,
+    jobs: Optional[int] = None,
+    no_noise: bool = False,
+    delay_steps: Optional[int] = None,
+    tracks_dir: Optional[_Path] = None,
+) -> List[Dict[str, Any]]:
+    """One summary dict per cell (records for ``pandas.DataFrame``)."""
+
+def calibrate(vehicle: Optional[_Dict] = None, settings: Optional[_Dict] = None) -> Dict[str, Any]:
+    """The calibration experiment: measured points and the fitted hyperbola ``fit``."""
+
+def default_config() -> Dict[str, Any]:
+    """The simulator's default ``SimConfig`` as a dict."""
+
+def read_log(path: _Path) -> Dict[str, Any]:
+    """Summary and the paper's metrics of an MCAP control-loop log."""
