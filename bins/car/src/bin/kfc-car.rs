@@ -206,7 +206,8 @@ fn run(args: &RunArgs) -> Res<()> {
     let mut controller: Box<dyn Controller + Send> = sim.controller(kind)?;
     let services = Services::open(&config.transport.prefix, "kfc-car")?;
     let stale_after_s = config.controller.stale_after_s;
-    let mut link = services.car_link(stale_after_s, config.transport.use_sender_stamp)?;
+    let use_sender_stamp = config.transport.use_sender_stamp;
+    let mut link = services.car_link(stale_after_s, use_sender_stamp)?;
     let period_ns = (1e9 / config.controller.rate_hz).round() as u64;
     let dt = period_ns as f64 * 1e-9;
     let tick_settings = TickSettings { stale_after_s };
@@ -314,7 +315,13 @@ fn run(args: &RunArgs) -> Res<()> {
         match (outcome.brake, braking_since) {
             (Some(reason), None) => {
                 braking_since = Some(begin);
-                let detect_ms = outcome.measurement.map(|m| (now_s - m.stamp_s) * 1e3);
+                // Age of the newest state, from its stamp (or its arrival without sender stamps).
+                let newest_ns = if use_sender_stamp {
+                    link.last_message().map(|m| m.stamp_ns)
+                } else {
+                    Some(link.last_rx_ns()).filter(|&t| t > 0)
+                };
+                let detect_ms = newest_ns.map(|t| begin.saturating_sub(t) as f64 * 1e-6);
                 let age = detect_ms.map_or("no state yet".to_string(), |a| format!("newest state {a:.1} ms old"));
                 eprintln!("kfc-car: BRAKE: {reason} ({age})");
                 report.episodes.push(Episode { reason: reason.to_string(), detect_ms, duration_ms: None });

@@ -1,0 +1,57 @@
+//! The simulated bridge and the loop as two processes complete a lap of the built-in `loop`;
+//! the MCAP log, read by kfc-sim and by the Python `mcap` package, gives the same metrics as the
+//! same run in-process.
+
+mod common;
+
+use kfc_sim::experiment::ControllerKind;
+use kfc_sim::runner::Start;
+use kfc_sim::{NoiseSettings, RunSettings};
+
+#[test]
+fn a_lap_over_shared_memory_matches_the_in_process_run() {
+    let s = common::Scenario::new("lap", "");
+    let _bridge = s.bridge("bridge");
+    let mut car = s.car("car", &[]);
+    let status = car.wait(90.0);
+    let text = car.text();
+    assert!(status.success(), "{text}");
+    assert!(text.contains("lap(s) done"), "{text}");
+
+    let log = kfc_sim::log::summarize(&s.log).unwrap();
+    assert!(!log.truncated);
+    assert!(log.times_increasing);
+    assert!(log.metrics.completed, "{log:?}");
+    let ticks = log.ticks;
+    for topic in ["/car/pose", "/car/state", "/reference/sample", "/command", "/controller/status", "/loop/timing"] {
+        assert_eq!(log.messages[topic], ticks, "{topic}");
+    }
+    assert_eq!(log.ticks_dropped, Some(0));
+
+    // The same run in-process: dynamic plant from rest, no noise, one period of delay.
+    let config = kfc_car::config::CarConfig::load(Some(&s.config)).unwrap();
+    let (track, traj) = config.trajectory().unwrap();
+    let sim = config.sim_config().unwrap();
+    let settings =
+        RunSettings { start: Start::Rest, noise: NoiseSettings::NONE, delay_steps: 1, ..RunSettings::default() };
+    let mut controller = sim.controller(ControllerKind::Kfc).unwrap();
+    let mut plant = sim.plant(kfc_sim::PlantKind::Dynamic).unwrap();
+    let r = kfc_sim::run(controller.as_mut(), plant.as_mut(), &traj, &track, &settings).unwrap().metrics;
+    let (a, b) = (&log.metrics, &r);
+    eprintln!(
+        "two processes: rmse_t {:.4} rmse_p {:.4} eps {:.4} lap {:?}; in-process: rmse_t {:.4} rmse_p {:.4} eps {:.4} lap {:?}",
+        a.rmse_t_m, a.rmse_p_m, a.eps_m, a.lap_time_s, b.rmse_t_m, b.rmse_p_m, b.eps_m, b.lap_time_s
+    );
+    let close = |x: f64, y: f64, what: &str| assert!((x - y).abs() <= 0.03 + 0.25 * y.abs(), "{what}: {x} vs {y}");
+    close(a.rmse_t_m, b.rmse_t_m, "rmse_t");
+    close(a.rmse_p_m, b.rmse_p_m, "rmse_p");
+    close(a.eps_m, b.eps_m, "eps");
+    close(a.lap_time_s.unwrap(), b.lap_time_s.unwrap(), "lap time");
+
+    if let Some((counts, increasing)) = common::python_read(&s.log) {
+        assert!(increasing, "python: log times must increase per topic");
+        for (topic, n) in &log.messages {
+            assert_eq!(counts.get(topic), Some(n), "python count of {topic}");
+        }
+    }
+}
