@@ -14,7 +14,7 @@ fn the_bridge_brakes_when_the_loop_dies() {
     let text = bridge.wait_for("WATCHDOG", 5.0);
     let silent = common::number_after(&text, "no command for ").expect("the watchdog line gives the silence");
     eprintln!("bridge braked after {silent:.1} ms without a command");
-    assert!(silent >= 100.0 && silent < 200.0, "{text}");
+    assert!((100.0..200.0).contains(&silent), "{text}");
 
     let mut car2 = s.car("car2", &["--laps", "0", "--no-log"]);
     car2.wait_for("running", 30.0);
