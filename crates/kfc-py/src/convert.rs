@@ -81,3 +81,29 @@ pub fn columns<'py, T: Serialize>(py: Python<'py>, value: &T) -> Result<Bound<'p
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn message(e: Error) -> String {
+        match e {
+            Error::Settings(m) => m,
+            other => format!("not a settings error: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_field_is_named_with_its_path_and_without_json_positions() {
+        let e = parse::<kfc_sim::SimConfig>("config", r#"{"kfc": {"k1": "x"}}"#).map(|_| ()).unwrap_err();
+        assert_eq!(message(e), "config.kfc.k1: invalid type: string \"x\", expected f64");
+        let e = parse::<kfc_core::Settings>("settings", r#"{"k9": 1}"#).map(|_| ()).unwrap_err();
+        assert!(message(e).starts_with("settings.k9: unknown field `k9`, expected one of `k1`"));
+    }
+
+    #[test]
+    fn missing_fields_take_the_core_defaults() {
+        let s: kfc_core::Settings = parse("settings", r#"{"k1": 5.0}"#).unwrap();
+        assert_eq!(s, kfc_core::Settings { k1: 5.0, ..Default::default() });
+    }
+}
