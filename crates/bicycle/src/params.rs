@@ -70,6 +70,12 @@ impl Params {
         self.lf_m + self.lr_m
     }
 
+    /// Largest steering change in `dt_s` seconds at the rate limit, rad.
+    #[inline]
+    pub fn steer_rate_max_rad_step(&self, dt_s: f64) -> f64 {
+        self.steer_rate_max_radps * dt_s
+    }
+
     /// Check every field; the error names the first bad one.
     ///
     /// # Errors

@@ -12,6 +12,32 @@ use crate::{Command, Controller, DriveMode, Output, Settings, SettingsError, Sta
 /// integrate a huge speed jump.
 const MAX_DT_S: f64 = 0.1;
 
+/// Time since the last step, bounded by [`MAX_DT_S`]; `nominal_s` on the first step or when the
+/// clock did not advance.
+pub(crate) fn step_dt(last_t_s: Option<f64>, t_s: f64, nominal_s: f64) -> f64 {
+    match last_t_s {
+        Some(last) if t_s > last => (t_s - last).min(MAX_DT_S),
+        _ => nominal_s,
+    }
+}
+
+/// A finite time and state, or the error naming which is not.
+pub(crate) fn check_inputs(t_s: f64, state: &State) -> Result<(), StepError> {
+    if !t_s.is_finite() {
+        return Err(StepError::NonFiniteTime);
+    }
+    if !state.is_finite() {
+        return Err(StepError::NonFiniteState);
+    }
+    Ok(())
+}
+
+/// A finite reference sample, or [`StepError::NonFiniteReference`].
+pub(crate) fn check_reference(r: &FlatSample) -> Result<(), StepError> {
+    let finite = [r.x_m, r.y_m, r.vx_mps, r.vy_mps, r.ax_mps2, r.ay_mps2].iter().all(|v| v.is_finite());
+    if finite { Ok(()) } else { Err(StepError::NonFiniteReference) }
+}
+
 /// The Kinematic Flat Controller (SPEC section 4).
 ///
 /// Feed-forward plus PD in flat space,
@@ -106,27 +132,11 @@ impl Controller for Kfc {
     }
 
     fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
-        if !t_s.is_finite() {
-            return Err(StepError::NonFiniteTime);
-        }
-        if !state.is_finite() {
-            return Err(StepError::NonFiniteState);
-        }
+        check_inputs(t_s, state)?;
         let r = reference.sample(t_s);
-        if !(r.x_m.is_finite()
-            && r.y_m.is_finite()
-            && r.vx_mps.is_finite()
-            && r.vy_mps.is_finite()
-            && r.ax_mps2.is_finite()
-            && r.ay_mps2.is_finite())
-        {
-            return Err(StepError::NonFiniteReference);
-        }
-        let (v_prev, dt) = match self.last_t_s {
-            Some(last) if t_s > last => (self.v_cmd_mps, (t_s - last).min(MAX_DT_S)),
-            Some(_) => (self.v_cmd_mps, self.settings.dt_s),
-            None => (state.v_mps, self.settings.dt_s),
-        };
+        check_reference(&r)?;
+        let v_prev = if self.last_t_s.is_some() { self.v_cmd_mps } else { state.v_mps };
+        let dt = step_dt(self.last_t_s, t_s, self.settings.dt_s);
         let out = self.law(&r, state, v_prev, dt);
         if !out.command.is_finite() {
             // Only reachable with extreme finite inputs (overflow); refuse rather than send it.

@@ -28,7 +28,7 @@ fn wrap_pi(a: f64) -> f64 {
 /// Each step samples the reference at `t + i dt` (`i = 0..=N`), unwraps its heading to the
 /// measured θ, linearizes around the previous plan shifted by the time elapsed since it was
 /// made, runs the SQP and applies the first input `u_0 = [a_0, δ_0]`: the speed command is
-/// `v + a_0 · control_period`, the steering command `δ_0`. The applied input is also projected on
+/// integrated `V ← V + a_0 Δt` (from the measured speed at the first step), the steering command `δ_0`. The applied input is also projected on
 /// the bounds and on the rate limits from the previous applied input (a no-op up to the QP's
 /// tolerance), so every command respects them exactly.
 ///
@@ -52,6 +52,8 @@ pub struct Nmpc {
     failures: u64,
     steps: u64,
     info: StepInfo,
+    /// The integrated speed command `V ← V + a_0 Δt` (as the KFC's), when running.
+    v_cmd_mps: Option<f64>,
 }
 
 impl fmt::Debug for Nmpc {
@@ -99,6 +101,7 @@ impl Nmpc {
             failures: 0,
             steps: 0,
             info: StepInfo::default(),
+            v_cmd_mps: None,
         })
     }
 
@@ -137,6 +140,12 @@ impl Nmpc {
         &self.ws.xbar
     }
 
+    /// The reference of the last step, `X_ref,i = [x, y, θ, v]` at `t + i dt`, `i = 0..=N`, its
+    /// heading unwrapped to the measured θ (what the QP tracked; for exporting the OCP).
+    pub fn reference(&self) -> &[[f64; 4]] {
+        &self.ws.xref
+    }
+
     /// Sample the reference along the horizon into `ws.xref` / `ws.uref`, heading unwrapped.
     fn sample_reference(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<(), StepError> {
         let dt = self.settings.dt_s;
@@ -171,6 +180,7 @@ impl Controller for Nmpc {
         self.failures = 0;
         self.steps = 0;
         self.info = StepInfo::default();
+        self.v_cmd_mps = None;
     }
 
     fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
@@ -224,9 +234,18 @@ impl Controller for Nmpc {
             u[c] = if v.is_finite() { v } else { u_applied[c].clamp(-u_max[c], u_max[c]) };
             sat[c] = u[c] <= lo + ACTIVE_TOL || u[c] >= hi - ACTIVE_TOL;
         }
+        // The speed set point integrates the planned acceleration over the time since the last
+        // step (SPEC 5: "the integrated v + a dt"), starting from the measured speed: a car whose
+        // low-level speed loop lags then still gets a set point that runs ahead of it.
+        let dt_cmd = match self.last {
+            Some((_, t_last)) if t_s > t_last => (t_s - t_last).min(0.1),
+            _ => st.control_period_s,
+        };
+        let v_prev = self.v_cmd_mps.unwrap_or(state.v_mps);
         self.last = Some((u, t_s));
-        let v_raw = state.v_mps + u[0] * st.control_period_s;
+        let v_raw = v_prev + u[0] * dt_cmd;
         let speed = v_raw.clamp(self.params.speed_min_mps, self.params.speed_max_mps);
+        self.v_cmd_mps = Some(speed);
         self.info = StepInfo {
             sqp_iterations: out.iterations,
             qp_iterations: out.qp_iterations,

@@ -2,7 +2,9 @@
 //! several times with different seeds and summarized as mean and standard deviation.
 
 use kfc_core::{Controller, Kfc, Params};
-use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit, Kind, Track, Trajectory};
+use kfc_trajectory::{
+    CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit, Kind, Scaled, Track, Trajectory,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::dynamic::{DynamicParams, DynamicPlant};
@@ -13,23 +15,26 @@ use crate::{KinematicPlant, SimError, SimPlant};
 
 /// Which controller drives.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum ControllerKind {
     /// The Kinematic Flat Controller of SPEC section 4 (`kfc-core`).
     Kfc,
     /// The kinematic NMPC baseline of SPEC section 5 (`kfc-nmpc`).
     Nmpc,
+    /// The path-frame flatness controller for racing speed (`kfc_core::PathKfc`).
+    KfcPath,
 }
 
 impl ControllerKind {
     /// Every controller, in table order.
-    pub const ALL: [Self; 2] = [Self::Kfc, Self::Nmpc];
+    pub const ALL: [Self; 3] = [Self::Kfc, Self::Nmpc, Self::KfcPath];
 
     /// Lower-case name, as on the command line and in JSON.
     pub fn as_str(&self) -> &'static str {
         match self {
             Self::Kfc => "kfc",
             Self::Nmpc => "nmpc",
+            Self::KfcPath => "kfc-path",
         }
     }
 
@@ -38,6 +43,7 @@ impl ControllerKind {
         match self {
             Self::Kfc => "KFC",
             Self::Nmpc => "NMPC",
+            Self::KfcPath => "KFC-PATH",
         }
     }
 }
@@ -114,7 +120,7 @@ impl std::fmt::Display for PlantKind {
 
 /// Everything that is the same across the cells of an experiment: vehicle, controller tuning,
 /// plant and run settings.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     /// The dynamic plant's parameters; the controllers' vehicle `Params` derive from them.
@@ -123,12 +129,33 @@ pub struct SimConfig {
     pub kfc: kfc_core::Settings,
     /// NMPC tuning.
     pub nmpc: kfc_nmpc::Settings,
+    /// Tuning of the path-frame flatness controller `kfc-path`.
+    pub kfc_path: kfc_core::PathSettings,
     /// Run settings; `noise` and `delay_steps` of `None` take the plant's defaults.
     pub run: RunSettings,
     /// Measurement noise override (default: the plant's).
     pub noise: Option<NoiseSettings>,
     /// Actuator delay override in control periods (default: the plant's).
     pub delay_steps: Option<u32>,
+    /// Feasible references use this fraction of the curvature speed limit (calibrated on the
+    /// dynamic plant, friction on the kinematic one), dimensionless in (0, 1] (default 0.9: at
+    /// most 81 % of the lateral acceleration the car can hold, see [`reference`]).
+    pub limit_speed_factor: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            vehicle: DynamicParams::default(),
+            kfc: kfc_core::Settings::default(),
+            nmpc: kfc_nmpc::Settings::default(),
+            kfc_path: kfc_core::PathSettings::default(),
+            run: RunSettings::default(),
+            noise: None,
+            delay_steps: None,
+            limit_speed_factor: 0.9,
+        }
+    }
 }
 
 impl SimConfig {
@@ -145,6 +172,7 @@ impl SimConfig {
         Ok(match kind {
             ControllerKind::Kfc => Box::new(Kfc::new(self.params(), self.kfc)?),
             ControllerKind::Nmpc => Box::new(kfc_nmpc::Nmpc::new(self.params(), self.nmpc)?),
+            ControllerKind::KfcPath => Box::new(kfc_core::PathKfc::new(self.params(), self.kfc_path)?),
         })
     }
 
@@ -292,7 +320,14 @@ fn calibrated(vehicle: &DynamicParams) -> Result<HyperbolaLimit, SimError> {
 }
 
 /// The reference of `cell` on `track`: feasible trajectories use the friction bound on the
-/// kinematic plant and the calibrated hyperbola (SPEC section 3) on the dynamic plant.
+/// kinematic plant and the calibrated hyperbola (SPEC section 3) on the dynamic plant, both
+/// scaled by `limit_speed_factor`.
+///
+/// Why a margin: the calibrated limit is the speed at which the car *just* holds a steady arc.
+/// This car is neutral at the limit (both axles saturate together) and a reference that brakes
+/// into a bend at exactly that limit shifts load forward and spins the car with any controller
+/// (measured: with a factor of 1, no controller, NMPC included, completes the feasible Table I
+/// cells of Monza, Silverstone and Oschersleben).
 ///
 /// # Errors
 /// [`SimError`] for bad trajectory settings or a failed calibration.
@@ -302,9 +337,13 @@ pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Traje
         Kind::Feasible => {
             let settings =
                 FeasibleSettings { v_max_mps: cell.speed_mps, a_max_mps2: cell.a_max_mps2, u_min_mps: cell.u_min_mps };
+            let factor = config.limit_speed_factor;
+            if !(factor.is_finite() && factor > 0.0 && factor <= 1.0) {
+                return Err(SimError::Grid(format!("limit_speed_factor must be in (0, 1], got {factor}")));
+            }
             let limit: Box<dyn CurvatureSpeedLimit> = match cell.plant {
-                PlantKind::Kinematic => Box::new(FrictionLimit { mu: config.vehicle.mu }),
-                PlantKind::Dynamic => Box::new(calibrated(&config.vehicle)?),
+                PlantKind::Kinematic => Box::new(Scaled { inner: FrictionLimit { mu: config.vehicle.mu }, factor }),
+                PlantKind::Dynamic => Box::new(Scaled { inner: calibrated(&config.vehicle)?, factor }),
             };
             Trajectory::feasible(track, &settings, limit.as_ref())?
         }

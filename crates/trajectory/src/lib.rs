@@ -10,7 +10,7 @@ mod track;
 mod trajectory;
 
 pub use error::{TrackError, TrackErrorKind, TrajectoryError};
-pub use limit::{CurvatureSpeedLimit, FrictionLimit, HyperbolaLimit, NoLimit};
+pub use limit::{CurvatureSpeedLimit, FrictionLimit, HyperbolaLimit, NoLimit, Scaled};
 pub use profile::{FeasibleSettings, Profile};
 pub use spline::{PathPoint, PeriodicSpline};
 pub use track::{Track, TrackFormat};

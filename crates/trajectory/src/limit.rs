@@ -67,6 +67,22 @@ impl CurvatureSpeedLimit for HyperbolaLimit {
     }
 }
 
+/// Another limit scaled by a factor: `u_max(κ) = factor · inner.u_max(κ)`, a safety margin
+/// (a factor `f` keeps the lateral acceleration at `f²` of what the inner limit allows).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scaled<L> {
+    /// The limit being scaled.
+    pub inner: L,
+    /// The factor, dimensionless (a margin when below 1).
+    pub factor: f64,
+}
+
+impl<L: CurvatureSpeedLimit> CurvatureSpeedLimit for Scaled<L> {
+    fn u_max(&self, kappa_radpm: f64) -> f64 {
+        self.factor * self.inner.u_max(kappa_radpm)
+    }
+}
+
 impl<T: CurvatureSpeedLimit + ?Sized> CurvatureSpeedLimit for &T {
     fn u_max(&self, kappa_radpm: f64) -> f64 {
         (**self).u_max(kappa_radpm)

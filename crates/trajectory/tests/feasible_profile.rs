@@ -189,8 +189,8 @@ fn bad_settings_are_named() {
     .unwrap_err();
     assert!(e.to_string().contains("a_max_mps2"), "{e}");
     let zero = HyperbolaLimit { u0_mps: -10.0, kappa0_radpm: 0.0, c: 1.0 };
-    let e = Trajectory::feasible(&track, &FeasibleSettings { u_min_mps: 0.0, ..Default::default() }, &zero)
-        .unwrap_err();
+    let e =
+        Trajectory::feasible(&track, &FeasibleSettings { u_min_mps: 0.0, ..Default::default() }, &zero).unwrap_err();
     assert!(e.to_string().contains("raise u_min"), "{e}");
     assert!(Trajectory::infeasible(&track, f64::NAN).is_err());
     let _ = Track::resolve("loop", None).unwrap();
