@@ -41,10 +41,10 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use kfc_core::{BrakeReason, FlatSample, Output, Status};
-use kfc_trajectory::{PeriodicSpline, Track};
+use kfc_trajectory::Track;
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::{self, RunMetrics};
+use crate::metrics::{self, PathProgress, RunMetrics};
 
 /// Error writing or reading a log.
 #[derive(Debug, thiserror::Error)]
@@ -587,51 +587,6 @@ fn logger(
         .map_err(|e| sink.mcap_err(e))?;
     sink.writer.finish().map_err(|e| sink.mcap_err(e))?;
     Ok(written)
-}
-
-/// Follows a car along a closed path by projection, counting the distance travelled along it
-/// across laps (backwards counts negative).
-#[derive(Clone, Debug)]
-pub struct PathProgress<'a> {
-    path: &'a PeriodicSpline,
-    segment: usize,
-    /// Path parameter of the last projection.
-    pub q: f64,
-    /// Distance travelled along the path since the start, m.
-    pub travelled_m: f64,
-}
-
-impl<'a> PathProgress<'a> {
-    /// Start at the projection of `p` (searching the whole path).
-    pub fn new(path: &'a PeriodicSpline, p: [f64; 2]) -> Self {
-        let (q, _) = path.project(p, None, 0);
-        Self { path, segment: path.segment_of(q), q, travelled_m: 0.0 }
-    }
-
-    /// Project `p` near the last position (wider when far from the path); returns the distance
-    /// from `p` to the path, m.
-    pub fn update(&mut self, p: [f64; 2]) -> f64 {
-        let (mut q, mut d) = self.path.project(p, Some(self.segment), 3);
-        if d > 1.0 {
-            (q, d) = self.path.project(p, Some(self.segment), 40);
-        }
-        let period = self.path.period();
-        let mut dq = q - self.q;
-        if dq > 0.5 * period {
-            dq -= period;
-        } else if dq < -0.5 * period {
-            dq += period;
-        }
-        self.travelled_m += dq;
-        self.q = q;
-        self.segment = self.path.segment_of(q);
-        d
-    }
-
-    /// The segment of the last projection.
-    pub fn segment(&self) -> usize {
-        self.segment
-    }
 }
 
 /// The paper's metrics and the loop's health, computed from a log.

@@ -3,11 +3,11 @@
 use std::time::Instant;
 
 use kfc_core::{Command, Controller, Measurement, Plant, State, TickSettings, TransportError, tick};
-use kfc_trajectory::{PeriodicSpline, Track, Trajectory};
+use kfc_trajectory::{Track, Trajectory};
 use serde::{Deserialize, Serialize};
 
 use crate::SimPlant;
-use crate::metrics::{self, RunMetrics};
+use crate::metrics::{self, PathProgress, RunMetrics};
 use crate::noise::{Delay, Noise, NoiseSettings};
 
 /// How a run starts.
@@ -180,41 +180,6 @@ impl Plant for SimLink {
     }
 }
 
-/// Follows the car along a path by projection, counting progress across laps.
-struct Progress<'a> {
-    path: &'a PeriodicSpline,
-    segment: usize,
-    q: f64,
-    travelled: f64,
-}
-
-impl<'a> Progress<'a> {
-    fn new(path: &'a PeriodicSpline, p: [f64; 2]) -> Self {
-        let (q, _) = path.project(p, None, 0);
-        Self { path, segment: path.segment_of(q), q, travelled: 0.0 }
-    }
-
-    /// Project `p` near the last position; returns the distance to the path.
-    fn update(&mut self, p: [f64; 2]) -> f64 {
-        let (mut q, mut d) = self.path.project(p, Some(self.segment), 3);
-        if d > 1.0 {
-            // Far from the path (a skid): widen the search before trusting it.
-            (q, d) = self.path.project(p, Some(self.segment), 40);
-        }
-        let period = self.path.period();
-        let mut dq = q - self.q;
-        if dq > 0.5 * period {
-            dq -= period;
-        } else if dq < -0.5 * period {
-            dq += period;
-        }
-        self.travelled += dq;
-        self.q = q;
-        self.segment = self.path.segment_of(q);
-        d
-    }
-}
-
 /// Run `controller` on `plant` along `reference` over `track` (whose centre line gives ε and
 /// whose widths tell when the car left the track).
 ///
@@ -249,8 +214,8 @@ pub fn run(
     let mut delay = Delay::new(settings.delay_steps as usize, Command::brake(0.0));
     let mut sampler = reference.sampler();
     let mut cursor = reference.cursor();
-    let mut on_path = Progress::new(reference.path(), [start.x_m, start.y_m]);
-    let mut on_centre = Progress::new(&centre, [start.x_m, start.y_m]);
+    let mut on_path = PathProgress::new(reference.path(), [start.x_m, start.y_m]);
+    let mut on_centre = PathProgress::new(&centre, [start.x_m, start.y_m]);
     let goal = f64::from(settings.laps) * reference.path().period();
     let timeout_s = settings.timeout_laps * reference.lap_time_s() * f64::from(settings.laps) + 5.0;
     let max_steps = (timeout_s * settings.rate_hz).ceil() as usize;
@@ -279,7 +244,7 @@ pub fn run(
         let e_t = (r.x_m - p[0]).hypot(r.y_m - p[1]);
         let e_p = on_path.update(p);
         let e_c = on_centre.update(p);
-        let seg = centre.segment_of(on_centre.q);
+        let seg = on_centre.segment();
         let half_width = track.w_left_m[seg].min(track.w_right_m[seg]);
         sq_t.push(e_t);
         sq_p.push(e_p);
@@ -309,10 +274,10 @@ pub fn run(
             tr.err_c_m.push(e_c);
             tr.step_ns.push(elapsed);
         }
-        if on_path.travelled >= goal {
+        if on_path.travelled_m >= goal {
             // Interpolate the finish between this step and the previous one.
-            let frac = if on_path.travelled > prev_travelled {
-                ((goal - prev_travelled) / (on_path.travelled - prev_travelled)).clamp(0.0, 1.0)
+            let frac = if on_path.travelled_m > prev_travelled {
+                ((goal - prev_travelled) / (on_path.travelled_m - prev_travelled)).clamp(0.0, 1.0)
             } else {
                 1.0
             };
@@ -324,7 +289,7 @@ pub fn run(
             m.aborted = true;
             break;
         }
-        prev_travelled = on_path.travelled;
+        prev_travelled = on_path.travelled_m;
         let applied = delay.push(command);
         for _ in 0..settings.substeps {
             plant.advance(&applied, sub_dt);
