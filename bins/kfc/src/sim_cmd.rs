@@ -239,7 +239,7 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
         nmpc_dts_s: args.nmpc_dt.clone(),
     };
     let mut cells = spec.cells();
-    if cells.iter().all(|c| c.controller != ControllerKind::Nmpc)
+    if cells.iter().all(|c| !matches!(c.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback))
         && !(args.nmpc_n.is_empty() && args.nmpc_dt.is_empty())
     {
         return Err("--nmpc-n / --nmpc-dt sweep the NMPC: add nmpc to --controllers".into());

@@ -5,6 +5,7 @@
 mod command;
 mod controller;
 mod error;
+mod fallback;
 pub mod flatness;
 mod path_kfc;
 mod settings;
@@ -14,6 +15,7 @@ mod traits;
 pub use command::{Command, DriveMode, Output, Status};
 pub use controller::Kfc;
 pub use error::{SettingsError, StepError};
+pub use fallback::{Fallback, FallbackSettings};
 pub use path_kfc::{PathKfc, PathSettings};
 pub use settings::Settings;
 pub use tick::{BrakeReason, TickOutcome, TickSettings, tick};

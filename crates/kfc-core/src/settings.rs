@@ -5,23 +5,27 @@ use crate::SettingsError;
 /// Gains and thresholds of the Kinematic Flat Controller (SPEC section 4).
 ///
 /// The error dynamics in flat space are `ë + K1 ė + K2 e = 0` along x and `ë + K3 ė + K4 e = 0`
-/// along y. The defaults, `K1 = K3 = 3.0` 1/s and `K2 = K4 = 2.25` 1/s², make both critically
-/// damped (`K1 = 2 ω`, `K2 = ω²`) with `ω = 1.5` rad/s: a 1 m error halves in about 1.1 s.
-/// They were chosen once for all tracks by sweeping `ω` over 0.5-4 rad/s with `ζ = 1` on the
-/// paper's grid (`kfc grid --paper`, dynamic plant): higher `ω` tracks the kinematic plant
-/// tighter but excites slip and steering saturation on the dynamic plant at 8-12 m/s; lower `ω`
-/// lets the car drift wide in the turns. See the crate README for the measurement.
+/// along y. The defaults, `K1 = K3 = 4` 1/s and `K2 = K4 = 4` 1/s², make both critically damped
+/// (`K1 = 2 ω`, `K2 = ω²`) with `ω = 2` rad/s: a 1 m error halves in about 0.8 s.
+///
+/// They were chosen once for all tracks by sweeping `ω` with `ζ = 1` over the paper's grid on the
+/// dynamic plant (`kfc grid --paper --runs 1 --controllers kfc --config k.toml`, 41 cells).
+/// Cells completed without being stopped: ω = 1: 25, 1.5: 28, **2: 30**, 3: 23, 4: 20; mean
+/// rmse_p 0.79, 0.67, **0.61**, 0.65, 0.59 m. Higher `ω` tracks the kinematic plant and the gentle
+/// IMS oval tighter, but with the car's delay and tyre slip it overreacts and spins in the tight
+/// bends of Monza, Silverstone and Oschersleben; lower `ω` lets the car drift wide (the steady
+/// understeer offset is `Δa / ω²`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct Settings {
-    /// `K1`: velocity gain along x, 1/s (default 3.0).
+    /// `K1`: velocity gain along x, 1/s (default 4).
     pub k1: f64,
-    /// `K2`: position gain along x, 1/s² (default 2.25).
+    /// `K2`: position gain along x, 1/s² (default 4).
     pub k2: f64,
-    /// `K3`: velocity gain along y, 1/s (default 3.0).
+    /// `K3`: velocity gain along y, 1/s (default 4).
     pub k3: f64,
-    /// `K4`: position gain along y, 1/s² (default 2.25).
+    /// `K4`: position gain along y, 1/s² (default 4).
     pub k4: f64,
     /// `V_T`: below this speed, `V_T` replaces `V` in the inverse of `A`, m/s (default 0.5).
     pub v_threshold_mps: f64,
@@ -32,7 +36,7 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Self { k1: 3.0, k2: 2.25, k3: 3.0, k4: 2.25, v_threshold_mps: 0.5, dt_s: 0.01 }
+        Self { k1: 4.0, k2: 4.0, k3: 4.0, k4: 4.0, v_threshold_mps: 0.5, dt_s: 0.01 }
     }
 }
 

@@ -23,11 +23,13 @@ pub enum ControllerKind {
     Nmpc,
     /// The path-frame flatness controller for racing speed (`kfc_core::PathKfc`).
     KfcPath,
+    /// The NMPC with `kfc-path` as a safety net in the same tick (`kfc_core::Fallback`).
+    NmpcFallback,
 }
 
 impl ControllerKind {
     /// Every controller, in table order.
-    pub const ALL: [Self; 3] = [Self::Kfc, Self::Nmpc, Self::KfcPath];
+    pub const ALL: [Self; 4] = [Self::Kfc, Self::Nmpc, Self::KfcPath, Self::NmpcFallback];
 
     /// Lower-case name, as on the command line and in JSON.
     pub fn as_str(&self) -> &'static str {
@@ -35,6 +37,7 @@ impl ControllerKind {
             Self::Kfc => "kfc",
             Self::Nmpc => "nmpc",
             Self::KfcPath => "kfc-path",
+            Self::NmpcFallback => "nmpc-fallback",
         }
     }
 
@@ -44,6 +47,7 @@ impl ControllerKind {
             Self::Kfc => "KFC",
             Self::Nmpc => "NMPC",
             Self::KfcPath => "KFC-PATH",
+            Self::NmpcFallback => "NMPC-FALLBACK",
         }
     }
 }
@@ -131,6 +135,8 @@ pub struct SimConfig {
     pub nmpc: kfc_nmpc::Settings,
     /// Tuning of the path-frame flatness controller `kfc-path`.
     pub kfc_path: kfc_core::PathSettings,
+    /// When `nmpc-fallback` hands over to `kfc-path`.
+    pub fallback: kfc_core::FallbackSettings,
     /// Run settings; `noise` and `delay_steps` of `None` take the plant's defaults.
     pub run: RunSettings,
     /// Measurement noise override (default: the plant's).
@@ -150,6 +156,7 @@ impl Default for SimConfig {
             kfc: kfc_core::Settings::default(),
             nmpc: kfc_nmpc::Settings::default(),
             kfc_path: kfc_core::PathSettings::default(),
+            fallback: kfc_core::FallbackSettings::default(),
             run: RunSettings::default(),
             noise: None,
             delay_steps: None,
@@ -173,6 +180,12 @@ impl SimConfig {
             ControllerKind::Kfc => Box::new(Kfc::new(self.params(), self.kfc)?),
             ControllerKind::Nmpc => Box::new(kfc_nmpc::Nmpc::new(self.params(), self.nmpc)?),
             ControllerKind::KfcPath => Box::new(kfc_core::PathKfc::new(self.params(), self.kfc_path)?),
+            ControllerKind::NmpcFallback => Box::new(kfc_core::Fallback::new(
+                kfc_nmpc::Nmpc::new(self.params(), self.nmpc)?,
+                kfc_core::PathKfc::new(self.params(), self.kfc_path)?,
+                crate::clock::MonotonicClock::new(),
+                self.fallback,
+            )?),
         })
     }
 
@@ -379,7 +392,7 @@ fn summarize(
     step_ns: &[u64],
     config: &SimConfig,
 ) -> Summary {
-    let is_nmpc = cell.controller == ControllerKind::Nmpc;
+    let is_nmpc = matches!(cell.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback);
     let col = |f: fn(&RunMetrics) -> f64| metrics::mean_std(&runs.iter().map(f).collect::<Vec<_>>());
     let (rmse_t_m_mean, rmse_t_m_std) = col(|m| m.rmse_t_m);
     let (rmse_p_m_mean, rmse_p_m_std) = col(|m| m.rmse_p_m);

@@ -128,7 +128,7 @@ impl PaperGrid {
             if self.nmpc_dts_s.is_empty() { vec![None] } else { self.nmpc_dts_s.iter().map(|&d| Some(d)).collect() };
         let mut out = Vec::new();
         for c in cells {
-            if c.controller != ControllerKind::Nmpc {
+            if !matches!(c.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback) {
                 out.push(c);
                 continue;
             }
