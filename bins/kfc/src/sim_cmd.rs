@@ -212,6 +212,9 @@ pub struct GridArgs {
     /// Print the paper-comparable CSV instead of a table.
     #[arg(long, conflicts_with = "json")]
     pub csv: bool,
+    /// Print a markdown report with the paper's numbers beside ours.
+    #[arg(long, conflicts_with_all = ["json", "csv"])]
+    pub markdown: bool,
     /// Leave the compute-time columns out (so the same seed gives byte-identical output).
     #[arg(long)]
     pub no_timing: bool,
@@ -274,6 +277,13 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
             }
         }
         output::print_json(&values)?;
+    } else if args.markdown {
+        let paper = grid::paper_rows(grid::PAPER_TABLES_CSV);
+        println!(
+            "Our results (mean over {} run(s), {} plant) beside the paper's: rmse_t / rmse_p / ε in m; ✗ = did not complete the lap.\n",
+            args.runs, args.plant
+        );
+        print!("{}", grid::markdown_report(&summaries, &paper));
     } else if args.csv {
         println!("{}", grid::CSV_HEADER);
         for s in &summaries {

@@ -65,6 +65,11 @@ pub struct PathSettings {
     pub v_threshold_mps: f64,
     /// Nominal control period, s (default 0.01).
     pub dt_s: f64,
+    /// Time constant of the lateral-velocity estimate from successive positions, s (default 0:
+    /// off, the velocity is `V (cos θ, sin θ)` as in the KFC). When on, the body-frame lateral
+    /// velocity of the rear axle (its slip, which the kinematic model says is 0) is estimated by
+    /// a first-order filter of the position differences and added to the measured velocity.
+    pub slip_filter_s: f64,
 }
 
 impl Default for PathSettings {
@@ -80,6 +85,7 @@ impl Default for PathSettings {
             speed_window_mps: 1.5,
             v_threshold_mps: 0.5,
             dt_s: 0.01,
+            slip_filter_s: 0.0,
         }
     }
 }
@@ -107,6 +113,7 @@ impl PathSettings {
             ("integral_max_mps2", self.integral_max_mps2),
             ("delay_s", self.delay_s),
             ("understeer_radpmps2", self.understeer_radpmps2),
+            ("slip_filter_s", self.slip_filter_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
@@ -129,6 +136,10 @@ pub struct PathKfc {
     steer_rad: f64,
     integral_m_s: f64,
     last_t_s: Option<f64>,
+    /// Last measured position, for the lateral-velocity estimate.
+    last_p: Option<[f64; 2]>,
+    /// Filtered body-frame lateral velocity, m/s.
+    v_lat_mps: f64,
 }
 
 impl PathKfc {
@@ -147,6 +158,8 @@ impl PathKfc {
             steer_rad: 0.0,
             integral_m_s: 0.0,
             last_t_s: None,
+            last_p: None,
+            v_lat_mps: 0.0,
         })
     }
 
@@ -193,6 +206,8 @@ impl Controller for PathKfc {
         self.steer_rad = 0.0;
         self.integral_m_s = 0.0;
         self.last_t_s = if t_s.is_finite() { Some(t_s) } else { None };
+        self.last_p = None;
+        self.v_lat_mps = 0.0;
     }
 
     fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
@@ -200,6 +215,17 @@ impl Controller for PathKfc {
         let k = self.settings;
         let p = self.params;
         let dt = step_dt(self.last_t_s, t_s, k.dt_s);
+        if k.slip_filter_s > 0.0 {
+            if let Some([px, py]) = self.last_p {
+                let (s0, c0) = state.theta_rad.sin_cos();
+                let raw = (-(state.x_m - px) * s0 + (state.y_m - py) * c0) / dt;
+                let alpha = dt / (k.slip_filter_s + dt);
+                // A slip beyond half the speed is a spin or a glitch, not something to feed back.
+                let bound = 0.5 * state.v_mps.abs();
+                self.v_lat_mps = (self.v_lat_mps + alpha * (raw - self.v_lat_mps)).clamp(-bound, bound);
+            }
+            self.last_p = Some([state.x_m, state.y_m]);
+        }
         let x = self.predict(state);
         let r = reference.sample(t_s + k.delay_s);
         check_reference(&r)?;
@@ -210,7 +236,8 @@ impl Controller for PathKfc {
         let (nx, ny) = (-ty, tx);
         let (sin, cos) = x.theta_rad.sin_cos();
         let (dx, dy) = (r.x_m - x.x_m, r.y_m - x.y_m);
-        let (dvx, dvy) = (r.vx_mps - x.v_mps * cos, r.vy_mps - x.v_mps * sin);
+        let vl = self.v_lat_mps;
+        let (dvx, dvy) = (r.vx_mps - (x.v_mps * cos - vl * sin), r.vy_mps - (x.v_mps * sin + vl * cos));
         let (e_s, e_n) = (dx * tx + dy * ty, dx * nx + dy * ny);
         let (de_s, de_n) = (dvx * tx + dvy * ty, dvx * nx + dvy * ny);
 

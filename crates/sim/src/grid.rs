@@ -221,3 +221,136 @@ pub fn csv_row(s: &Summary) -> String {
         s.nmpc_dt_s.map(|v| v.to_string()).unwrap_or_default()
     )
 }
+
+/// One row of the paper's `paper_tables.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PaperRow {
+    /// Table ("I" to "IV").
+    pub table: String,
+    /// Track as the paper names it.
+    pub track: String,
+    /// V_max or average speed, m/s.
+    pub speed_mps: f64,
+    /// "KFC" or "NMPC".
+    pub controller: String,
+    /// `(rmse_t, rmse_p, eps)` means, m; `None` where the paper recorded nothing (left the track).
+    pub means: Option<[f64; 3]>,
+}
+
+/// The paper's figures, compiled in (`crates/sim/paper/paper_tables.csv`).
+pub const PAPER_TABLES_CSV: &str = include_str!("../paper/paper_tables.csv");
+
+/// Parse the paper's `paper_tables.csv`.
+pub fn paper_rows(text: &str) -> Vec<PaperRow> {
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("table,"))
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            if f.len() < 10 {
+                return None;
+            }
+            let num = |i: usize| f[i].trim().parse::<f64>().ok();
+            let means = match (num(4), num(6), num(8)) {
+                (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+                _ => None,
+            };
+            Some(PaperRow {
+                table: f[0].into(),
+                track: f[1].into(),
+                speed_mps: num(2)?,
+                controller: f[3].into(),
+                means,
+            })
+        })
+        .collect()
+}
+
+/// A markdown report: one row per (table, track, speed), the paper's KFC and NMPC beside each of
+/// our controllers, as `rmse_t / rmse_p / ε` in metres; `✗` marks runs that did not complete
+/// the lap (stopped 5 m off the path), `—` a cell the paper did not record. The last columns say
+/// whether our best completed controller is at most the paper's best on every metric.
+pub fn markdown_report(summaries: &[Summary], paper: &[PaperRow]) -> String {
+    use std::fmt::Write as _;
+    let mut controllers: Vec<String> = Vec::new();
+    for s in summaries {
+        if !controllers.contains(&s.controller) {
+            controllers.push(s.controller.clone());
+        }
+    }
+    let mut keys: Vec<(String, String, f64)> = Vec::new();
+    for s in summaries {
+        let k = (s.table.clone().unwrap_or_default(), s.track.clone(), s.speed_mps);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let triple = |m: [f64; 3]| format!("{:.3} / {:.3} / {:.2}", m[0], m[1], m[2]);
+    let mut out = String::new();
+    let _ = write!(out, "| table | track | speed m/s | paper KFC | paper NMPC |");
+    for c in &controllers {
+        let _ = write!(out, " {c} |");
+    }
+    let _ = writeln!(out, " ours ≤ paper best |");
+    let _ = write!(out, "|---|---|---|---|---|");
+    for _ in &controllers {
+        let _ = write!(out, "---|");
+    }
+    let _ = writeln!(out, "---|");
+    for (table, track, speed) in keys {
+        let paper_of = |ctrl: &str| {
+            paper.iter().find(|p| p.table == table && p.track == track && p.speed_mps == speed && p.controller == ctrl)
+        };
+        let cell = |p: Option<&PaperRow>| match p {
+            None => "n/a".to_string(),
+            Some(PaperRow { means: None, .. }) => "—".to_string(),
+            Some(PaperRow { means: Some(m), .. }) => triple(*m),
+        };
+        let _ = write!(out, "| {table} | {track} | {speed} | {} | {} |", cell(paper_of("KFC")), cell(paper_of("NMPC")));
+        let mut ours_best: Option<[f64; 3]> = None;
+        for c in &controllers {
+            let s = summaries.iter().find(|s| {
+                s.table.as_deref().unwrap_or_default() == table
+                    && s.track == track
+                    && s.speed_mps == speed
+                    && &s.controller == c
+            });
+            match s {
+                Some(s) => {
+                    let m = [s.rmse_t_m_mean, s.rmse_p_m_mean, s.eps_m_mean];
+                    let done = s.completed_runs == s.runs;
+                    if done {
+                        ours_best = Some(match ours_best {
+                            None => m,
+                            Some(b) => [b[0].min(m[0]), b[1].min(m[1]), b[2].min(m[2])],
+                        });
+                    }
+                    let _ = write!(out, " {}{} |", triple(m), if done { "" } else { " ✗" });
+                }
+                None => {
+                    let _ = write!(out, " |");
+                }
+            }
+        }
+        let paper_best = ["KFC", "NMPC"].iter().filter_map(|c| paper_of(c).and_then(|p| p.means)).fold(
+            None,
+            |acc: Option<[f64; 3]>, m| {
+                Some(match acc {
+                    None => m,
+                    Some(b) => [b[0].min(m[0]), b[1].min(m[1]), b[2].min(m[2])],
+                })
+            },
+        );
+        let verdict = match (ours_best, paper_best) {
+            (_, None) => "n/a".to_string(),
+            (None, Some(_)) => "no (none completed)".to_string(),
+            (Some(o), Some(p)) => {
+                let names = ["rmse_t", "rmse_p", "ε"];
+                let short: Vec<String> =
+                    (0..3).filter(|&i| o[i] > p[i]).map(|i| format!("{} +{:.3}", names[i], o[i] - p[i])).collect();
+                if short.is_empty() { "yes".to_string() } else { format!("no: {}", short.join(", ")) }
+            }
+        };
+        let _ = writeln!(out, " {verdict} |");
+    }
+    out
+}
