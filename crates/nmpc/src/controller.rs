@@ -249,6 +249,7 @@ impl Controller for Nmpc {
         self.info = StepInfo {
             sqp_iterations: out.iterations,
             qp_iterations: out.qp_iterations,
+            full_qp_solves: out.full_qp_solves,
             qp_status: out.status,
             step_norm: out.step_norm,
             converged: out.converged,

@@ -79,6 +79,11 @@ pub struct Settings {
     /// clarabel's `iterative_refinement_enable` (default false: about halves the solve time at
     /// this size with no loss of accuracy at `qp_tol`).
     pub qp_iterative_refinement: bool,
+    /// Condensed form: solve first the QP with only the box of `u_0` (its bounds and the rate
+    /// band from the input applied last, 4 rows), and the full QP only when that solution
+    /// violates a bound or rate limit of a later stage (default true). Exact: a relaxation's
+    /// minimizer that is feasible for the full QP is its minimizer. Ignored by the sparse form.
+    pub qp_screening: bool,
     /// clarabel's `equilibrate_enable` (default true). The scaling is computed once at setup
     /// from a representative linearization and reused by every in-place update.
     pub qp_equilibrate: bool,
@@ -103,6 +108,7 @@ impl Default for Settings {
             qp_max_iter: 50,
             qp_tol: 1e-7,
             qp_iterative_refinement: false,
+            qp_screening: true,
             qp_equilibrate: true,
         }
     }

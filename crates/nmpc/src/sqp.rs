@@ -53,6 +53,7 @@ pub(crate) fn linearize(params: &Params, x0: &State, ws: &mut Workspace, dt_s: f
 pub(crate) struct SqpOutcome {
     pub iterations: u16,
     pub qp_iterations: u32,
+    pub full_qp_solves: u16,
     pub status: QpStatus,
     pub step_norm: f64,
     pub converged: bool,
@@ -78,8 +79,10 @@ pub(crate) fn run(
             out.status = s;
             return out;
         }
-        let (status, iters) = qp.solve(ws);
-        out.qp_iterations += iters;
+        let qo = qp.solve(ws);
+        out.qp_iterations += qo.iterations;
+        out.full_qp_solves += u16::from(qo.full);
+        let status = qo.status;
         out.status = status;
         if !status.is_ok() {
             return out;

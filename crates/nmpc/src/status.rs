@@ -54,6 +54,9 @@ pub struct StepInfo {
     pub sqp_iterations: u16,
     /// clarabel interior-point iterations, summed over the SQP iterations.
     pub qp_iterations: u32,
+    /// QPs solved with every inequality row: screening off (sparse form), or the screened QP's
+    /// solution violated a later-stage bound or rate limit (see [`crate::qp`]).
+    pub full_qp_solves: u16,
     /// Status of the last QP.
     pub qp_status: QpStatus,
     /// `max |u_k − u_{k−1}|` of the last SQP iteration (inputs in m/s² and rad).

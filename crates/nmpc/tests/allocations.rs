@@ -4,7 +4,8 @@
 //! `solve()`: `DefaultInfo::reset` calls `Timers::reset_timer("solve")`, whose
 //! `InnerTimer::reset` clears (and so drops) the nested sub-timer maps; the next `timeit!` inside
 //! the IP iteration re-creates one hash table (src/timers/timers.rs). So the count is exactly one
-//! per QP solved: one per real-time iteration step, one per SQP iteration otherwise.
+//! per clarabel solve: one per SQP iteration (one per real-time iteration step), plus one when the
+//! condensed form's screened QP is rejected and the full QP is solved too.
 
 mod common;
 
@@ -59,13 +60,15 @@ fn warm_steps_allocate_at_most_once_per_qp_solve_inside_clarabel() {
                 let out = nmpc.step(k as f64 * common::PERIOD_S, &x, &mut r).unwrap();
                 if k >= warm {
                     allocs += ALLOCS.load(Ordering::Relaxed) - before;
-                    solves += u64::from(nmpc.info().sqp_iterations);
+                    let info = nmpc.info();
+                    let fallbacks = if form == QpForm::Condensed { info.full_qp_solves } else { 0 };
+                    solves += u64::from(info.sqp_iterations) + u64::from(fallbacks);
                 }
                 x.v_mps = out.command.speed_mps;
                 x = model::rk4_step(&params, &x, &Input { a_mps2: 0.0, delta_rad: out.command.steer_rad }, 0.01);
             }
             println!(
-                "{form:?}, {iterations} SQP iterations: {allocs} allocations in {counted} warm steps ({:.2} per step, {solves} QP solves)",
+                "{form:?}, {iterations} SQP iterations: {allocs} allocations in {counted} warm steps ({:.2} per step, {solves} clarabel solves)",
                 allocs as f64 / counted as f64
             );
             assert!(allocs <= solves, "{form:?}, {iterations} SQP iterations: {allocs} allocations, {solves} solves");
