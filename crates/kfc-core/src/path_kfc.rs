@@ -28,6 +28,29 @@
 //! `δ = δ_kin + K_us V̂² tan δ_kin / L`. Gains are critically damped: `K_d = 2 ω`, `K_p = ω²`.
 //! The speed command is the integrated `V̇` as in the KFC, but held within `speed_window_mps` of
 //! the measured speed so it cannot wind up while the car lags.
+//!
+//! # What the measurements showed
+//!
+//! On the dynamic plant (friction-limited tyres, 10 ms actuator delay, estimator noise), Table I
+//! of the paper grid (feasible, V_max 8/10/12 on IMS, Monza, Silverstone, Oschersleben, one run
+//! per cell, `kfc grid --paper --tables I --runs 1 --controllers kfc-path --config p.toml`):
+//!
+//! | variant | cells completed (of 12) | ε < 0.8 m | mean rmse_p m |
+//! | --- | --- | --- | --- |
+//! | faithful `kfc` (ω = 2) | 12 | 0 | 0.62 |
+//! | `kfc-path` defaults (ω_n 3, τ 0.02 s, K_us 0.0028, K_i 2) | 11 | 3 | 0.39 |
+//! | ω_n 5 | 8 | 8 | 0.37 |
+//! | ω_n 5, K_us 0.006, K_i 6 | 9 | 8 | 0.31 |
+//! | τ 0.05 s | 9 | 3 | 0.52 |
+//! | K_i 6 | 9 | 4 | 0.54 |
+//! | slip estimate on (`slip_filter_s` 0.03) | 4 | 2 | 0.91 |
+//!
+//! The cross-track split and the integral are what cut rmse_p from the KFC's 0.62 m to 0.39 m
+//! (on IMS at 8 m/s: 0.59 → 0.19 m); stiffer cross-track gains lower ε further but spin the car in
+//! Silverstone's slow bends, so the defaults favour completing the lap. The lateral-velocity
+//! estimate halves the error on the IMS oval but amplifies the position noise in tight bends;
+//! it stays off. What it does not reach: the car at 10-12 m/s on IMS runs at 80-90 % of the tyre
+//! limit, and neither this controller nor the NMPC completes IMS at V_max 12.
 
 // Trig without std; when std is linked (tests), its inherent f64 methods shadow the trait.
 #[allow(unused_imports)]
