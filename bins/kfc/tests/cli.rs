@@ -118,3 +118,74 @@ fn committed_track_files_match_the_builtins() {
         assert_eq!(v["name"], name);
     }
 }
+
+#[test]
+fn run_json_has_the_documented_fields() {
+    let v = json(&kfc(&[
+        "run",
+        "--track",
+        "loop",
+        "--controller",
+        "kfc",
+        "--kind",
+        "infeasible",
+        "--speed",
+        "1.5",
+        "--plant",
+        "dynamic",
+        "--runs",
+        "2",
+        "--seed",
+        "3",
+        "--start",
+        "rest",
+        "--json",
+    ]));
+    for k in [
+        "track",
+        "controller",
+        "kind",
+        "plant",
+        "speed_mps",
+        "runs",
+        "completed_runs",
+        "rmse_t_m_mean",
+        "rmse_t_m_std",
+        "rmse_p_m_mean",
+        "rmse_p_m_std",
+        "eps_m_mean",
+        "eps_m_std",
+        "lap_time_s_mean",
+        "step_us_median",
+        "step_us_p99",
+        "step_us_max",
+    ] {
+        assert!(v.get(k).is_some(), "missing field {k}");
+    }
+    assert_eq!(v["runs"], 2);
+    assert_eq!(v["completed_runs"], 2);
+    assert_eq!(v["controller"], "kfc");
+}
+
+#[test]
+fn grid_with_the_same_seed_prints_identical_csv_in_the_papers_columns() {
+    let args = ["grid", "--paper", "--tables", "III", "--runs", "2", "--controllers", "kfc", "--csv", "--jobs", "2"];
+    let a = kfc(&args);
+    let b = kfc(&args);
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    assert_eq!(a.stdout, b.stdout);
+    let text = String::from_utf8(a.stdout).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("table,track,speed,controller,rmse_t_mean,rmse_t_std,rmse_p_mean"));
+    assert_eq!(lines.count(), 3, "one row per small track");
+}
+
+#[test]
+fn bad_config_files_name_the_field() {
+    let path = tmp("bad.toml");
+    std::fs::write(&path, "[kfc]\nk9 = 1.0\n").unwrap();
+    let out = kfc(&["compare", "--config", path.to_str().unwrap(), "--runs", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("bad.toml") && err.contains("k9"), "{err}");
+}
