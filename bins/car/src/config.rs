@@ -5,7 +5,7 @@
 //! mu = 1.0489
 //!
 //! [controller]
-//! kind = "kfc"         # a kfc_sim::ControllerKind name: "kfc" (and "nmpc" once kfc-sim has it)
+//! kind = "kfc"         # a kfc_sim::ControllerKind name: "kfc", "nmpc", "kfc-path", "nmpc-fallback"
 //! rate_hz = 100.0      # control rate, Hz (0 < rate <= 1000)
 //! stale_after_s = 0.05 # a state older than this is stale: brake
 //!
@@ -13,6 +13,8 @@
 //! k1 = 3.0
 //!
 //! [nmpc]               # the NMPC's settings, handed to kfc_sim::SimConfig unchanged
+//! [kfc_path]           # kfc_core::PathSettings
+//! [fallback]           # kfc_core::FallbackSettings (nmpc-fallback)
 //!
 //! [trajectory]
 //! track = "loop"       # built-in name, CSV file, or a name in tracks_dir
@@ -155,6 +157,10 @@ pub struct CarConfig {
     pub controller: ControllerSection,
     /// KFC tuning.
     pub kfc: kfc_core::Settings,
+    /// Tuning of the path-frame flatness controller `kfc-path`.
+    pub kfc_path: kfc_core::PathSettings,
+    /// When `nmpc-fallback` hands over to `kfc-path`.
+    pub fallback: kfc_core::FallbackSettings,
     /// NMPC tuning, passed to [`SimConfig`] as is.
     pub nmpc: Option<toml::Table>,
     /// The reference.
@@ -251,13 +257,25 @@ impl CarConfig {
     /// # Errors
     /// [`ConfigError`] when `[nmpc]` does not fit.
     pub fn sim_config(&self) -> Result<SimConfig, ConfigError> {
-        let mut sim = SimConfig { vehicle: self.vehicle, kfc: self.kfc, ..SimConfig::default() };
+        let mut sim = SimConfig {
+            vehicle: self.vehicle,
+            kfc: self.kfc,
+            kfc_path: self.kfc_path,
+            fallback: self.fallback,
+            ..SimConfig::default()
+        };
         if let Some(nmpc) = &self.nmpc {
             let mut table = toml::Table::new();
             table.insert("nmpc".into(), toml::Value::Table(nmpc.clone()));
             let parsed: SimConfig =
                 toml::Value::Table(table).try_into().map_err(|e| self.err(format!("[nmpc] {e}")))?;
-            sim = SimConfig { vehicle: self.vehicle, kfc: self.kfc, ..parsed };
+            sim = SimConfig {
+                vehicle: self.vehicle,
+                kfc: self.kfc,
+                kfc_path: self.kfc_path,
+                fallback: self.fallback,
+                ..parsed
+            };
         }
         Ok(sim)
     }
@@ -296,6 +314,19 @@ impl CarConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_controller_kind_and_its_section_are_accepted() {
+        let text = "[controller]\nkind = \"kfc-path\"\n[kfc_path]\nomega_n_radps = 4.0\n[fallback]\nbudget_s = 0.004\n";
+        let c = CarConfig::parse(text, "x.toml").unwrap();
+        assert_eq!(c.controller.kind, ControllerKind::KfcPath);
+        let sim = c.sim_config().unwrap();
+        assert_eq!(sim.kfc_path.omega_n_radps, 4.0);
+        assert_eq!(sim.fallback.budget_s, 0.004);
+        for kind in ControllerKind::ALL {
+            assert!(sim.controller(kind).is_ok(), "{kind}");
+        }
+    }
 
     #[test]
     fn an_empty_file_gives_the_defaults() {
