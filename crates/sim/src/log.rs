@@ -608,6 +608,9 @@ pub struct LogSummary {
     pub ticks: u64,
     /// Ticks with a state.
     pub state_ticks: u64,
+    /// Ticks that commanded brake instead of the controller's output (stale or missing state,
+    /// controller error), with or without a state record.
+    pub brake_ticks: u64,
     /// Deadline misses reported by the last tick.
     pub deadline_misses: u64,
     /// Largest wake-up delay after a deadline, µs.
@@ -722,6 +725,7 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
     out.ticks = ticks.len() as u64;
     out.metrics = metrics_of(&track, laps, &ticks);
     out.state_ticks = ticks.values().filter(|j| j.state.is_some()).count() as u64;
+    out.brake_ticks = ticks.values().filter(|j| j.brake).count() as u64;
     let mut prev_seq: Option<u64> = None;
     for s in ticks.values().filter_map(|j| j.state) {
         if let Some(p) = prev_seq {
