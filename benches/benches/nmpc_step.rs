@@ -1,5 +1,6 @@
 //! Cost of one NMPC step for N = 10, 20, 40, real-time iteration (1 SQP iteration) and converged
-//! SQP (until `max |Δu| ≤ 1e-6`), condensed and sparse QP, on the states of a closed-loop lap of
+//! SQP (until `max |Δu| ≤ 1e-6`), condensed QP with screening (the default), condensed QP always
+//! solved with every row, and sparse QP, on the states of a closed-loop lap of
 //! IMS (feasible, V_max 8, kinematic plant at 100 Hz). Each configuration replays the same
 //! recorded states in order, so the warm start (shifted plan) is the real one; the per-step
 //! median, p99 and max are printed against the 10 ms budget of a 100 Hz loop.
@@ -38,10 +39,17 @@ fn configs() -> Vec<(String, Settings)> {
     let mut v = Vec::new();
     for n in [10usize, 20, 40] {
         for (label, iters) in [("rti", 1u16), ("converged", 20)] {
-            let forms: &[QpForm] = if n == 10 { &[QpForm::Condensed, QpForm::Sparse] } else { &[QpForm::Condensed] };
-            for &form in forms {
-                let name = format!("N{n}/{label}/{}", if form == QpForm::Condensed { "condensed" } else { "sparse" });
-                v.push((name, Settings { horizon: n, sqp_iterations: iters, form, ..Settings::default() }));
+            // Condensed with screening (the default), condensed always solving the full QP, sparse.
+            let mut forms = vec![("condensed", QpForm::Condensed, true), ("condensed-full", QpForm::Condensed, false)];
+            if n == 10 {
+                forms.push(("sparse", QpForm::Sparse, false));
+            }
+            for (form_label, form, qp_screening) in forms {
+                let name = format!("N{n}/{label}/{form_label}");
+                v.push((
+                    name,
+                    Settings { horizon: n, sqp_iterations: iters, form, qp_screening, ..Settings::default() },
+                ));
             }
         }
     }
@@ -61,7 +69,7 @@ fn nmpc_step(c: &mut Criterion) {
         let mut nmpc = Nmpc::new(params, settings).expect("nmpc");
         let mut r = traj.sampler();
         let mut times = Vec::with_capacity(states.len());
-        let (mut failures, mut iters) = (0u64, 0u64);
+        let (mut failures, mut iters, mut full) = (0u64, 0u64, 0u64);
         for pass in 0..2 {
             nmpc.reset(0.0, &states[0]);
             for (k, x) in states.iter().enumerate() {
@@ -73,6 +81,7 @@ fn nmpc_step(c: &mut Criterion) {
                     times.push(dt.as_nanos() as f64);
                     failures += u64::from(out.status.solver_failed);
                     iters += u64::from(out.status.iterations);
+                    full += u64::from(nmpc.info().full_qp_solves);
                 }
             }
         }
@@ -81,7 +90,7 @@ fn nmpc_step(c: &mut Criterion) {
         let (med, p99, max) = (q(0.5), q(0.99), q(1.0));
         let over = times.iter().filter(|&&t| t > kfc_benches::BUDGET_NS).count();
         println!(
-            "  {name:<22} median {:>8.1} us  p99 {:>8.1} us  max {:>8.1} us  = {:.3} % / {:.3} % of 10 ms; {over} steps over budget; SQP iterations/step {:.2}; failures {failures}",
+            "  {name:<27} median {:>8.1} us  p99 {:>8.1} us  max {:>8.1} us  = {:.3} % / {:.3} % of 10 ms; {over} steps over budget; SQP iterations/step {:.2}; full QPs {full}; failures {failures}",
             med / 1e3,
             p99 / 1e3,
             max / 1e3,

@@ -74,7 +74,9 @@ pub struct Settings {
     /// clarabel's `max_iter`, interior-point iterations per QP, `≥ 0` (default 50; 0 forces a
     /// failure, for tests).
     pub qp_max_iter: u32,
-    /// clarabel's `tol_gap_abs`, `tol_gap_rel` and `tol_feas`, `> 0` (default 1e-7).
+    /// clarabel's `tol_gap_abs`, `tol_gap_rel` and `tol_feas`, `> 0` (default 1e-6: 4.0
+    /// interior-point iterations per QP on the IMS lap against 4.4 at 1e-7, closed-loop tracking
+    /// unchanged; 1e-5 takes 3.4 and tracks the same at speed, a little looser from rest).
     pub qp_tol: f64,
     /// clarabel's `iterative_refinement_enable` (default false: about halves the solve time at
     /// this size with no loss of accuracy at `qp_tol`).
@@ -106,7 +108,7 @@ impl Default for Settings {
             sqp_step_tol: 1e-6,
             form: QpForm::Condensed,
             qp_max_iter: 50,
-            qp_tol: 1e-7,
+            qp_tol: 1e-6,
             qp_iterative_refinement: false,
             qp_screening: true,
             qp_equilibrate: true,
