@@ -44,7 +44,7 @@ def test_params_and_settings_round_trip_as_dicts():
     p = kfc.Params({"lf_m": 0.2})
     assert p.to_dict()["lf_m"] == 0.2 and p.wheelbase_m == pytest.approx(0.2 + kfc.Params().to_dict()["lr_m"])
     c = kfc.Kfc(params=p, settings={"k1": 4.0})
-    assert c.params == p and c.settings["k1"] == 4.0 and c.settings["k2"] == 2.25
+    assert c.params == p and c.settings["k1"] == 4.0 and c.settings["k2"] == kfc.Kfc().settings["k2"]
     c.settings = {"k2": 3.0}
     assert c.settings == {**kfc.Kfc().settings, "k2": 3.0}
     with pytest.raises(kfc.SettingsError):
