@@ -22,8 +22,8 @@ use kfc_car::transport::{LinkStats, Services};
 use kfc_core::{BrakeReason, Command, Controller, Plant, TickSettings, tick};
 use kfc_sim::experiment::ControllerKind;
 use kfc_sim::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
-use kfc_sim::metrics::PathProgress;
 use kfc_sim::metrics;
+use kfc_sim::metrics::PathProgress;
 use kfc_trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
 
