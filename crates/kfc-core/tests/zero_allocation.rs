@@ -1,30 +1,10 @@
 //! 10 000 KFC steps allocate nothing.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use kfc_core::{Controller, Kfc, Params, Settings, State};
 use kfc_trajectory::{FeasibleSettings, FrictionLimit, Trajectory, builtin};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: kfc_testkit::CountingAllocator = kfc_testkit::CountingAllocator;
 
 #[test]
 fn ten_thousand_kfc_steps_allocate_nothing() {
@@ -34,13 +14,13 @@ fn ten_thousand_kfc_steps_allocate_nothing() {
     let mut kfc = Kfc::new(Params::default(), Settings::default()).unwrap();
     let mut state = State { x_m: 0.1, y_m: -0.2, theta_rad: 0.7, v_mps: 3.0 };
     kfc.reset(0.0, &state);
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = kfc_testkit::allocations();
     for k in 0..10_000 {
         let t = k as f64 * 0.01;
         let out = kfc.step(t, &state, &mut reference).unwrap();
         state.v_mps = out.command.speed_mps;
         state.theta_rad += 0.001;
     }
-    let allocations = ALLOCS.load(Ordering::Relaxed) - before;
+    let allocations = kfc_testkit::allocations() - before;
     assert_eq!(allocations, 0, "KFC steps allocated {allocations} times");
 }

@@ -9,37 +9,12 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use kfc_bicycle::{Input, Params, model};
 use kfc_core::Controller;
 use kfc_nmpc::{Nmpc, QpForm, Settings};
 
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: kfc_testkit::CountingAllocator = kfc_testkit::CountingAllocator;
 
 #[test]
 fn warm_steps_allocate_at_most_once_per_qp_solve_inside_clarabel() {
@@ -56,10 +31,10 @@ fn warm_steps_allocate_at_most_once_per_qp_solve_inside_clarabel() {
             let mut allocs = 0;
             let mut solves = 0u64;
             for k in 0..warm + counted {
-                let before = ALLOCS.load(Ordering::Relaxed);
+                let before = kfc_testkit::allocations();
                 let out = nmpc.step(k as f64 * common::PERIOD_S, &x, &mut r).unwrap();
                 if k >= warm {
-                    allocs += ALLOCS.load(Ordering::Relaxed) - before;
+                    allocs += kfc_testkit::allocations() - before;
                     let info = nmpc.info();
                     let fallbacks = if form == QpForm::Condensed { info.full_qp_solves } else { 0 };
                     solves += u64::from(info.sqp_iterations) + u64::from(fallbacks);
