@@ -44,12 +44,16 @@
 //! | τ 0.05 s | 9 | 3 | 0.52 |
 //! | K_i 6 | 9 | 4 | 0.54 |
 //! | slip estimate on (`slip_filter_s` 0.03) | 4 | 2 | 0.91 |
+//! | ω_n scheduled 3 → 6 rad/s between 4 and 9 m/s | 10 | 6 | 0.31 |
+//! | ω_n scheduled 3 → 5 rad/s between 4 and 9 m/s | 10 | 5 | 0.36 |
 //!
 //! The cross-track split and the integral are what cut rmse_p from the KFC's 0.62 m to 0.39 m
 //! (on IMS at 8 m/s: 0.59 → 0.19 m); stiffer cross-track gains lower ε further but spin the car in
 //! Silverstone's slow bends, so the defaults favour completing the lap. The lateral-velocity
 //! estimate halves the error on the IMS oval but amplifies the position noise in tight bends;
-//! it stays off. What it does not reach: the car at 10-12 m/s on IMS runs at 80-90 % of the tyre
+//! it stays off. Scheduling `ω_n` with speed (stiff on the fast tracks, soft in slow bends)
+//! trades one completed cell for three more under 0.8 m; it is available
+//! (`omega_n_high_radps`) and off by default. What it does not reach: the car at 10-12 m/s on IMS runs at 80-90 % of the tyre
 //! limit, and neither this controller nor the NMPC completes IMS at V_max 12.
 
 // Trig without std; when std is linked (tests), its inherent f64 methods shadow the trait.
@@ -66,8 +70,16 @@ use crate::{Command, Controller, DriveMode, Output, SettingsError, Status, StepE
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct PathSettings {
-    /// `ω_n`: cross-track bandwidth, rad/s (default 3.0).
+    /// `ω_n`: cross-track bandwidth at low speed, rad/s (default 3.0).
     pub omega_n_radps: f64,
+    /// Cross-track bandwidth at and above `schedule_high_mps`, rad/s (default 3.0: no schedule).
+    /// Between `schedule_low_mps` and `schedule_high_mps` the bandwidth moves linearly with the
+    /// reference speed.
+    pub omega_n_high_radps: f64,
+    /// Speed up to which `omega_n_radps` applies, m/s (default 3).
+    pub schedule_low_mps: f64,
+    /// Speed from which `omega_n_high_radps` applies, m/s (default 8).
+    pub schedule_high_mps: f64,
     /// `K_n,i`: integral gain of the cross-track error, 1/s³ (default 2.0; 0 disables).
     pub k_i: f64,
     /// Bound of the integral term's acceleration `|K_n,i ∫e_n|`, m/s² (default 3.0).
@@ -99,6 +111,9 @@ impl Default for PathSettings {
     fn default() -> Self {
         Self {
             omega_n_radps: 3.0,
+            omega_n_high_radps: 3.0,
+            schedule_low_mps: 3.0,
+            schedule_high_mps: 8.0,
             k_i: 2.0,
             integral_max_mps2: 3.0,
             omega_s_radps: 1.0,
@@ -121,6 +136,8 @@ impl PathSettings {
     pub fn validate(&self) -> Result<(), SettingsError> {
         for (name, v) in [
             ("omega_n_radps", self.omega_n_radps),
+            ("omega_n_high_radps", self.omega_n_high_radps),
+            ("schedule_high_mps", self.schedule_high_mps),
             ("omega_s_radps", self.omega_s_radps),
             ("jerk_max_mps3", self.jerk_max_mps3),
             ("speed_window_mps", self.speed_window_mps),
@@ -137,6 +154,7 @@ impl PathSettings {
             ("delay_s", self.delay_s),
             ("understeer_radpmps2", self.understeer_radpmps2),
             ("slip_filter_s", self.slip_filter_s),
+            ("schedule_low_mps", self.schedule_low_mps),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
@@ -269,7 +287,9 @@ impl Controller for PathKfc {
             let bound = k.integral_max_mps2 / k.k_i;
             self.integral_m_s = (self.integral_m_s + e_n * dt).clamp(-bound, bound);
         }
-        let (wn, ws) = (k.omega_n_radps, k.omega_s_radps);
+        let span = (k.schedule_high_mps - k.schedule_low_mps).max(1e-6);
+        let w = ((vr - k.schedule_low_mps) / span).clamp(0.0, 1.0);
+        let (wn, ws) = (k.omega_n_radps + w * (k.omega_n_high_radps - k.omega_n_radps), k.omega_s_radps);
         let u_s = (r.ax_mps2 * tx + r.ay_mps2 * ty) + 2.0 * ws * de_s + ws * ws * e_s;
         let u_n = (r.ax_mps2 * nx + r.ay_mps2 * ny) + 2.0 * wn * de_n + wn * wn * e_n + k.k_i * self.integral_m_s;
         let (u1, u2) = (u_s * tx + u_n * nx, u_s * ty + u_n * ny);
