@@ -1,7 +1,7 @@
 //! Random states, including NaN and infinities, give an error or a finite command inside the
 //! limits: never a panic.
 
-use kfc_core::{Controller, FlatSample, Kfc, Params, Reference, Settings, State, StepError};
+use kfc_core::{Controller, FlatSample, Kfc, Params, PathKfc, PathSettings, Reference, Settings, State, StepError};
 use proptest::prelude::*;
 
 struct Fixed(FlatSample);
@@ -33,11 +33,15 @@ proptest! {
     ) {
         let params = Params::default();
         let mut kfc = Kfc::new(params, Settings::default()).unwrap();
+        let mut path = PathKfc::new(params, PathSettings { slip_filter_s: 0.05, ..PathSettings::default() }).unwrap();
         let state = State { x_m: x, y_m: y, theta_rad: th, v_mps: v };
         let sample = FlatSample { t_s: 0.0, x_m: r[0], y_m: r[1], vx_mps: r[2], vy_mps: r[3], ax_mps2: r[4], ay_mps2: r[5] };
         kfc.reset(0.0, &State::default());
+        path.reset(0.0, &State::default());
+        let controllers: [&mut dyn Controller; 2] = [&mut kfc, &mut path];
+        for c in controllers {
         for k in 0..3 {
-            match kfc.step(t + k as f64 * 0.01, &state, &mut Fixed(sample)) {
+            match c.step(t + k as f64 * 0.01, &state, &mut Fixed(sample)) {
                 Ok(out) => {
                     let c = out.command;
                     prop_assert!(c.is_finite());
@@ -47,6 +51,7 @@ proptest! {
                 }
                 Err(e) => prop_assert!(matches!(e, StepError::NonFiniteState | StepError::NonFiniteReference | StepError::NonFiniteTime)),
             }
+        }
         }
     }
 }
@@ -81,4 +86,13 @@ fn low_speed_uses_the_threshold_and_saturation_is_reported() {
     assert!(out.status.threshold_active);
     assert!(out.status.steer_saturated);
     assert_eq!(out.command.steer_rad, Params::default().steer_max_rad);
+}
+
+#[test]
+fn path_kfc_settings_are_validated_by_name() {
+    let e = PathKfc::new(Params::default(), PathSettings { k_i: -1.0, ..PathSettings::default() }).unwrap_err();
+    assert_eq!(e.to_string(), "setting `k_i` must be finite and >= 0");
+    let e =
+        PathKfc::new(Params::default(), PathSettings { omega_n_radps: 0.0, ..PathSettings::default() }).unwrap_err();
+    assert!(e.to_string().contains("omega_n_radps"));
 }
