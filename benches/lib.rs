@@ -2,6 +2,11 @@
 
 use std::path::PathBuf;
 
+use kfc_bicycle::{Input, Params, State, model};
+use kfc_core::Controller;
+use kfc_nmpc::{Nmpc, Settings};
+use kfc_trajectory::Trajectory;
+
 /// The control period of a 100 Hz loop, ns: every per-step figure is reported against it.
 pub const BUDGET_NS: f64 = 10_000_000.0;
 
@@ -18,4 +23,30 @@ pub fn report_budget(name: &str, ns_per_call: f64) {
         "{name}: {ns_per_call:.1} ns per call = {:.5} % of the 10 ms budget of a 100 Hz loop",
         100.0 * ns_per_call / BUDGET_NS
     );
+}
+
+/// Control period of the recorded laps, s.
+pub const PERIOD_S: f64 = 0.01;
+
+/// States of one closed-loop lap of `traj` with the default NMPC on the perfect kinematic plant
+/// (flying start): the states the NMPC benches and the replay example time the solver on.
+///
+/// # Panics
+/// If the NMPC cannot be built or a step fails (a broken benchmark setup).
+pub fn nmpc_lap_states(traj: &Trajectory) -> Vec<State> {
+    let params = Params::default();
+    let mut nmpc = Nmpc::new(params, Settings::default()).expect("nmpc");
+    let mut r = traj.sampler();
+    let s = traj.sample(0.0);
+    let mut x = State { x_m: s.x_m, y_m: s.y_m, theta_rad: s.heading_rad(), v_mps: s.speed_mps() };
+    nmpc.reset(0.0, &x);
+    let steps = (traj.lap_time_s() / PERIOD_S) as usize;
+    let mut out = Vec::with_capacity(steps);
+    for k in 0..steps {
+        out.push(x);
+        let c = nmpc.step(k as f64 * PERIOD_S, &x, &mut r).expect("step").command;
+        x.v_mps = c.speed_mps;
+        x = model::rk4_step(&params, &x, &Input { a_mps2: 0.0, delta_rad: c.steer_rad }, PERIOD_S);
+    }
+    out
 }

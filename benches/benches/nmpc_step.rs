@@ -9,31 +9,12 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use kfc_bicycle::{Input, Params, State, model};
+use kfc_bicycle::Params;
 use kfc_core::Controller;
 use kfc_nmpc::{Nmpc, QpForm, Settings};
 use kfc_trajectory::{FeasibleSettings, FrictionLimit, Track, Trajectory};
 
-const PERIOD_S: f64 = 0.01;
-
-/// States of one closed-loop lap with the default NMPC (flying start).
-fn record(traj: &Trajectory) -> Vec<State> {
-    let params = Params::default();
-    let mut nmpc = Nmpc::new(params, Settings::default()).expect("nmpc");
-    let mut r = traj.sampler();
-    let s = traj.sample(0.0);
-    let mut x = State { x_m: s.x_m, y_m: s.y_m, theta_rad: s.heading_rad(), v_mps: s.speed_mps() };
-    nmpc.reset(0.0, &x);
-    let steps = (traj.lap_time_s() / PERIOD_S) as usize;
-    let mut out = Vec::with_capacity(steps);
-    for k in 0..steps {
-        out.push(x);
-        let c = nmpc.step(k as f64 * PERIOD_S, &x, &mut r).expect("step").command;
-        x.v_mps = c.speed_mps;
-        x = model::rk4_step(&params, &x, &Input { a_mps2: 0.0, delta_rad: c.steer_rad }, PERIOD_S);
-    }
-    out
-}
+use kfc_benches::PERIOD_S;
 
 fn configs() -> Vec<(String, Settings)> {
     let mut v = Vec::new();
@@ -60,7 +41,7 @@ fn nmpc_step(c: &mut Criterion) {
     let track = Track::resolve("IMS", Some(&kfc_benches::tracks_dir())).expect("IMS track (set KFC_TRACKS_DIR)");
     let fs = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, ..FeasibleSettings::default() };
     let traj = Trajectory::feasible(&track, &fs, &FrictionLimit::default()).expect("trajectory");
-    let states = record(&traj);
+    let states = kfc_benches::nmpc_lap_states(&traj);
     let params = Params::default();
 
     // Side by side: every configuration over the whole recorded lap, each step timed.

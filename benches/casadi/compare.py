@@ -9,7 +9,7 @@ heading-unwrapped reference, last applied input) come from the JSON the Rust rep
 exports; nothing is restated here.
 
 In one run this script
-  1. runs `cargo run --release -p kfc-nmpc --example replay -- --export ...`, which replays the
+  1. runs `cargo run --release -p kfc-benches --example replay -- --export ...`, which replays the
      closed-loop IMS lap of benches/benches/nmpc_step.rs through kfc-nmpc, times every step and
      exports every step's OCP;
   2. solves every exported OCP with CasADi's nlpsol('ipopt') (multiple shooting, exact Hessian,
@@ -39,7 +39,7 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 
 def export(horizon, iterations, extra):
     path = os.path.join(tempfile.mkdtemp(prefix="kfc-casadi-"), "ocp.json")
-    cmd = ["cargo", "run", "--release", "-q", "-p", "kfc-nmpc", "--example", "replay", "--",
+    cmd = ["cargo", "run", "--release", "-q", "-p", "kfc-benches", "--example", "replay", "--",
            "--horizon", str(horizon), "--iterations", str(iterations), "--export", path] + extra
     print("$", " ".join(cmd), flush=True)
     out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
