@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, Summary, run_cell};
+use kfc_sim::experiment::{Cell, CellRun, ControllerKind, PlantKind, SimConfig, Summary, run_cell};
 use kfc_sim::grid::{self, PaperGrid};
 use kfc_sim::runner::Start;
 use kfc_trajectory::{FeasibleSettings, Kind, Track};
@@ -119,22 +119,9 @@ pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
     if args.runs == 0 {
         return Err("--runs must be at least 1".into());
     }
-    let (summary, _) = run_cell(&cell, &track, &config)?;
-    if let Some(path) = &args.trace {
-        let config = cell.config(&config);
-        let traj = kfc_sim::experiment::reference(&cell, &track, &config)?;
-        let settings = kfc_sim::RunSettings {
-            start: cell.start,
-            seed: cell.seed,
-            record_trace: true,
-            ..config.run_settings(cell.plant)
-        };
-        let mut controller = config.controller(cell.controller)?;
-        let mut plant = config.plant(cell.plant)?;
-        let r = kfc_sim::run(controller.as_mut(), plant.as_mut(), &traj, &track, &settings)?;
-        if let Some(tr) = r.trace {
-            output::write_atomically(path, trace_csv(&tr).as_bytes())?;
-        }
+    let (summary, _, trace) = CellRun::new(&cell, &track, &config)?.run_all(args.trace.is_some())?;
+    if let (Some(path), Some(tr)) = (&args.trace, trace) {
+        output::write_atomically(path, trace_csv(&tr).as_bytes())?;
     }
     if ctx.json {
         output::print_json(&summary)?;

@@ -3,10 +3,10 @@
 
 use std::path::PathBuf;
 
+use kfc_sim::NoiseSettings;
 use kfc_sim::experiment::{self, Cell, ControllerKind, PlantKind, SimConfig};
 use kfc_sim::grid::{self, PaperGrid};
 use kfc_sim::runner::Start;
-use kfc_sim::{NoiseSettings, RunSettings};
 use kfc_trajectory::{FeasibleSettings, Kind};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
@@ -164,20 +164,13 @@ pub fn run_trace<'py>(
     };
     let args = CellArgs { kind, speed, controller: &by_name, plant, runs: 1, seed, start, amax, umin, nmpc_n, nmpc_dt };
     let cell = args.cell(name)?;
-    let config = cell.config(&config);
-    let traj = experiment::reference(&cell, &track, &config)?;
-    let settings =
-        RunSettings { start: cell.start, seed: cell.seed, record_trace: true, ..config.run_settings(cell.plant) };
-    let mut sim_plant = config.plant(cell.plant)?;
+    let prepared = experiment::CellRun::new(&cell, &track, &config)?;
     let result = match instance {
         Some(c) => {
             let mut c = c.borrow_mut();
-            c.with_dyn(|c| kfc_sim::run(c, sim_plant.as_mut(), &traj, &track, &settings))?
+            c.with_dyn(|c| prepared.run(0, Some(c), true))?
         }
-        None => {
-            let mut c = config.controller(cell.controller)?;
-            py.detach(|| kfc_sim::run(c.as_mut(), sim_plant.as_mut(), &traj, &track, &settings))?
-        }
+        None => py.detach(|| prepared.run(0, None, true))?,
     };
     let trace = convert::columns(py, &result.trace.unwrap_or_default())?.into_any();
     Ok((trace, convert::to_py(py, &result.metrics)?))

@@ -363,25 +363,88 @@ pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Traje
     })
 }
 
+/// A cell ready to run: its configuration (with the cell's NMPC overrides) and its reference,
+/// built once for all its runs.
+pub struct CellRun<'a> {
+    cell: &'a Cell,
+    track: &'a Track,
+    config: SimConfig,
+    traj: Trajectory,
+}
+
+impl<'a> CellRun<'a> {
+    /// Prepare `cell` on `track` under `config`.
+    ///
+    /// # Errors
+    /// [`SimError`] for bad trajectory settings or a failed calibration.
+    pub fn new(cell: &'a Cell, track: &'a Track, config: &SimConfig) -> Result<Self, SimError> {
+        let config = cell.config(config);
+        let traj = reference(cell, track, &config)?;
+        Ok(Self { cell, track, config, traj })
+    }
+
+    /// The reference the runs follow.
+    pub fn reference(&self) -> &Trajectory {
+        &self.traj
+    }
+
+    /// Run `i` of the cell (noise seed `seed + i`) with `controller`, or a fresh controller of
+    /// the cell's kind when `None`, on a fresh plant; the trace is kept when `record_trace`.
+    ///
+    /// # Errors
+    /// [`SimError`] for invalid settings.
+    pub fn run(
+        &self,
+        i: u32,
+        controller: Option<&mut dyn Controller>,
+        record_trace: bool,
+    ) -> Result<crate::RunResult, SimError> {
+        let settings = RunSettings {
+            start: self.cell.start,
+            seed: self.cell.seed.wrapping_add(u64::from(i)),
+            record_trace,
+            ..self.config.run_settings(self.cell.plant)
+        };
+        let mut plant = self.config.plant(self.cell.plant)?;
+        let r = match controller {
+            Some(c) => crate::run(c, plant.as_mut(), &self.traj, self.track, &settings)?,
+            None => {
+                let mut c = self.config.controller(self.cell.controller)?;
+                crate::run(c.as_mut(), plant.as_mut(), &self.traj, self.track, &settings)?
+            }
+        };
+        Ok(r)
+    }
+
+    /// Every run of the cell, summarized; also each run's metrics and, when `trace_first`, the
+    /// trace of the first run.
+    ///
+    /// # Errors
+    /// [`SimError`] for invalid settings.
+    pub fn run_all(&self, trace_first: bool) -> Result<(Summary, Vec<RunMetrics>, Option<crate::Trace>), SimError> {
+        let mut all = Vec::with_capacity(self.cell.runs as usize);
+        let mut step_ns = Vec::new();
+        let mut trace = None;
+        for i in 0..self.cell.runs {
+            let r = self.run(i, None, trace_first && i == 0)?;
+            step_ns.extend_from_slice(&r.step_ns);
+            all.push(r.metrics);
+            if r.trace.is_some() {
+                trace = r.trace;
+            }
+        }
+        let summary = summarize(self.cell, self.track, &self.traj, &all, &step_ns, &self.config);
+        Ok((summary, all, trace))
+    }
+}
+
 /// Run every run of `cell` on `track` and summarize; also returns each run's metrics.
 ///
 /// # Errors
 /// [`SimError`] for invalid settings.
 pub fn run_cell(cell: &Cell, track: &Track, config: &SimConfig) -> Result<(Summary, Vec<RunMetrics>), SimError> {
-    let config = &cell.config(config);
-    let traj = reference(cell, track, config)?;
-    let base = RunSettings { start: cell.start, ..config.run_settings(cell.plant) };
-    let mut all = Vec::with_capacity(cell.runs as usize);
-    let mut step_ns = Vec::new();
-    for i in 0..cell.runs {
-        let settings = RunSettings { seed: cell.seed.wrapping_add(u64::from(i)), ..base };
-        let mut controller = config.controller(cell.controller)?;
-        let mut plant = config.plant(cell.plant)?;
-        let r = crate::run(controller.as_mut(), plant.as_mut(), &traj, track, &settings)?;
-        step_ns.extend_from_slice(&r.step_ns);
-        all.push(r.metrics);
-    }
-    Ok((summarize(cell, track, &traj, &all, &step_ns, config), all))
+    let (summary, all, _) = CellRun::new(cell, track, config)?.run_all(false)?;
+    Ok((summary, all))
 }
 
 fn summarize(

@@ -319,10 +319,7 @@ pub fn markdown_report(summaries: &[Summary], paper: &[PaperRow]) -> String {
                     let m = [s.rmse_t_m_mean, s.rmse_p_m_mean, s.eps_m_mean];
                     let done = s.completed_runs == s.runs;
                     if done {
-                        ours_best = Some(match ours_best {
-                            None => m,
-                            Some(b) => [b[0].min(m[0]), b[1].min(m[1]), b[2].min(m[2])],
-                        });
+                        ours_best = Some(min3(ours_best, m));
                     }
                     let _ = write!(out, " {}{} |", triple(m), if done { "" } else { " ✗" });
                 }
@@ -331,15 +328,10 @@ pub fn markdown_report(summaries: &[Summary], paper: &[PaperRow]) -> String {
                 }
             }
         }
-        let paper_best = ["KFC", "NMPC"].iter().filter_map(|c| paper_of(c).and_then(|p| p.means)).fold(
-            None,
-            |acc: Option<[f64; 3]>, m| {
-                Some(match acc {
-                    None => m,
-                    Some(b) => [b[0].min(m[0]), b[1].min(m[1]), b[2].min(m[2])],
-                })
-            },
-        );
+        let paper_best = ["KFC", "NMPC"]
+            .iter()
+            .filter_map(|c| paper_of(c).and_then(|p| p.means))
+            .fold(None, |acc, m| Some(min3(acc, m)));
         let verdict = match (ours_best, paper_best) {
             (_, None) => "n/a".to_string(),
             (None, Some(_)) => "no (none completed)".to_string(),
@@ -353,4 +345,12 @@ pub fn markdown_report(summaries: &[Summary], paper: &[PaperRow]) -> String {
         let _ = writeln!(out, " {verdict} |");
     }
     out
+}
+
+/// Element-wise minimum of the best so far (if any) and `m`.
+fn min3(best: Option<[f64; 3]>, m: [f64; 3]) -> [f64; 3] {
+    match best {
+        None => m,
+        Some(b) => [b[0].min(m[0]), b[1].min(m[1]), b[2].min(m[2])],
+    }
 }
