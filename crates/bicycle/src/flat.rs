@@ -76,6 +76,50 @@ pub trait Reference {
     fn sample(&mut self, t_s: f64) -> FlatSample;
 }
 
+/// The sample of `reference` nearest to the point `(x_m, y_m)`, searched from time `t_guess_s`
+/// within `t_guess_s ± window_s`: Newton's method on `g(t) = (f(t) − p)·ḟ(t) = 0` with
+/// `g'(t) = |ḟ|² + (f(t) − p)·f̈(t)` (Gauss-Newton `|ḟ|²` where that is not positive, beyond the
+/// centre of curvature), each step at most a quarter of the window, `iterations` steps.
+///
+/// The search is local: started near the last answer it follows the nearest point along the
+/// path, as a controller needs; it does not look for a global minimum on the far side of the
+/// track. A reference that stands still (`ḟ = 0`) returns the sample at `t_guess_s`.
+/// Allocation-free; `iterations + 1` samples.
+pub fn nearest_sample(
+    reference: &mut dyn Reference,
+    x_m: f64,
+    y_m: f64,
+    t_guess_s: f64,
+    window_s: f64,
+    iterations: usize,
+) -> FlatSample {
+    let (lo, hi) = (t_guess_s - window_s, t_guess_s + window_s);
+    let max_step = 0.25 * window_s;
+    let mut t = t_guess_s;
+    let mut r = reference.sample(t);
+    for _ in 0..iterations {
+        let (dx, dy) = (r.x_m - x_m, r.y_m - y_m);
+        let v2 = r.vx_mps * r.vx_mps + r.vy_mps * r.vy_mps;
+        if v2.is_nan() || v2 <= 1e-12 {
+            break;
+        }
+        let g = dx * r.vx_mps + dy * r.vy_mps;
+        let curv = v2 + dx * r.ax_mps2 + dy * r.ay_mps2;
+        let dg = if curv > 0.1 * v2 { curv } else { v2 };
+        let step = (-g / dg).clamp(-max_step, max_step);
+        if !step.is_finite() {
+            break;
+        }
+        let next = (t + step).clamp(lo, hi);
+        if next == t {
+            break;
+        }
+        t = next;
+        r = reference.sample(t);
+    }
+    r
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -90,5 +134,52 @@ mod tests {
         assert!((s.heading_rad() - core::f64::consts::FRAC_PI_2).abs() < 1e-12);
         assert!(s.tangential_accel_mps2().abs() < 1e-12);
         assert!((s.steering_rad(0.3302) - (0.3302f64 / r).atan()).abs() < 1e-12);
+    }
+
+    /// Counter-clockwise circle of radius `r` at speed `v` around the origin.
+    struct Circle {
+        r: f64,
+        v: f64,
+    }
+
+    impl Reference for Circle {
+        fn sample(&mut self, t_s: f64) -> FlatSample {
+            let w = self.v / self.r;
+            let (s, c) = (w * t_s).sin_cos();
+            FlatSample {
+                t_s,
+                x_m: self.r * c,
+                y_m: self.r * s,
+                vx_mps: -self.v * s,
+                vy_mps: self.v * c,
+                ax_mps2: -self.v * w * c,
+                ay_mps2: -self.v * w * s,
+            }
+        }
+    }
+
+    #[test]
+    fn nearest_sample_finds_the_foot_of_the_perpendicular_on_a_circle() {
+        let mut circle = Circle { r: 10.0, v: 5.0 };
+        // A point 1 m outside the circle at angle 0.6 rad; guess 0.2 s (0.1 rad) behind it.
+        let angle: f64 = 0.6;
+        let (x, y) = (11.0 * angle.cos(), 11.0 * angle.sin());
+        let t_true = angle * 10.0 / 5.0;
+        let s = nearest_sample(&mut circle, x, y, t_true - 0.2, 2.0, 4);
+        assert!((s.t_s - t_true).abs() < 1e-9, "t {} vs {}", s.t_s, t_true);
+        // Inside, near the centre (beyond the centre of curvature the Newton slope is negative).
+        let (x, y) = (2.0 * angle.cos(), 2.0 * angle.sin());
+        let s = nearest_sample(&mut circle, x, y, t_true - 0.2, 2.0, 8);
+        assert!((s.t_s - t_true).abs() < 1e-6, "t {} vs {}", s.t_s, t_true);
+        // Far ahead of the window: the answer stays inside it.
+        let s = nearest_sample(&mut circle, x, y, t_true - 1.0, 0.4, 8);
+        assert!((s.t_s - (t_true - 0.6)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn nearest_sample_of_a_standing_reference_is_the_guess() {
+        let mut still = Circle { r: 10.0, v: 0.0 };
+        let s = nearest_sample(&mut still, 3.0, 4.0, 1.5, 1.0, 4);
+        assert_eq!(s.t_s, 1.5);
     }
 }

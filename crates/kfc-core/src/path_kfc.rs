@@ -2,8 +2,8 @@
 //!
 //! The faithful [`Kfc`](crate::Kfc) stays exactly as SPEC section 4. This controller keeps what
 //! makes it attractive (a closed-form law through the same flatness inverse
-//! [`flatness::inverse`], microseconds of CPU, no allocation, no solver) and adds what the
-//! measurements on the dynamic single-track plant showed missing at 8-12 m/s:
+//! [`flatness::inverse`], well under a microsecond of CPU, no allocation, no solver) and adds
+//! what the measurements on the dynamic single-track plant showed missing at 8-12 m/s:
 //!
 //! 1. **Delay compensation.** The car acts on a command one control period later (the loop's
 //!    delay) and its steering and speed loops lag behind the set points. The controller predicts
@@ -14,65 +14,100 @@
 //!    cross-track error, which is what rmse_p and ε measure, gets the stiff gains (`ω_n`); the
 //!    along-track error, which only shifts time, gets soft ones (`ω_s`), so a late car does not
 //!    cut the corner to catch up.
-//! 3. **Integral cross-track action.** A tyre that slips needs more steering than `atan(L κ)` for
-//!    the same curvature (understeer); a PD law answers with a steady offset of `Δa_n / ω_n²`
-//!    (over a metre at 8 m/s on the default car). A bounded integral of `e_n` removes it.
-//! 4. **Understeer feed-forward.** The steering adds `K_us a_y`, `a_y = V² tan δ / L` the lateral
-//!    acceleration of the commanded turn, `K_us` the understeer gradient (rad per m/s²).
-//! 5. **Rate limits.** The steering command moves at most `steer_rate_max · dt` per step (the
+//! 3. **Rear-axle slip.** The kinematic model says the rear axle moves along the heading. On a
+//!    car with tyres it slides outward in a turn by the rear slip angle `α_r = K_r a_y`
+//!    (`K_r = 1 / (μ g C_Sr)`: 0.09 rad at 5 m/s², enough for a derivative gain `2 ω_n V α_r` of
+//!    several m/s² of false correction). The controller takes the velocity direction as
+//!    `θ_v = θ − K_r V² κ` (κ the reference curvature) for the error rates and the inverse of `A`.
+//! 4. **Decoupled speed channel.** The flatness inverse gives `V̇ = U·(cos θ, sin θ)`: a car
+//!    pointing into the turn to correct an outward error is told to accelerate, at the tyre limit
+//!    the wrong way. `V̇ = u_s` (the along-track component) instead.
+//! 5. **Integral cross-track action and understeer feed-forward.** A tyre that slips needs more
+//!    steering than `atan(L κ)` for the same curvature; the steering adds `K_us a_y`
+//!    (`a_y = V² tan δ / L`, `K_us` the understeer gradient) and a bounded integral of `e_n`
+//!    removes what remains.
+//! 6. **Yaw damping.** Near the tyre limit the car's yaw is lightly damped: in Silverstone's and
+//!    Oschersleben's S-bends it kept rotating after the steering had reversed and spun. The
+//!    heading differences give the yaw rate `ψ̇`; against the steady yaw rate of the tracking
+//!    law's own steering, `r_d = V tan δ_track / (L + K_us V²)`, the steering adds
+//!    `−K_ψ (ψ̇ − r_d) L / V`, a counter-steer that cancels a fraction `K_ψ` of the excess yaw
+//!    rate. Comparing with `δ_track` (not with the final command) keeps the counter-steer out
+//!    of its own reference; comparing with the command made an algebraic loop that went unstable
+//!    from `K_ψ ≈ 1.4`.
+//! 7. **Rate limits.** The steering command moves at most `steer_rate_max · dt` per step (the
 //!    actuator cannot follow faster, and a saturated steering loop adds lag), and `V̇` at most
 //!    `jerk_max · dt`.
 //!
-//! With `U = (a_d·T + K_s,d ė_s + K_s,p e_s) T + (a_d·N + K_n,d ė_n + K_n,p e_n + K_n,i ∫e_n) N`,
-//! the flatness inverse at the predicted heading and speed gives `(V̇, δ_kin)`, then
-//! `δ = δ_kin + K_us V̂² tan δ_kin / L`. Gains are critically damped: `K_d = 2 ω`, `K_p = ω²`.
-//! The speed command is the integrated `V̇` as in the KFC, but held within `speed_window_mps` of
-//! the measured speed so it cannot wind up while the car lags.
+//! With `U = u_s T + u_n N`, `u_s = a_d·T + K_s,d ė_s + K_s,p e_s`,
+//! `u_n = a_d·N + K_n,d ė_n + K_n,p e_n + K_n,i ∫e_n`, the flatness inverse at `θ_v` and the
+//! predicted speed gives `δ_kin`; then `δ_track = δ_kin + K_us V² tan δ_kin / L`,
+//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V`, `V̇ = u_s`. Gains are critically damped: `K_d = 2 ω`,
+//! `K_p = ω²`. The speed command is the integrated `V̇` as in the KFC, held within
+//! `speed_window_mps` of the measured speed so it cannot wind up while the car lags.
+//!
+//! An alternative measured beside it (`projection = true`): the cross-track error at the foot of
+//! the perpendicular (found by Newton's method on the reference time,
+//! [`nearest_sample`]), the feed-forward from the curvature there averaged over a window, and a
+//! speed channel that follows the path's own speed profile with a bounded catch-up on the time
+//! law. It gives the same ε and rmse_p; the time-indexed default keeps rmse_t lower.
 //!
 //! # What the measurements showed
 //!
 //! On the dynamic plant (friction-limited tyres, 10 ms actuator delay, estimator noise), Table I
-//! of the paper grid (feasible, V_max 8/10/12 on IMS, Monza, Silverstone, Oschersleben, one run
-//! per cell, `kfc grid --paper --tables I --runs 1 --controllers kfc-path --config p.toml`):
+//! of the paper grid (feasible, V_max 8/10/12 on IMS, Monza, Silverstone, Oschersleben, 3 runs
+//! per cell, `kfc grid --paper --tables I --runs 3 --controllers kfc-path --config p.toml` with
+//! the change in `[kfc_path]`):
 //!
-//! | variant | cells completed (of 12) | ε < 0.8 m | mean rmse_p m |
+//! | variant | runs completed (of 36) | cells with ε < 0.8 m (of 12) | mean rmse_p m |
 //! | --- | --- | --- | --- |
-//! | faithful `kfc` (ω = 2) | 12 | 0 | 0.62 |
-//! | `kfc-path` defaults (ω_n 3, τ 0.02 s, K_us 0.0028, K_i 2) | 11 | 3 | 0.39 |
-//! | ω_n 5 | 8 | 8 | 0.37 |
-//! | ω_n 5, K_us 0.006, K_i 6 | 9 | 8 | 0.31 |
-//! | τ 0.05 s | 9 | 3 | 0.52 |
-//! | K_i 6 | 9 | 4 | 0.54 |
-//! | slip estimate on (`slip_filter_s` 0.03) | 4 | 2 | 0.91 |
-//! | ω_n scheduled 3 → 6 rad/s between 4 and 9 m/s | 10 | 6 | 0.31 |
-//! | ω_n scheduled 3 → 5 rad/s between 4 and 9 m/s | 10 | 5 | 0.36 |
+//! | defaults (ω_n 4, K_ψ 3, K_r 0.0178, τ 0.02 s, K_us 0.0028, K_i 2) | 36 | 12 | 0.047 |
+//! | `yaw_damping = 0` | 24 | 8 | 0.345 |
+//! | `rear_slip_radpmps2 = 0` | 36 | 11 | 0.173 |
+//! | `delay_s = 0` | 17 | 3 | 0.408 |
+//! | `understeer_radpmps2 = 0` | 36 | 12 | 0.060 |
+//! | `decouple_speed = false` | 36 | 12 | 0.047 |
+//! | `k_i = 0` | 36 | 12 | 0.047 |
+//! | ω_n 3 | 36 | 12 | 0.061 |
+//! | ω_n 6 | 36 | 12 | 0.036 |
+//! | `projection = true` | 36 | 12 | 0.043 (rmse_t 0.121 against 0.103) |
+//! | the previous version (no yaw damping, no slip, coupled speed, ω_n 3) | 33 | 3 | 0.389 |
 //!
-//! The cross-track split and the integral are what cut rmse_p from the KFC's 0.62 m to 0.39 m
-//! (on IMS at 8 m/s: 0.59 → 0.19 m); stiffer cross-track gains lower ε further but spin the car in
-//! Silverstone's slow bends, so the defaults favour completing the lap. The lateral-velocity
-//! estimate halves the error on the IMS oval but amplifies the position noise in tight bends;
-//! it stays off. Scheduling `ω_n` with speed (stiff on the fast tracks, soft in slow bends)
-//! trades one completed cell for three more under 0.8 m; it is available
-//! (`omega_n_high_radps`) and off by default. What it does not reach: the car at 10-12 m/s on IMS runs at 80-90 % of the tyre
-//! limit, and neither this controller nor the NMPC completes IMS at V_max 12.
+//! Yaw damping is what completes every cell: without it the car spins in the S-bends of
+//! Silverstone and Oschersleben, whatever the other gains (sweeps of ω_n, K_r, braking and
+//! lateral-acceleration limits, a curvature-smoothing window, all left 1 to 3 cells failing).
+//! `K_ψ` works from about 2.4 to 4 and fails from 6 (the loop through the 20 ms heading filter
+//! and the actuator delay); 3 sits in the middle. The slip direction then halves ε and rmse_p,
+//! the delay compensation is essential. With yaw damping on, the speed decoupling and the
+//! integral no longer change Table I (before it, in the projection variant,
+//! `decouple_speed = false` completed 6 of 12 cells against 8); they stay for the infeasible references, where the car runs beyond the tyre
+//! limit. ω_n 6 tracks tighter still on Table I but is the less conservative choice for the
+//! infeasible grid; the default stays at 4.
 
 // Trig without std; when std is linked (tests), its inherent f64 methods shadow the trait.
 #[allow(unused_imports)]
 use num_traits::Float;
 
-use kfc_bicycle::{Input, Params, Reference, State, model};
+use kfc_bicycle::{Input, Params, Reference, State, model, nearest_sample};
 
 use crate::controller::{check_inputs, check_reference, step_dt};
 use crate::{Command, Controller, DriveMode, Output, SettingsError, Status, StepError, flatness};
+
+/// Half width of the time window searched for the projection around its last value, s.
+const PROJECTION_WINDOW_S: f64 = 2.0;
+/// Newton steps of the projection per control step (warm-started, one or two suffice).
+const PROJECTION_ITERATIONS: usize = 3;
+
+/// Samples of the curvature window (odd, so the projection itself is one of them).
+const CURVATURE_SAMPLES: usize = 5;
 
 /// Tuning of [`PathKfc`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct PathSettings {
-    /// `ω_n`: cross-track bandwidth at low speed, rad/s (default 3.0).
+    /// `ω_n`: cross-track bandwidth at low speed, rad/s (default 4.0).
     pub omega_n_radps: f64,
-    /// Cross-track bandwidth at and above `schedule_high_mps`, rad/s (default 3.0: no schedule).
+    /// Cross-track bandwidth at and above `schedule_high_mps`, rad/s (default 4.0: no schedule).
     /// Between `schedule_low_mps` and `schedule_high_mps` the bandwidth moves linearly with the
     /// reference speed.
     pub omega_n_high_radps: f64,
@@ -105,13 +140,41 @@ pub struct PathSettings {
     /// velocity of the rear axle (its slip, which the kinematic model says is 0) is estimated by
     /// a first-order filter of the position differences and added to the measured velocity.
     pub slip_filter_s: f64,
+    /// Track the path by projection (default false): the cross-track error, its rate and the
+    /// curvature feed-forward are taken at the point of the reference nearest to the (predicted)
+    /// car, found by Newton's method on the time, and only the along-track channel follows the
+    /// time law. `false`: all errors at the time-indexed reference point.
+    pub projection: bool,
+    /// `K_r`: rear-axle slip per lateral acceleration, rad per m/s² (default 0.0178, the
+    /// f1tenth_gym car: `1 / (μ g C_Sr)`; 0 disables). The rear axle of a real car slides outward
+    /// in a turn by `α_r = K_r a_y`, so its velocity points `α_r` outside its heading; the
+    /// controller uses that direction for the velocity and the inverse of `A`.
+    pub rear_slip_radpmps2: f64,
+    /// Longitudinal command from the along-track channel only (default true): `V̇ = u_s`,
+    /// instead of `V̇ = U·(cos θ, sin θ)`, which accelerates the car whenever it points into the
+    /// turn to correct an outward error, at the tyre limit the wrong way.
+    pub decouple_speed: bool,
+    /// With `projection`: how much faster than the path's speed profile where it is the car
+    /// may go to catch up with the time law, m/s (default 0.5).
+    pub catch_up_mps: f64,
+    /// With `projection`: the curvature feed-forward is the mean over this window of the
+    /// reference's time centred on the projection, s (default 0.2; 0: the curvature at the
+    /// projection).
+    pub curvature_window_s: f64,
+    /// `K_ψ`: gain of the counter-steer against the yaw rate beyond the one the tracking law
+    /// asks for, dimensionless (default 3.0; 0 disables). The yaw rate is estimated from
+    /// successive measured headings; the wanted one is the steady yaw rate
+    /// `V tan δ_track / (L + K_us V²)` of the tracking law's own steering.
+    pub yaw_damping: f64,
+    /// Time constant of the yaw-rate estimate, s (default 0.02).
+    pub yaw_filter_s: f64,
 }
 
 impl Default for PathSettings {
     fn default() -> Self {
         Self {
-            omega_n_radps: 3.0,
-            omega_n_high_radps: 3.0,
+            omega_n_radps: 4.0,
+            omega_n_high_radps: 4.0,
             schedule_low_mps: 3.0,
             schedule_high_mps: 8.0,
             k_i: 2.0,
@@ -124,6 +187,13 @@ impl Default for PathSettings {
             v_threshold_mps: 0.5,
             dt_s: 0.01,
             slip_filter_s: 0.0,
+            projection: false,
+            rear_slip_radpmps2: 0.0178,
+            decouple_speed: true,
+            catch_up_mps: 0.5,
+            curvature_window_s: 0.2,
+            yaw_damping: 3.0,
+            yaw_filter_s: 0.02,
         }
     }
 }
@@ -155,6 +225,11 @@ impl PathSettings {
             ("understeer_radpmps2", self.understeer_radpmps2),
             ("slip_filter_s", self.slip_filter_s),
             ("schedule_low_mps", self.schedule_low_mps),
+            ("rear_slip_radpmps2", self.rear_slip_radpmps2),
+            ("catch_up_mps", self.catch_up_mps),
+            ("curvature_window_s", self.curvature_window_s),
+            ("yaw_damping", self.yaw_damping),
+            ("yaw_filter_s", self.yaw_filter_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
@@ -181,6 +256,14 @@ pub struct PathKfc {
     last_p: Option<[f64; 2]>,
     /// Filtered body-frame lateral velocity, m/s.
     v_lat_mps: f64,
+    /// Reference time of the last projection, s.
+    t_proj_s: Option<f64>,
+    /// Last measured heading, for the yaw-rate estimate, rad.
+    last_theta_rad: Option<f64>,
+    /// Filtered yaw rate minus the kinematic yaw rate of the last command, rad/s.
+    yaw_excess_radps: f64,
+    /// The last steering of the tracking law alone (before the yaw damping and the limits), rad.
+    steer_track_rad: f64,
 }
 
 impl PathKfc {
@@ -201,6 +284,10 @@ impl PathKfc {
             last_t_s: None,
             last_p: None,
             v_lat_mps: 0.0,
+            t_proj_s: None,
+            last_theta_rad: None,
+            yaw_excess_radps: 0.0,
+            steer_track_rad: 0.0,
         })
     }
 
@@ -249,6 +336,10 @@ impl Controller for PathKfc {
         self.last_t_s = if t_s.is_finite() { Some(t_s) } else { None };
         self.last_p = None;
         self.v_lat_mps = 0.0;
+        self.t_proj_s = None;
+        self.last_theta_rad = None;
+        self.yaw_excess_radps = 0.0;
+        self.steer_track_rad = 0.0;
     }
 
     fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
@@ -267,38 +358,107 @@ impl Controller for PathKfc {
             }
             self.last_p = Some([state.x_m, state.y_m]);
         }
+        if k.yaw_damping > 0.0 {
+            if let Some(th) = self.last_theta_rad {
+                let d = state.theta_rad - th;
+                let d = d - (d / core::f64::consts::TAU).round() * core::f64::consts::TAU;
+                // The steady yaw rate of the understeering car at the last steering command.
+                let v = state.v_mps;
+                let r_kin = v * self.steer_track_rad.tan() / (p.wheelbase_m() + k.understeer_radpmps2 * v * v);
+                let alpha = dt / (k.yaw_filter_s + dt);
+                self.yaw_excess_radps += alpha * (d / dt - r_kin - self.yaw_excess_radps);
+            }
+            self.last_theta_rad = Some(state.theta_rad);
+        }
         let x = self.predict(state);
-        let r = reference.sample(t_s + k.delay_s);
+        let t_ref = t_s + k.delay_s;
+        let r = reference.sample(t_ref);
         check_reference(&r)?;
-
-        // Reference frame: unit tangent T (the reference's direction of motion) and normal N.
         let vr = r.speed_mps();
-        let (tx, ty) = if vr > 1e-6 { (r.vx_mps / vr, r.vy_mps / vr) } else { (x.theta_rad.cos(), x.theta_rad.sin()) };
+        let v = x.v_mps.max(k.v_threshold_mps);
+        let threshold_active = x.v_mps < k.v_threshold_mps;
+
+        // The point the errors are taken at: the projection of the car on the path, or the
+        // time-indexed reference point.
+        let rp = if k.projection {
+            let guess = self.t_proj_s.map_or(t_ref, |tp| tp + dt);
+            let rp = nearest_sample(reference, x.x_m, x.y_m, guess, PROJECTION_WINDOW_S, PROJECTION_ITERATIONS);
+            check_reference(&rp)?;
+            self.t_proj_s = Some(rp.t_s);
+            rp
+        } else {
+            r
+        };
+        let vp = rp.speed_mps();
+        let (tx, ty) =
+            if vp > 1e-6 { (rp.vx_mps / vp, rp.vy_mps / vp) } else { (x.theta_rad.cos(), x.theta_rad.sin()) };
         let (nx, ny) = (-ty, tx);
-        let (sin, cos) = x.theta_rad.sin_cos();
-        let (dx, dy) = (r.x_m - x.x_m, r.y_m - x.y_m);
+        let (dx, dy) = (rp.x_m - x.x_m, rp.y_m - x.y_m);
+        let e_n = dx * nx + dy * ny;
+        let kappa = if k.projection && k.curvature_window_s > 0.0 {
+            // Mean curvature over a window centred on the projection: the spline through a
+            // measured centre line has curvature ripple from the waypoints' noise, which the
+            // feed-forward would otherwise turn into steering ripple.
+            let h = k.curvature_window_s / (CURVATURE_SAMPLES - 1) as f64;
+            let t0 = rp.t_s - 0.5 * k.curvature_window_s;
+            let mut sum = 0.0;
+            for j in 0..CURVATURE_SAMPLES {
+                sum += reference.sample(t0 + j as f64 * h).curvature_radpm();
+            }
+            sum / CURVATURE_SAMPLES as f64
+        } else {
+            rp.curvature_radpm()
+        };
+        if !kappa.is_finite() {
+            return Err(StepError::NonFiniteReference);
+        }
+
+        // Direction of the car's velocity: its heading turned outward by the rear-axle slip of
+        // the turn it drives (lateral acceleration V² κ of the path), plus any measured slip.
+        let theta_v = x.theta_rad - k.rear_slip_radpmps2 * v * v * kappa;
+        let (sin, cos) = theta_v.sin_cos();
         let vl = self.v_lat_mps;
-        let (dvx, dvy) = (r.vx_mps - (x.v_mps * cos - vl * sin), r.vy_mps - (x.v_mps * sin + vl * cos));
-        let (e_s, e_n) = (dx * tx + dy * ty, dx * nx + dy * ny);
-        let (de_s, de_n) = (dvx * tx + dvy * ty, dvx * nx + dvy * ny);
+        let (cvx, cvy) = (x.v_mps * cos - vl * sin, x.v_mps * sin + vl * cos);
+        let v_along = cvx * tx + cvy * ty;
+
+        let span = (k.schedule_high_mps - k.schedule_low_mps).max(1e-6);
+        let w = ((vr - k.schedule_low_mps) / span).clamp(0.0, 1.0);
+        let (wn, ws) = (k.omega_n_radps + w * (k.omega_n_high_radps - k.omega_n_radps), k.omega_s_radps);
+        let (u_s, u_n_ff, de_n) = if k.projection {
+            // Along-track: the path's own speed profile where the car is (its speed `v_p` and
+            // its acceleration `dv/ds · V`), plus a catch-up on the time law's lag `e_s` (arc
+            // length, trapezoid over the time gap) bounded by `catch_up_mps`, so a late car
+            // never enters a bend faster than the bend allows. Cross-track: the error is at the
+            // foot of the perpendicular, so its rate is the car's velocity across the path, and
+            // the feed-forward is the car's own centripetal acceleration on the parallel curve
+            // it drives (curvature κ / (1 + κ e_n)).
+            let e_s = (t_ref - rp.t_s) * 0.5 * (vr + vp);
+            let catch_up = (0.5 * ws * e_s).clamp(-k.catch_up_mps, k.catch_up_mps);
+            let a_p = if vp > 1e-6 { rp.tangential_accel_mps2() * v_along / vp } else { 0.0 };
+            let u_s = a_p + 2.0 * ws * (vp + catch_up - v_along);
+            let de_n = -(cvx * nx + cvy * ny);
+            let kappa_car = kappa / (1.0 + kappa * e_n).max(0.5);
+            (u_s, v_along * v_along * kappa_car, de_n)
+        } else {
+            let (dvx, dvy) = (r.vx_mps - cvx, r.vy_mps - cvy);
+            let (e_s, de_s) = (dx * tx + dy * ty, dvx * tx + dvy * ty);
+            let u_s = r.ax_mps2 * tx + r.ay_mps2 * ty + 2.0 * ws * de_s + ws * ws * e_s;
+            (u_s, r.ax_mps2 * nx + r.ay_mps2 * ny, dvx * nx + dvy * ny)
+        };
 
         // Bounded integral of the cross-track error (anti-windup by clamping the integral state).
         if k.k_i > 0.0 {
             let bound = k.integral_max_mps2 / k.k_i;
             self.integral_m_s = (self.integral_m_s + e_n * dt).clamp(-bound, bound);
         }
-        let span = (k.schedule_high_mps - k.schedule_low_mps).max(1e-6);
-        let w = ((vr - k.schedule_low_mps) / span).clamp(0.0, 1.0);
-        let (wn, ws) = (k.omega_n_radps + w * (k.omega_n_high_radps - k.omega_n_radps), k.omega_s_radps);
-        let u_s = (r.ax_mps2 * tx + r.ay_mps2 * ty) + 2.0 * ws * de_s + ws * ws * e_s;
-        let u_n = (r.ax_mps2 * nx + r.ay_mps2 * ny) + 2.0 * wn * de_n + wn * wn * e_n + k.k_i * self.integral_m_s;
+        let u_n = u_n_ff + 2.0 * wn * de_n + wn * wn * e_n + k.k_i * self.integral_m_s;
         let (u1, u2) = (u_s * tx + u_n * nx, u_s * ty + u_n * ny);
 
-        let threshold_active = x.v_mps < k.v_threshold_mps;
-        let v = x.v_mps.max(k.v_threshold_mps);
         let l = p.wheelbase_m();
-        let (v_dot_raw, delta_kin) = flatness::inverse(u1, u2, x.theta_rad, v, l);
-        let delta_raw = delta_kin + k.understeer_radpmps2 * v * v * delta_kin.tan() / l;
+        let (v_dot_flat, delta_kin) = flatness::inverse(u1, u2, theta_v, v, l);
+        let v_dot_raw = if k.decouple_speed { u_s } else { v_dot_flat };
+        let delta_track = delta_kin + k.understeer_radpmps2 * v * v * delta_kin.tan() / l;
+        let delta_raw = delta_track - k.yaw_damping * self.yaw_excess_radps * l / v;
 
         // Rate limits, then the actuator limits.
         let jerk = k.jerk_max_mps3 * dt;
@@ -318,6 +478,7 @@ impl Controller for PathKfc {
         self.v_cmd_mps = speed;
         self.v_dot_mps2 = v_dot;
         self.steer_rad = steer;
+        self.steer_track_rad = delta_track.clamp(-p.steer_max_rad, p.steer_max_rad);
         self.last_t_s = Some(t_s);
         Ok(Output {
             command,
