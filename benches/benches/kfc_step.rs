@@ -1,10 +1,11 @@
-//! Cost of one KFC step (reference sample included), on the states of a closed-loop lap.
+//! Cost of one step of the flatness controllers, the faithful KFC and `kfc-path` (reference
+//! samples included), on the states of a closed-loop lap, side by side in one run.
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use kfc_core::{Controller, Kfc, Params, Settings, State};
+use kfc_core::{Controller, Kfc, Params, PathKfc, PathSettings, Settings, State};
 use kfc_sim::{KinematicPlant, RunSettings};
 use kfc_trajectory::{FeasibleSettings, FrictionLimit, Track, Trajectory};
 
@@ -25,33 +26,40 @@ fn lap_states() -> (Trajectory, Vec<(f64, State)>) {
     (traj, states)
 }
 
-fn kfc_step(c: &mut Criterion) {
+/// Criterion's mean and the per-step distribution of `controller` over the lap, as `name`.
+fn bench_controller(c: &mut Criterion, name: &str, controller: &mut dyn Controller) {
     let (traj, states) = lap_states();
-    let mut kfc = Kfc::new(Params::default(), Settings::default()).expect("settings");
     let mut reference = traj.sampler();
-    kfc.reset(0.0, &states[0].1);
+    controller.reset(0.0, &states[0].1);
     let mut i = 0;
-    c.bench_function("kfc_step", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             let (t, s) = states[i % states.len()];
             i += 1;
-            black_box(kfc.step(black_box(t), black_box(&s), &mut reference))
+            black_box(controller.step(black_box(t), black_box(&s), &mut reference))
         })
     });
     // Per-step distribution over the lap, timed one by one as the runner does.
     let mut ns: Vec<f64> = Vec::with_capacity(states.len() * 20);
     for _ in 0..20 {
-        kfc.reset(0.0, &states[0].1);
+        controller.reset(0.0, &states[0].1);
         for (t, s) in &states {
             let start = Instant::now();
-            black_box(kfc.step(*t, s, &mut reference).ok());
+            black_box(controller.step(*t, s, &mut reference).ok());
             ns.push(start.elapsed().as_nanos() as f64);
         }
     }
     ns.sort_by(f64::total_cmp);
     let q = |p: f64| ns[((p * ns.len() as f64) as usize).min(ns.len() - 1)];
-    kfc_benches::report_budget("kfc_step median", q(0.5));
-    kfc_benches::report_budget("kfc_step p99", q(0.99));
+    kfc_benches::report_budget(&format!("{name} median"), q(0.5));
+    kfc_benches::report_budget(&format!("{name} p99"), q(0.99));
+}
+
+fn kfc_step(c: &mut Criterion) {
+    let mut kfc = Kfc::new(Params::default(), Settings::default()).expect("settings");
+    bench_controller(c, "kfc_step", &mut kfc);
+    let mut path = PathKfc::new(Params::default(), PathSettings::default()).expect("settings");
+    bench_controller(c, "kfc_path_step", &mut path);
 }
 
 criterion_group!(benches, kfc_step);

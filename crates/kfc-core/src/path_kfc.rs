@@ -37,57 +37,81 @@
 //! 7. **Rate limits.** The steering command moves at most `steer_rate_max · dt` per step (the
 //!    actuator cannot follow faster, and a saturated steering loop adds lag), and `V̇` at most
 //!    `jerk_max · dt`.
+//! 8. **Path projection.** On an infeasible reference the car falls metres behind the time law;
+//!    errors at the time-indexed point then point across the bend and the car cuts it. The
+//!    cross-track error is taken instead at the foot of the perpendicular (Newton's method on the
+//!    reference time, [`nearest_sample`], warm-started from the last step), with its rate the
+//!    car's velocity across the path and the feed-forward the car's own centripetal acceleration
+//!    `V_s² κ / (1 + κ e_n)` on the parallel curve it drives (κ averaged over
+//!    `curvature_window_s` against the waypoints' curvature ripple). The along-track channel
+//!    follows the path's own speed profile where the car is, plus a catch-up on the time law's
+//!    lag bounded by `catch_up_mps`.
+//! 9. **Speed governor with curvature preview.** The speed command stays
+//!    below what `a_y,max` allows in every bend of the next `governor_preview_m`, braking for it at
+//!    `governor_decel_mps2`. A feasible reference rarely touches it; an infeasible one is slowed
+//!    before the bends it cannot take and made up on the straights.
 //!
-//! With `U = u_s T + u_n N`, `u_s = a_d·T + K_s,d ė_s + K_s,p e_s`,
-//! `u_n = a_d·N + K_n,d ė_n + K_n,p e_n + K_n,i ∫e_n`, the flatness inverse at `θ_v` and the
-//! predicted speed gives `δ_kin`; then `δ_track = δ_kin + K_us V² tan δ_kin / L`,
-//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V`, `V̇ = u_s`. Gains are critically damped: `K_d = 2 ω`,
-//! `K_p = ω²`. The speed command is the integrated `V̇` as in the KFC, held within
-//! `speed_window_mps` of the measured speed so it cannot wind up while the car lags.
-//!
-//! An alternative measured beside it (`projection = true`): the cross-track error at the foot of
-//! the perpendicular (found by Newton's method on the reference time,
-//! [`nearest_sample`]), the feed-forward from the curvature there averaged over a window, and a
-//! speed channel that follows the path's own speed profile with a bounded catch-up on the time
-//! law. It gives the same ε and rmse_p; the time-indexed default keeps rmse_t lower.
+//! With `U = u_s T + u_n N`, `u_s = a_p + 2 ω_s (v_p + c − V_s)` (`a_p`, `v_p` the path profile's
+//! acceleration and speed at the foot, `c` the bounded catch-up `ω_s e_s / 2`),
+//! `u_n = V_s² κ/(1 + κ e_n) + 2 ω_n ė_n + ω_n² e_n + K_n,i ∫e_n`, the flatness inverse at `θ_v` and
+//! the predicted speed gives `δ_kin`; then `δ_track = δ_kin + K_us V² tan δ_kin / L`,
+//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V`, `V̇ = u_s`. Gains are critically damped (`K_d = 2 ω`,
+//! `K_p = ω²`). The speed command is the integrated `V̇` as in
+//! the KFC, held within `speed_window_mps` of the measured speed (so it cannot wind up while the
+//! car lags) and below the governor's cap. With `projection = false` the errors are those of
+//! item 2 at the time-indexed point (the feed-forward `a_d·N`).
 //!
 //! # What the measurements showed
 //!
-//! On the dynamic plant (friction-limited tyres, 10 ms actuator delay, estimator noise), Table I
-//! of the paper grid (feasible, V_max 8/10/12 on IMS, Monza, Silverstone, Oschersleben, 3 runs
-//! per cell, `kfc grid --paper --tables I --runs 3 --controllers kfc-path --config p.toml` with
-//! the change in `[kfc_path]`):
+//! On the dynamic plant (friction-limited tyres, 10 ms actuator delay, estimator noise), Tables I
+//! (feasible, V_max 8/10/12 on IMS, Monza, Silverstone, Oschersleben) and II (infeasible, 5-12
+//! m/s) of the paper grid, 3 runs per cell, one setting changed from the defaults at a time
+//! (`kfc grid --paper --tables I --runs 3 --controllers kfc-path --config p.toml` with the change
+//! in `[kfc_path]`; rmse in m):
 //!
-//! | variant | runs completed (of 36) | cells with ε < 0.8 m (of 12) | mean rmse_p m |
-//! | --- | --- | --- | --- |
-//! | defaults (ω_n 4, K_ψ 3, K_r 0.0178, τ 0.02 s, K_us 0.0028, K_i 2) | 36 | 12 | 0.047 |
-//! | `yaw_damping = 0` | 24 | 8 | 0.345 |
-//! | `rear_slip_radpmps2 = 0` | 36 | 11 | 0.173 |
-//! | `delay_s = 0` | 17 | 3 | 0.408 |
-//! | `understeer_radpmps2 = 0` | 36 | 12 | 0.060 |
-//! | `decouple_speed = false` | 36 | 12 | 0.047 |
-//! | `k_i = 0` | 36 | 12 | 0.047 |
-//! | ω_n 3 | 36 | 12 | 0.061 |
-//! | ω_n 6 | 36 | 12 | 0.036 |
-//! | `projection = true` | 36 | 12 | 0.043 (rmse_t 0.121 against 0.103) |
-//! | the previous version (no yaw damping, no slip, coupled speed, ω_n 3) | 33 | 3 | 0.389 |
+//! | variant | I: runs completed | I: cells with ε < 0.8 m | I: mean rmse_p | I: mean rmse_t | II: runs completed | II: cells with ε < 0.8 m | II: mean rmse_p | II: mean rmse_t |
+//! | --- | --- | --- | --- | --- | --- | --- | --- | --- |
+//! | defaults | 36/36 | 12/12 | 0.037 | 0.13 | 42/42 | 14/14 | 0.048 | 10.34 |
+//! | `yaw_damping = 0` | 28/36 | 5/12 | 0.310 | 4.47 | 33/42 | 5/14 | 0.336 | 12.99 |
+//! | `rear_slip_radpmps2 = 0` | 36/36 | 11/12 | 0.186 | 0.36 | 41/42 | 12/14 | 0.203 | 11.73 |
+//! | `delay_s = 0` | 18/36 | 2/12 | 0.853 | 18.45 | 14/42 | 3/14 | 0.916 | 23.80 |
+//! | `understeer_radpmps2 = 0` | 36/36 | 12/12 | 0.052 | 0.15 | 42/42 | 14/14 | 0.061 | 10.43 |
+//! | `decouple_speed = false` | 36/36 | 12/12 | 0.037 | 0.13 | 42/42 | 14/14 | 0.047 | 10.34 |
+//! | `k_i = 0` | 36/36 | 12/12 | 0.038 | 0.13 | 42/42 | 14/14 | 0.051 | 10.35 |
+//! | ω_n 3 | 36/36 | 12/12 | 0.059 | 0.16 | 42/42 | 14/14 | 0.068 | 10.39 |
+//! | ω_n 4 | 36/36 | 12/12 | 0.042 | 0.14 | 42/42 | 14/14 | 0.053 | 10.37 |
+//! | ω_n 5 | 36/36 | 12/12 | 0.034 | 0.13 | 42/42 | 14/14 | 0.046 | 10.36 |
+//! | ω_n 6 | 36/36 | 12/12 | 0.029 | 0.12 | 40/42 | 12/14 | 0.132 | 10.48 |
+//! | `projection = false` | 36/36 | 12/12 | 0.040 | 0.10 | 18/42 | 4/14 | 0.967 | 12.18 |
+//! | governor off (`lateral_accel_max_mps2 = 0`) | 36/36 | 12/12 | 0.038 | 0.12 | 17/42 | 4/14 | 0.644 | 2.26 |
+//! | `catch_up_mps = 0.5` | 36/36 | 12/12 | 0.037 | 0.13 | 42/42 | 14/14 | 0.044 | 13.84 |
+//! | the previous version (no yaw damping, slip, decoupling, projection or governor; ω_n 3) | 33/36 | 3/12 | 0.389 | 1.97 | 20/42 | 3/14 | 0.744 | 12.45 |
 //!
-//! Yaw damping is what completes every cell: without it the car spins in the S-bends of
-//! Silverstone and Oschersleben, whatever the other gains (sweeps of ω_n, K_r, braking and
-//! lateral-acceleration limits, a curvature-smoothing window, all left 1 to 3 cells failing).
+//! (The governor runs every fifth step, see `GOVERNOR_PERIOD`; every step gave the same table
+//! within 0.01 m.) Yaw damping is what completes every feasible cell: without it the car spins
+//! in the S-bends of Silverstone and Oschersleben, whatever the other gains (sweeps of ω_n, K_r,
+//! braking and lateral-acceleration limits and a curvature-smoothing window each left 1 to 3
+//! cells failing).
 //! `K_ψ` works from about 2.4 to 4 and fails from 6 (the loop through the 20 ms heading filter
-//! and the actuator delay); 3 sits in the middle. The slip direction then halves ε and rmse_p,
-//! the delay compensation is essential. With yaw damping on, the speed decoupling and the
-//! integral no longer change Table I (before it, in the projection variant,
-//! `decouple_speed = false` completed 6 of 12 cells against 8); they stay for the infeasible references, where the car runs beyond the tyre
-//! limit. ω_n 6 tracks tighter still on Table I but is the less conservative choice for the
-//! infeasible grid; the default stays at 4.
+//! and the actuator delay); 3 sits in the middle. The slip direction then cuts rmse_p by five,
+//! and the delay compensation is essential. The projection and the governor together complete
+//! every infeasible run; either alone leaves more than half of them spun off. The governor's
+//! `a_y,max` 8.5 with a gentle 2 m/s² planned braking and a dense preview (24 samples over 15 m)
+//! was the best of a sweep over 7-8.5 m/s², 1.5-6 m/s² and 15-30 m (sparser previews miss the
+//! tight bends between their samples). The speed decoupling and the integral no longer change
+//! these grids (before yaw damping, `decouple_speed = false` lost a third of the cells); the
+//! integral stays for what the simulator does not have, a steady bias such as a steering trim
+//! offset. ω_n tracks tighter as it rises, but 5 lost one infeasible run of 70 in the 5-run grid
+//! and 6 two cells; the default is 4.5, checked with seeds 1, 11 and 21 (all 130 runs of Tables
+//! I and II complete each time, ε at most 0.62 m). The infeasible rmse_t is the time law's own:
+//! the car keeps to the track and arrives late (rmse_t about 70 m at 12 m/s on Monza, whose
+//! reference lap is far faster than the car can drive).
 
 // Trig without std; when std is linked (tests), its inherent f64 methods shadow the trait.
 #[allow(unused_imports)]
 use num_traits::Float;
 
-use kfc_bicycle::{Input, Params, Reference, State, model, nearest_sample};
+use kfc_bicycle::{FlatSample, Input, Params, Reference, State, model, nearest_sample};
 
 use crate::controller::{check_inputs, check_reference, step_dt};
 use crate::{Command, Controller, DriveMode, Output, SettingsError, Status, StepError, flatness};
@@ -105,9 +129,9 @@ const CURVATURE_SAMPLES: usize = 5;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct PathSettings {
-    /// `ω_n`: cross-track bandwidth at low speed, rad/s (default 4.0).
+    /// `ω_n`: cross-track bandwidth at low speed, rad/s (default 4.5).
     pub omega_n_radps: f64,
-    /// Cross-track bandwidth at and above `schedule_high_mps`, rad/s (default 4.0: no schedule).
+    /// Cross-track bandwidth at and above `schedule_high_mps`, rad/s (default 4.5: no schedule).
     /// Between `schedule_low_mps` and `schedule_high_mps` the bandwidth moves linearly with the
     /// reference speed.
     pub omega_n_high_radps: f64,
@@ -140,7 +164,7 @@ pub struct PathSettings {
     /// velocity of the rear axle (its slip, which the kinematic model says is 0) is estimated by
     /// a first-order filter of the position differences and added to the measured velocity.
     pub slip_filter_s: f64,
-    /// Track the path by projection (default false): the cross-track error, its rate and the
+    /// Track the path by projection (default true): the cross-track error, its rate and the
     /// curvature feed-forward are taken at the point of the reference nearest to the (predicted)
     /// car, found by Newton's method on the time, and only the along-track channel follows the
     /// time law. `false`: all errors at the time-indexed reference point.
@@ -155,7 +179,7 @@ pub struct PathSettings {
     /// turn to correct an outward error, at the tyre limit the wrong way.
     pub decouple_speed: bool,
     /// With `projection`: how much faster than the path's speed profile where it is the car
-    /// may go to catch up with the time law, m/s (default 0.5).
+    /// may go to catch up with the time law, m/s (default 2.0).
     pub catch_up_mps: f64,
     /// With `projection`: the curvature feed-forward is the mean over this window of the
     /// reference's time centred on the projection, s (default 0.2; 0: the curvature at the
@@ -168,13 +192,21 @@ pub struct PathSettings {
     pub yaw_damping: f64,
     /// Time constant of the yaw-rate estimate, s (default 0.02).
     pub yaw_filter_s: f64,
+    /// `a_y,max`: the speed governor keeps the car's speed within what this lateral
+    /// acceleration allows on the path ahead, m/s² (default 8.5, 0.83 μg of the f1tenth_gym
+    /// car; 0: off). See item 9 of the module doc.
+    pub lateral_accel_max_mps2: f64,
+    /// Deceleration the governor plans with to slow down for a bend ahead, m/s² (default 2).
+    pub governor_decel_mps2: f64,
+    /// Distance of path the governor looks ahead, m (default 15).
+    pub governor_preview_m: f64,
 }
 
 impl Default for PathSettings {
     fn default() -> Self {
         Self {
-            omega_n_radps: 4.0,
-            omega_n_high_radps: 4.0,
+            omega_n_radps: 4.5,
+            omega_n_high_radps: 4.5,
             schedule_low_mps: 3.0,
             schedule_high_mps: 8.0,
             k_i: 2.0,
@@ -187,13 +219,16 @@ impl Default for PathSettings {
             v_threshold_mps: 0.5,
             dt_s: 0.01,
             slip_filter_s: 0.0,
-            projection: false,
+            projection: true,
             rear_slip_radpmps2: 0.0178,
             decouple_speed: true,
-            catch_up_mps: 0.5,
+            catch_up_mps: 2.0,
             curvature_window_s: 0.2,
             yaw_damping: 3.0,
             yaw_filter_s: 0.02,
+            lateral_accel_max_mps2: 8.5,
+            governor_decel_mps2: 2.0,
+            governor_preview_m: 15.0,
         }
     }
 }
@@ -213,6 +248,8 @@ impl PathSettings {
             ("speed_window_mps", self.speed_window_mps),
             ("v_threshold_mps", self.v_threshold_mps),
             ("dt_s", self.dt_s),
+            ("governor_decel_mps2", self.governor_decel_mps2),
+            ("governor_preview_m", self.governor_preview_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(SettingsError::NotPositive(name));
@@ -230,6 +267,7 @@ impl PathSettings {
             ("curvature_window_s", self.curvature_window_s),
             ("yaw_damping", self.yaw_damping),
             ("yaw_filter_s", self.yaw_filter_s),
+            ("lateral_accel_max_mps2", self.lateral_accel_max_mps2),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
@@ -237,6 +275,43 @@ impl PathSettings {
         }
         Ok(())
     }
+}
+
+/// Samples of the governor's preview.
+const GOVERNOR_SAMPLES: usize = 24;
+/// The governor runs every this many steps (20 Hz at 100 Hz) and its cap holds in between: its
+/// preview spans more than a second of driving, so 40 ms of hold moves the braking point by
+/// centimetres, and it is 60 % of the step's cost.
+const GOVERNOR_PERIOD: u8 = 5;
+
+/// The speed governor: the highest speed at the car's point `foot` of the path from which the
+/// car can still slow down, at `governor_decel_mps2`, to `sqrt(a_y,max / |κ|)` at every preview
+/// point up to `governor_preview_m` ahead: `min_j sqrt(a_y,max / |κ_j| + 2 b d_j)` with `d_j` the
+/// arc length to preview point `j` (trapezoid over the reference's speed). An infeasible
+/// reference asks for more lateral acceleration than the tyres have in the tight bends; the
+/// governor slows the car for them before it gets there, and the time law's lag is made up on
+/// the straights.
+///
+/// # Errors
+/// [`StepError::NonFiniteReference`] for a non-finite preview sample.
+fn speed_governor(reference: &mut dyn Reference, foot: &FlatSample, k: &PathSettings) -> Result<f64, StepError> {
+    let v0 = foot.speed_mps().max(1.0);
+    let h = k.governor_preview_m / (GOVERNOR_SAMPLES as f64 * v0);
+    let allowed = |kappa: f64| if kappa == 0.0 { f64::INFINITY } else { k.lateral_accel_max_mps2 / kappa.abs() };
+    let mut cap2 = allowed(foot.curvature_radpm());
+    let (mut d, mut v_prev) = (0.0, foot.speed_mps());
+    for j in 1..=GOVERNOR_SAMPLES {
+        let r = reference.sample(foot.t_s + j as f64 * h);
+        check_reference(&r)?;
+        let v = r.speed_mps();
+        d += 0.5 * (v + v_prev) * h;
+        v_prev = v;
+        if d > k.governor_preview_m {
+            break;
+        }
+        cap2 = cap2.min(allowed(r.curvature_radpm()) + 2.0 * k.governor_decel_mps2 * d);
+    }
+    Ok(cap2.sqrt())
 }
 
 /// The path-frame flatness controller (`kfc-path`); see the module doc for the law.
@@ -264,6 +339,10 @@ pub struct PathKfc {
     yaw_excess_radps: f64,
     /// The last steering of the tracking law alone (before the yaw damping and the limits), rad.
     steer_track_rad: f64,
+    /// The governor's last speed cap, m/s.
+    governor_cap_mps: f64,
+    /// Steps until the governor runs again.
+    governor_countdown: u8,
 }
 
 impl PathKfc {
@@ -288,6 +367,8 @@ impl PathKfc {
             last_theta_rad: None,
             yaw_excess_radps: 0.0,
             steer_track_rad: 0.0,
+            governor_cap_mps: f64::INFINITY,
+            governor_countdown: 0,
         })
     }
 
@@ -340,6 +421,8 @@ impl Controller for PathKfc {
         self.last_theta_rad = None;
         self.yaw_excess_radps = 0.0;
         self.steer_track_rad = 0.0;
+        self.governor_cap_mps = f64::INFINITY;
+        self.governor_countdown = 0;
     }
 
     fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
@@ -380,14 +463,31 @@ impl Controller for PathKfc {
 
         // The point the errors are taken at: the projection of the car on the path, or the
         // time-indexed reference point.
-        let rp = if k.projection {
+        let governed = k.lateral_accel_max_mps2 > 0.0;
+        let foot = if k.projection || governed {
             let guess = self.t_proj_s.map_or(t_ref, |tp| tp + dt);
-            let rp = nearest_sample(reference, x.x_m, x.y_m, guess, PROJECTION_WINDOW_S, PROJECTION_ITERATIONS);
-            check_reference(&rp)?;
-            self.t_proj_s = Some(rp.t_s);
-            rp
+            let foot = nearest_sample(reference, x.x_m, x.y_m, guess, PROJECTION_WINDOW_S, PROJECTION_ITERATIONS);
+            check_reference(&foot)?;
+            self.t_proj_s = Some(foot.t_s);
+            Some(foot)
         } else {
-            r
+            None
+        };
+        let rp = match foot {
+            Some(foot) if k.projection => foot,
+            _ => r,
+        };
+        let speed_cap = match foot {
+            Some(foot) if governed => {
+                if self.governor_countdown == 0 {
+                    self.governor_cap_mps = speed_governor(reference, &foot, &k)?;
+                    self.governor_countdown = GOVERNOR_PERIOD - 1;
+                } else {
+                    self.governor_countdown -= 1;
+                }
+                self.governor_cap_mps
+            }
+            _ => f64::INFINITY,
         };
         let vp = rp.speed_mps();
         let (tx, ty) =
@@ -466,7 +566,7 @@ impl Controller for PathKfc {
         let v_dot = v_dot_limited.clamp(-p.accel_max_mps2, p.accel_max_mps2);
         let v_prev = if self.last_t_s.is_some() { self.v_cmd_mps } else { state.v_mps };
         let v_int = (v_prev + v_dot * dt).clamp(state.v_mps - k.speed_window_mps, state.v_mps + k.speed_window_mps);
-        let speed = v_int.clamp(p.speed_min_mps, p.speed_max_mps);
+        let speed = v_int.min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
         let rate = p.steer_rate_max_rad_step(dt);
         let steer_limited = delta_raw.clamp(self.steer_rad - rate, self.steer_rad + rate);
         let steer = steer_limited.clamp(-p.steer_max_rad, p.steer_max_rad);
@@ -489,5 +589,96 @@ impl Controller for PathKfc {
                 ..Status::default()
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kfc_bicycle::FlatSample;
+
+    /// Counter-clockwise circle of radius `r` around the origin at speed `v`, starting at `(r, 0)`;
+    /// a huge radius is a straight line.
+    struct Circle {
+        r: f64,
+        v: f64,
+    }
+
+    impl Reference for Circle {
+        fn sample(&mut self, t_s: f64) -> FlatSample {
+            let w = self.v / self.r;
+            let (s, c) = (w * t_s).sin_cos();
+            FlatSample {
+                t_s,
+                x_m: self.r * c,
+                y_m: self.r * s,
+                vx_mps: -self.v * s,
+                vy_mps: self.v * c,
+                ax_mps2: -self.v * w * c,
+                ay_mps2: -self.v * w * s,
+            }
+        }
+    }
+
+    fn on_circle(r: f64, v: f64) -> State {
+        State { x_m: r, y_m: 0.0, theta_rad: core::f64::consts::FRAC_PI_2, v_mps: v }
+    }
+
+    #[test]
+    fn the_governor_caps_the_speed_in_a_bend_the_tyres_cannot_take() {
+        // A 2 m circle at 8 m/s asks for 32 m/s²; the governor allows sqrt(a_y,max · r).
+        let settings = PathSettings::default();
+        let mut c = PathKfc::new(Params::default(), settings).unwrap();
+        let mut reference = Circle { r: 2.0, v: 8.0 };
+        c.reset(0.0, &on_circle(2.0, 8.0));
+        let out = c.step(0.0, &on_circle(2.0, 8.0), &mut reference).unwrap();
+        let cap = (settings.lateral_accel_max_mps2 * 2.0).sqrt();
+        assert!(out.command.speed_mps <= cap + 1e-9, "{} above {cap}", out.command.speed_mps);
+        // Off, the speed command stays near the reference's speed.
+        let mut free =
+            PathKfc::new(Params::default(), PathSettings { lateral_accel_max_mps2: 0.0, ..settings }).unwrap();
+        free.reset(0.0, &on_circle(2.0, 8.0));
+        let out = free.step(0.0, &on_circle(2.0, 8.0), &mut reference).unwrap();
+        assert!(out.command.speed_mps > 7.0, "{}", out.command.speed_mps);
+    }
+
+    #[test]
+    fn the_governor_leaves_a_gentle_bend_alone() {
+        // 50 m at 8 m/s: 1.3 m/s², far below a_y,max; the command follows the reference.
+        let mut c = PathKfc::new(Params::default(), PathSettings::default()).unwrap();
+        let mut reference = Circle { r: 50.0, v: 8.0 };
+        c.reset(0.0, &on_circle(50.0, 8.0));
+        let out = c.step(0.0, &on_circle(50.0, 8.0), &mut reference).unwrap();
+        assert!((out.command.speed_mps - 8.0).abs() < 0.1, "{}", out.command.speed_mps);
+    }
+
+    #[test]
+    fn yaw_damping_counter_steers_a_car_that_rotates_faster_than_it_steers() {
+        // On a straight reference the car keeps its line but its heading turns left at 1 rad/s
+        // (the rear sliding out) while it steers straight: the damped law steers right of the
+        // undamped one, by about K_ψ · 1 rad/s · L / V.
+        let run = |yaw_damping: f64| {
+            let settings = PathSettings { yaw_damping, delay_s: 0.0, ..PathSettings::default() };
+            let mut c = PathKfc::new(Params::default(), settings).unwrap();
+            let mut reference = Circle { r: 1e6, v: 5.0 };
+            let mut steer = 0.0;
+            for k in 0..6 {
+                let t = k as f64 * 0.01;
+                let state = State {
+                    x_m: 1e6,
+                    y_m: 5.0 * t,
+                    theta_rad: core::f64::consts::FRAC_PI_2 + 0.01 * k as f64,
+                    v_mps: 5.0,
+                };
+                if k == 0 {
+                    c.reset(t, &state);
+                }
+                steer = c.step(t, &state, &mut reference).unwrap().command.steer_rad;
+            }
+            steer
+        };
+        let (damped, undamped) = (run(3.0), run(0.0));
+        let l = Params::default().wheelbase_m();
+        assert!(damped < undamped - 0.5 * 3.0 * l / 5.0, "damped {damped}, undamped {undamped}");
     }
 }

@@ -1,0 +1,62 @@
+//! `kfc-path` on the dynamic plant, in the cells that defeated the earlier flatness laws: the
+//! S-bends of Silverstone on a feasible reference (where the car spun without yaw damping) and an
+//! infeasible Oschersleben lap that asks for more than the tyres have (where it spun without the
+//! projection and the speed governor). Issue 7's bar: the lap completes with ε below 0.8 m.
+
+mod common;
+
+use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
+use kfc_sim::runner::Start;
+use kfc_trajectory::Kind;
+
+fn cell(track: &str, kind: Kind, speed_mps: f64) -> Cell {
+    Cell {
+        table: None,
+        track: track.into(),
+        kind,
+        speed_mps,
+        a_max_mps2: 2.0,
+        u_min_mps: 0.5,
+        controller: ControllerKind::KfcPath,
+        plant: PlantKind::Dynamic,
+        runs: 2,
+        seed: 1,
+        start: Start::Flying,
+        nmpc_horizon: None,
+        nmpc_dt_s: None,
+    }
+}
+
+fn assert_holds_the_line(cell: &Cell, config: &SimConfig, rmse_p_max_m: f64) {
+    let track = common::track(&cell.track);
+    let (summary, runs) = run_cell(cell, &track, config).unwrap();
+    for (i, m) in runs.iter().enumerate() {
+        assert!(m.completed, "{} {:?} {}: run {i} did not complete: {m:?}", cell.track, cell.kind, cell.speed_mps);
+        assert!(m.eps_m < 0.8, "{} run {i}: ε {} m", cell.track, m.eps_m);
+        assert!(m.rmse_p_m < rmse_p_max_m, "{} run {i}: rmse_p {} m", cell.track, m.rmse_p_m);
+    }
+    assert_eq!(summary.completed_runs, cell.runs);
+}
+
+#[test]
+fn kfc_path_completes_silverstone_feasible_at_v_max_10_inside_the_track() {
+    // Measured: rmse_p 0.04-0.05 m, ε 0.2 m (the grid report).
+    assert_holds_the_line(&cell("Silverstone", Kind::Feasible, 10.0), &SimConfig::default(), 0.1);
+}
+
+#[test]
+fn kfc_path_completes_an_infeasible_oschersleben_lap_at_7_inside_the_track() {
+    // Measured: rmse_p 0.06-0.09 m, ε 0.2-0.5 m; the car arrives late (rmse_t about 20 m), it stays on
+    // the track.
+    assert_holds_the_line(&cell("Oschersleben", Kind::Infeasible, 7.0), &SimConfig::default(), 0.15);
+}
+
+#[test]
+fn without_the_speed_governor_the_infeasible_lap_spins_off() {
+    // The same cell with the governor off: the car enters the bends at the time law's speed.
+    let mut config = SimConfig::default();
+    config.kfc_path.lateral_accel_max_mps2 = 0.0;
+    let c = cell("Oschersleben", Kind::Infeasible, 7.0);
+    let (summary, _) = run_cell(&c, &common::track(&c.track), &config).unwrap();
+    assert!(summary.completed_runs < c.runs || summary.eps_m_mean > 0.8, "{summary:?}");
+}
