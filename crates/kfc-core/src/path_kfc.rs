@@ -2,8 +2,9 @@
 //!
 //! The faithful [`Kfc`](crate::Kfc) stays exactly as SPEC section 4. This controller keeps what
 //! makes it attractive (a closed-form law through the same flatness inverse
-//! [`flatness::inverse`], well under a microsecond of CPU, no allocation, no solver) and adds
-//! what the measurements on the dynamic single-track plant showed missing at 8-12 m/s:
+//! [`flatness::inverse`], about a microsecond of CPU (`kfc_path_step`: 0.93 µs mean, 2.3 µs p99),
+//! no allocation, no solver) and adds what the measurements on the dynamic single-track plant
+//! showed missing at 8-12 m/s:
 //!
 //! 1. **Delay compensation.** The car acts on a command one control period later (the loop's
 //!    delay) and its steering and speed loops lag behind the set points. The controller predicts
