@@ -56,10 +56,10 @@
 //! acceleration and speed at the foot, `c` the bounded catch-up `ω_s e_s / 2`),
 //! `u_n = V_s² κ/(1 + κ e_n) + 2 ω_n ė_n + ω_n² e_n + K_n,i ∫e_n`, the flatness inverse at `θ_v` and
 //! the predicted speed gives `δ_kin`; then `δ_track = δ_kin + K_us V² tan δ_kin / L`,
-//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V`, `V̇ = u_s`. Gains are critically damped (`K_d = 2 ω`,
-//! `K_p = ω²`). The speed command is the integrated `V̇` as in
-//! the KFC, held within `speed_window_mps` of the measured speed (so it cannot wind up while the
-//! car lags) and below the governor's cap. With `projection = false` the errors are those of
+//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V` (faded in between 1 and 3 m/s), `V̇ = u_s`. Gains are
+//! critically damped (`K_d = 2 ω`, `K_p = ω²`). The speed command is the integrated `V̇` as in the
+//! KFC, held within `speed_window_mps` of the measured speed (so it cannot wind up while the car
+//! lags) and below the governor's cap. With `projection = false` the errors are those of
 //! item 2 at the time-indexed point (the feed-forward `a_d·N`).
 //!
 //! # What the measurements showed
@@ -559,7 +559,10 @@ impl Controller for PathKfc {
         let (v_dot_flat, delta_kin) = flatness::inverse(u1, u2, theta_v, v, l);
         let v_dot_raw = if k.decouple_speed { u_s } else { v_dot_flat };
         let delta_track = delta_kin + k.understeer_radpmps2 * v * v * delta_kin.tan() / l;
-        let delta_raw = delta_track - k.yaw_damping * self.yaw_excess_radps * l / v;
+        // Faded in between 1 and 3 m/s: slow, the car does not slide, and the heading noise
+        // differentiated into a yaw rate would only shake the steering (its gain grows as 1 / V).
+        let fade = ((x.v_mps - 1.0) / 2.0).clamp(0.0, 1.0);
+        let delta_raw = delta_track - fade * k.yaw_damping * self.yaw_excess_radps * l / v;
 
         // Rate limits, then the actuator limits.
         let jerk = k.jerk_max_mps3 * dt;

@@ -33,14 +33,19 @@ fn without_timing(mut m: kfc_sim::RunMetrics) -> kfc_sim::RunMetrics {
 fn same_seed_gives_identical_metrics_on_the_noisy_dynamic_plant() {
     let track = common::track("uloop");
     let config = SimConfig::default();
-    let (a, runs_a) = run_cell(&cell(7, Start::Flying), &track, &config).unwrap();
-    let (b, runs_b) = run_cell(&cell(7, Start::Flying), &track, &config).unwrap();
-    let strip = |v: Vec<kfc_sim::RunMetrics>| v.into_iter().map(without_timing).collect::<Vec<_>>();
-    assert_eq!(strip(runs_a.clone()), strip(runs_b));
-    assert_eq!(a.rmse_t_m_mean, b.rmse_t_m_mean);
-    assert!(a.rmse_t_m_std > 0.0, "two noisy runs should differ");
-    let (_, runs_c) = run_cell(&cell(8, Start::Flying), &track, &config).unwrap();
-    assert_ne!(strip(runs_a), strip(runs_c));
+    // The faithful KFC and kfc-path (its projection, governor and yaw-rate filter carry state
+    // from step to step, all of it reset with the run).
+    for controller in [ControllerKind::Kfc, ControllerKind::KfcPath] {
+        let cell = |seed| Cell { controller, ..cell(seed, Start::Flying) };
+        let (a, runs_a) = run_cell(&cell(7), &track, &config).unwrap();
+        let (b, runs_b) = run_cell(&cell(7), &track, &config).unwrap();
+        let strip = |v: Vec<kfc_sim::RunMetrics>| v.into_iter().map(without_timing).collect::<Vec<_>>();
+        assert_eq!(strip(runs_a.clone()), strip(runs_b), "{controller}");
+        assert_eq!(a.rmse_t_m_mean, b.rmse_t_m_mean);
+        assert!(a.rmse_t_m_std > 0.0, "{controller}: two noisy runs should differ");
+        let (_, runs_c) = run_cell(&cell(8), &track, &config).unwrap();
+        assert_ne!(strip(runs_a), strip(runs_c), "{controller}");
+    }
 }
 
 #[test]
