@@ -215,9 +215,10 @@ impl Kfc {
     }
 }
 
-/// A controller of any kind the simulator knows, by name (`"kfc"`, and `"nmpc"` once the
-/// simulator has it), built by the simulator's factory from `config` (a dict of its `SimConfig`:
-/// `vehicle`, `kfc`, `nmpc`, ... sections, as the CLI's `--config` TOML file).
+/// A controller of any kind the simulator knows, by name (`"kfc"`, `"nmpc"`, `"kfc-path"`,
+/// `"nmpc-fallback"`: see `controller_names()`), built by the simulator's factory from `config`
+/// (a dict of its `SimConfig`: `vehicle`, `kfc`, `nmpc`, `kfc_path`, `fallback`, ... sections, as
+/// the CLI's `--config` TOML file).
 #[pyfunction]
 #[pyo3(signature = (kind = "kfc", config = None))]
 pub fn controller(kind: &str, config: Option<&Bound<'_, PyAny>>) -> Result<Controller, Error> {

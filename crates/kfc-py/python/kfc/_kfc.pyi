@@ -168,8 +168,9 @@ class Plant:
     def yaw_rate_radps(self) -> float: ...
 
 def controller(kind: str = "kfc", config: Optional[_Dict] = None) -> Controller:
-    """Any controller the simulator knows, by name (``"kfc"``, ``"nmpc"``), from a
-    ``SimConfig`` dict."""
+    """Any controller the simulator knows, by name (``"kfc"``, ``"nmpc"``, ``"kfc-path"``,
+    ``"nmpc-fallback"``), from a ``SimConfig`` dict (sections ``vehicle``, ``kfc``, ``nmpc``,
+    ``kfc_path``, ``fallback``, ...)."""
 
 def controller_names() -> List[str]: ...
 def run(
