@@ -53,7 +53,7 @@
 //!    before the bends it cannot take and made up on the straights.
 //!
 //! With `U = u_s T + u_n N`, `u_s = a_p + 2 ω_s (v_p + c − V_s)` (`a_p`, `v_p` the path profile's
-//! acceleration and speed at the foot, `c` the bounded catch-up `ω_s e_s / 2`),
+//! acceleration and speed at the foot, `c = clamp(g e_s, ±catch_up_mps)` the catch-up, `g = catch_up_gain_per_s`),
 //! `u_n = V_s² κ/(1 + κ e_n) + 2 ω_n ė_n + ω_n² e_n + K_n,i ∫e_n`, the flatness inverse at `θ_v` and
 //! the predicted speed gives `δ_kin`; then `δ_track = δ_kin + K_us V² tan δ_kin / L`,
 //! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V` (faded in between 1 and 3 m/s), `V̇ = u_s`. Gains are
@@ -72,20 +72,21 @@
 //!
 //! | variant | I: runs completed | I: cells with ε < 0.8 m | I: mean rmse_p | I: mean rmse_t | II: runs completed | II: cells with ε < 0.8 m | II: mean rmse_p | II: mean rmse_t |
 //! | --- | --- | --- | --- | --- | --- | --- | --- | --- |
-//! | defaults | 36/36 | 12/12 | 0.037 | 0.13 | 42/42 | 14/14 | 0.048 | 10.34 |
-//! | `yaw_damping = 0` | 28/36 | 5/12 | 0.310 | 4.47 | 33/42 | 5/14 | 0.336 | 12.99 |
-//! | `rear_slip_radpmps2 = 0` | 36/36 | 11/12 | 0.186 | 0.36 | 41/42 | 12/14 | 0.203 | 11.73 |
-//! | `delay_s = 0` | 18/36 | 2/12 | 0.853 | 18.45 | 14/42 | 3/14 | 0.916 | 23.80 |
-//! | `understeer_radpmps2 = 0` | 36/36 | 12/12 | 0.052 | 0.15 | 42/42 | 14/14 | 0.061 | 10.43 |
-//! | `decouple_speed = false` | 36/36 | 12/12 | 0.037 | 0.13 | 42/42 | 14/14 | 0.047 | 10.34 |
-//! | `k_i = 0` | 36/36 | 12/12 | 0.038 | 0.13 | 42/42 | 14/14 | 0.051 | 10.35 |
-//! | ω_n 3 | 36/36 | 12/12 | 0.059 | 0.16 | 42/42 | 14/14 | 0.068 | 10.39 |
-//! | ω_n 4 | 36/36 | 12/12 | 0.042 | 0.14 | 42/42 | 14/14 | 0.053 | 10.37 |
-//! | ω_n 5 | 36/36 | 12/12 | 0.034 | 0.13 | 42/42 | 14/14 | 0.046 | 10.36 |
-//! | ω_n 6 | 36/36 | 12/12 | 0.029 | 0.12 | 40/42 | 12/14 | 0.132 | 10.48 |
-//! | `projection = false` | 36/36 | 12/12 | 0.040 | 0.10 | 18/42 | 4/14 | 0.967 | 12.18 |
-//! | governor off (`lateral_accel_max_mps2 = 0`) | 36/36 | 12/12 | 0.038 | 0.12 | 17/42 | 4/14 | 0.644 | 2.26 |
-//! | `catch_up_mps = 0.5` | 36/36 | 12/12 | 0.037 | 0.13 | 42/42 | 14/14 | 0.044 | 13.84 |
+//! | defaults | 36/36 | 12/12 | 0.038 | 0.09 | 42/42 | 14/14 | 0.048 | 10.23 |
+//! | `yaw_damping = 0` | 28/36 | 7/12 | 0.337 | 4.02 | 35/42 | 6/14 | 0.330 | 15.04 |
+//! | `rear_slip_radpmps2 = 0` | 36/36 | 11/12 | 0.189 | 0.27 | 40/42 | 12/14 | 0.213 | 11.53 |
+//! | `delay_s = 0` | 18/36 | 2/12 | 0.802 | 13.80 | 19/42 | 3/14 | 0.794 | 28.22 |
+//! | `understeer_radpmps2 = 0` | 36/36 | 12/12 | 0.052 | 0.11 | 42/42 | 14/14 | 0.061 | 10.29 |
+//! | `decouple_speed = false` | 36/36 | 12/12 | 0.038 | 0.09 | 42/42 | 14/14 | 0.047 | 10.23 |
+//! | `k_i = 0` | 36/36 | 12/12 | 0.038 | 0.10 | 42/42 | 14/14 | 0.049 | 10.23 |
+//! | ω_n 3 | 36/36 | 12/12 | 0.060 | 0.11 | 42/42 | 14/14 | 0.069 | 10.28 |
+//! | ω_n 4 | 36/36 | 12/12 | 0.043 | 0.10 | 42/42 | 14/14 | 0.052 | 10.23 |
+//! | ω_n 5 | 36/36 | 12/12 | 0.034 | 0.09 | 42/42 | 14/14 | 0.047 | 10.23 |
+//! | ω_n 6 | 36/36 | 12/12 | 0.029 | 0.09 | 41/42 | 12/14 | 0.097 | 10.04 |
+//! | `projection = false` | 36/36 | 12/12 | 0.040 | 0.10 | 18/42 | 4/14 | 0.935 | 10.91 |
+//! | governor off (`lateral_accel_max_mps2 = 0`) | 36/36 | 12/12 | 0.039 | 0.10 | 20/42 | 4/14 | 0.611 | 1.76 |
+//! | `catch_up_mps = 0.5` | 36/36 | 12/12 | 0.038 | 0.09 | 42/42 | 14/14 | 0.044 | 13.83 |
+//! | `catch_up_gain_per_s = 0.5` | 36/36 | 12/12 | 0.037 | 0.13 | 42/42 | 14/14 | 0.048 | 10.34 |
 //! | the previous version (no yaw damping, slip, decoupling, projection or governor; ω_n 3) | 33/36 | 3/12 | 0.389 | 1.97 | 20/42 | 3/14 | 0.744 | 12.45 |
 //!
 //! (The governor runs every fifth step, see `GOVERNOR_PERIOD`; every step gave the same table
@@ -102,11 +103,14 @@
 //! tight bends between their samples). The speed decoupling and the integral no longer change
 //! these grids (before yaw damping, `decouple_speed = false` lost a third of the cells); the
 //! integral stays for what the simulator does not have, a steady bias such as a steering trim
-//! offset. ω_n tracks tighter as it rises, but 5 lost one infeasible run of 70 in the 5-run grid
-//! and 6 two cells; the default is 4.5, checked with seeds 1, 11 and 21 (all 130 runs of Tables
-//! I and II complete each time, ε at most 0.62 m). The infeasible rmse_t is the time law's own:
-//! the car keeps to the track and arrives late (rmse_t about 70 m at 12 m/s on Monza, whose
-//! reference lap is far faster than the car can drive).
+//! offset. ω_n tracks tighter as it rises, but at 5 one infeasible cell of the 5-run grid averaged
+//! ε above 0.8 m (seed 1 and seed 21) and at 6 two cells; the default is 4.5. A catch-up gain of
+//! 1.5 /s (against 0.5) cuts Table I's rmse_t from 0.13 to 0.09 m and the infeasible IMS lap's at
+//! 12 m/s from 0.84 to 0.46 m, below the paper's best 0.79 m; 2 /s spun one Monza run at 12 m/s
+//! (seed 21). The defaults were checked with seeds 1, 11 and 21: all 130 runs of Tables I and II
+//! complete each time, with a cell-mean ε of at most 0.66 m. The infeasible rmse_t is the time
+//! law's own: the car keeps to the track and arrives late (rmse_t about 70 m at 12 m/s on Monza,
+//! whose reference lap is far faster than the car can drive).
 
 // Trig without std; when std is linked (tests), its inherent f64 methods shadow the trait.
 #[allow(unused_imports)]
@@ -182,6 +186,8 @@ pub struct PathSettings {
     /// With `projection`: how much faster than the path's speed profile where it is the car
     /// may go to catch up with the time law, m/s (default 2.0).
     pub catch_up_mps: f64,
+    /// With `projection`: catch-up speed per metre of lag behind the time law, 1/s (default 1.5).
+    pub catch_up_gain_per_s: f64,
     /// With `projection`: the curvature feed-forward is the mean over this window of the
     /// reference's time centred on the projection, s (default 0.2; 0: the curvature at the
     /// projection).
@@ -224,6 +230,7 @@ impl Default for PathSettings {
             rear_slip_radpmps2: 0.0178,
             decouple_speed: true,
             catch_up_mps: 2.0,
+            catch_up_gain_per_s: 1.5,
             curvature_window_s: 0.2,
             yaw_damping: 3.0,
             yaw_filter_s: 0.02,
@@ -265,6 +272,7 @@ impl PathSettings {
             ("schedule_low_mps", self.schedule_low_mps),
             ("rear_slip_radpmps2", self.rear_slip_radpmps2),
             ("catch_up_mps", self.catch_up_mps),
+            ("catch_up_gain_per_s", self.catch_up_gain_per_s),
             ("curvature_window_s", self.curvature_window_s),
             ("yaw_damping", self.yaw_damping),
             ("yaw_filter_s", self.yaw_filter_s),
@@ -534,7 +542,7 @@ impl Controller for PathKfc {
             // the feed-forward is the car's own centripetal acceleration on the parallel curve
             // it drives (curvature κ / (1 + κ e_n)).
             let e_s = (t_ref - rp.t_s) * 0.5 * (vr + vp);
-            let catch_up = (0.5 * ws * e_s).clamp(-k.catch_up_mps, k.catch_up_mps);
+            let catch_up = (k.catch_up_gain_per_s * e_s).clamp(-k.catch_up_mps, k.catch_up_mps);
             let a_p = if vp > 1e-6 { rp.tangential_accel_mps2() * v_along / vp } else { 0.0 };
             let u_s = a_p + 2.0 * ws * (vp + catch_up - v_along);
             let de_n = -(cvx * nx + cvy * ny);

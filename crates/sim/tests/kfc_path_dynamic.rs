@@ -40,13 +40,13 @@ fn assert_holds_the_line(cell: &Cell, config: &SimConfig, rmse_p_max_m: f64) {
 
 #[test]
 fn kfc_path_completes_silverstone_feasible_at_v_max_10_inside_the_track() {
-    // Measured: rmse_p 0.04-0.05 m, ε 0.2 m (the grid report).
+    // Measured: rmse_p 0.04 m, ε 0.2 m (the grid report, 5 runs).
     assert_holds_the_line(&cell("Silverstone", Kind::Feasible, 10.0), &SimConfig::default(), 0.1);
 }
 
 #[test]
 fn kfc_path_completes_an_infeasible_oschersleben_lap_at_7_inside_the_track() {
-    // Measured: rmse_p 0.06-0.09 m, ε 0.2-0.5 m; the car arrives late (rmse_t about 20 m), it stays on
+    // Measured: rmse_p 0.06 m, ε 0.2 m (5 runs); the car arrives late (rmse_t about 16 m), it stays on
     // the track.
     assert_holds_the_line(&cell("Oschersleben", Kind::Infeasible, 7.0), &SimConfig::default(), 0.15);
 }
