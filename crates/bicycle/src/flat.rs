@@ -76,6 +76,34 @@ pub trait Reference {
     fn sample(&mut self, t_s: f64) -> FlatSample;
 }
 
+/// A steady turn: the counter-clockwise circle of `radius_m` around the origin driven at
+/// `speed_mps`, starting at `(radius_m, 0)` at `t = 0`. Exact in closed form, for checking a
+/// controller in a turn of known curvature (a huge radius is a straight line).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Circle {
+    /// Radius, m (> 0).
+    pub radius_m: f64,
+    /// Speed along the circle, m/s.
+    pub speed_mps: f64,
+}
+
+impl Reference for Circle {
+    fn sample(&mut self, t_s: f64) -> FlatSample {
+        let (r, v) = (self.radius_m, self.speed_mps);
+        let w = v / r;
+        let (s, c) = (w * t_s).sin_cos();
+        FlatSample {
+            t_s,
+            x_m: r * c,
+            y_m: r * s,
+            vx_mps: -v * s,
+            vy_mps: v * c,
+            ax_mps2: -v * w * c,
+            ay_mps2: -v * w * s,
+        }
+    }
+}
+
 /// The sample of `reference` nearest to the point `(x_m, y_m)`, searched from time `t_guess_s`
 /// within `t_guess_s ± window_s`: Newton's method on `g(t) = (f(t) − p)·ḟ(t) = 0` with
 /// `g'(t) = |ḟ|² + (f(t) − p)·f̈(t)` (Gauss-Newton `|ḟ|²` where that is not positive, beyond the
@@ -136,31 +164,9 @@ mod tests {
         assert!((s.steering_rad(0.3302) - (0.3302f64 / r).atan()).abs() < 1e-12);
     }
 
-    /// Counter-clockwise circle of radius `r` at speed `v` around the origin.
-    struct Circle {
-        r: f64,
-        v: f64,
-    }
-
-    impl Reference for Circle {
-        fn sample(&mut self, t_s: f64) -> FlatSample {
-            let w = self.v / self.r;
-            let (s, c) = (w * t_s).sin_cos();
-            FlatSample {
-                t_s,
-                x_m: self.r * c,
-                y_m: self.r * s,
-                vx_mps: -self.v * s,
-                vy_mps: self.v * c,
-                ax_mps2: -self.v * w * c,
-                ay_mps2: -self.v * w * s,
-            }
-        }
-    }
-
     #[test]
     fn nearest_sample_finds_the_foot_of_the_perpendicular_on_a_circle() {
-        let mut circle = Circle { r: 10.0, v: 5.0 };
+        let mut circle = Circle { radius_m: 10.0, speed_mps: 5.0 };
         // A point 1 m outside the circle at angle 0.6 rad; guess 0.2 s (0.1 rad) behind it.
         let angle: f64 = 0.6;
         let (x, y) = (11.0 * angle.cos(), 11.0 * angle.sin());
@@ -178,7 +184,7 @@ mod tests {
 
     #[test]
     fn nearest_sample_of_a_standing_reference_is_the_guess() {
-        let mut still = Circle { r: 10.0, v: 0.0 };
+        let mut still = Circle { radius_m: 10.0, speed_mps: 0.0 };
         let s = nearest_sample(&mut still, 3.0, 4.0, 1.5, 1.0, 4);
         assert_eq!(s.t_s, 1.5);
     }

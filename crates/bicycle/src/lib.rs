@@ -7,7 +7,7 @@ pub mod model;
 mod params;
 mod state;
 
-pub use flat::{FlatSample, Reference, nearest_sample};
+pub use flat::{Circle, FlatSample, Reference, nearest_sample};
 pub use params::{Params, ParamsError};
 pub use state::{Input, State};
 

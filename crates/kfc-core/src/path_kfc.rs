@@ -607,30 +607,7 @@ impl Controller for PathKfc {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use kfc_bicycle::FlatSample;
-
-    /// Counter-clockwise circle of radius `r` around the origin at speed `v`, starting at `(r, 0)`;
-    /// a huge radius is a straight line.
-    struct Circle {
-        r: f64,
-        v: f64,
-    }
-
-    impl Reference for Circle {
-        fn sample(&mut self, t_s: f64) -> FlatSample {
-            let w = self.v / self.r;
-            let (s, c) = (w * t_s).sin_cos();
-            FlatSample {
-                t_s,
-                x_m: self.r * c,
-                y_m: self.r * s,
-                vx_mps: -self.v * s,
-                vy_mps: self.v * c,
-                ax_mps2: -self.v * w * c,
-                ay_mps2: -self.v * w * s,
-            }
-        }
-    }
+    use kfc_bicycle::Circle;
 
     fn on_circle(r: f64, v: f64) -> State {
         State { x_m: r, y_m: 0.0, theta_rad: core::f64::consts::FRAC_PI_2, v_mps: v }
@@ -641,7 +618,7 @@ mod tests {
         // A 2 m circle at 8 m/s asks for 32 m/s²; the governor allows sqrt(a_y,max · r).
         let settings = PathSettings::default();
         let mut c = PathKfc::new(Params::default(), settings).unwrap();
-        let mut reference = Circle { r: 2.0, v: 8.0 };
+        let mut reference = Circle { radius_m: 2.0, speed_mps: 8.0 };
         c.reset(0.0, &on_circle(2.0, 8.0));
         let out = c.step(0.0, &on_circle(2.0, 8.0), &mut reference).unwrap();
         let cap = (settings.lateral_accel_max_mps2 * 2.0).sqrt();
@@ -658,7 +635,7 @@ mod tests {
     fn the_governor_leaves_a_gentle_bend_alone() {
         // 50 m at 8 m/s: 1.3 m/s², far below a_y,max; the command follows the reference.
         let mut c = PathKfc::new(Params::default(), PathSettings::default()).unwrap();
-        let mut reference = Circle { r: 50.0, v: 8.0 };
+        let mut reference = Circle { radius_m: 50.0, speed_mps: 8.0 };
         c.reset(0.0, &on_circle(50.0, 8.0));
         let out = c.step(0.0, &on_circle(50.0, 8.0), &mut reference).unwrap();
         assert!((out.command.speed_mps - 8.0).abs() < 0.1, "{}", out.command.speed_mps);
@@ -672,7 +649,7 @@ mod tests {
         let run = |yaw_damping: f64| {
             let settings = PathSettings { yaw_damping, delay_s: 0.0, ..PathSettings::default() };
             let mut c = PathKfc::new(Params::default(), settings).unwrap();
-            let mut reference = Circle { r: 1e6, v: 5.0 };
+            let mut reference = Circle { radius_m: 1e6, speed_mps: 5.0 };
             let mut steer = 0.0;
             for k in 0..6 {
                 let t = k as f64 * 0.01;
