@@ -290,7 +290,8 @@ impl PathSettings {
 const GOVERNOR_SAMPLES: usize = 24;
 /// The governor runs every this many steps (20 Hz at 100 Hz) and its cap holds in between: its
 /// preview spans more than a second of driving, so 40 ms of hold moves the braking point by
-/// centimetres, and it is 60 % of the step's cost.
+/// centimetres, and run every step it was about two thirds of the step's cost (a median step of
+/// 1.6 µs against 0.6 µs).
 const GOVERNOR_PERIOD: u8 = 5;
 
 /// The speed governor: the highest speed at the car's point `foot` of the path from which the
