@@ -37,6 +37,25 @@ fn setup<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> Setu
     move |e| SetupError { what, detail: format!("{e:?}") }
 }
 
+/// Loans a sample of `publ`, writes `msg` in place and sends it; a failure is counted in `stats`.
+///
+/// # Errors
+/// [`TransportError::Other`] when no sample can be loaned, `Disconnected` when sending fails.
+fn send<T: core::fmt::Debug + ZeroCopySend>(
+    publ: &Publisher<ipc::Service, T, ()>,
+    msg: T,
+    stats: &mut LinkStats,
+) -> Result<(), TransportError> {
+    let sent = match publ.loan_uninit() {
+        Ok(sample) => sample.write_payload(msg).send().map(|_| ()).map_err(|_| TransportError::Disconnected),
+        Err(_) => Err(TransportError::Other),
+    };
+    if sent.is_err() {
+        stats.send_errors += 1;
+    }
+    sent
+}
+
 /// How often a reader whose samples stopped looks for dead peers, ns.
 const PEER_CHECK_NS: u64 = 20_000_000;
 
@@ -253,15 +272,7 @@ impl Plant for CarLink {
     /// Loans a sample, writes the command in place, sends it.
     fn write_command(&mut self, command: &Command) -> Result<(), TransportError> {
         self.cmd_seq += 1;
-        let msg = CommandMsg::new(command, self.cmd_seq, monotonic_ns());
-        let sent = match self.publ.loan_uninit() {
-            Ok(sample) => sample.write_payload(msg).send().map(|_| ()).map_err(|_| TransportError::Disconnected),
-            Err(_) => Err(TransportError::Other),
-        };
-        if sent.is_err() {
-            self.stats.send_errors += 1;
-        }
-        sent
+        send(&self.publ, CommandMsg::new(command, self.cmd_seq, monotonic_ns()), &mut self.stats)
     }
 }
 
@@ -288,15 +299,7 @@ impl BridgeLink {
     /// [`TransportError::Other`] when no sample can be loaned, `Disconnected` when sending fails.
     pub fn publish(&mut self, msg: &StateMsg) -> Result<(), TransportError> {
         self.seq += 1;
-        let msg = StateMsg { version: WIRE_VERSION, seq: self.seq, ..*msg };
-        let sent = match self.publ.loan_uninit() {
-            Ok(sample) => sample.write_payload(msg).send().map(|_| ()).map_err(|_| TransportError::Disconnected),
-            Err(_) => Err(TransportError::Other),
-        };
-        if sent.is_err() {
-            self.stats.send_errors += 1;
-        }
-        sent
+        send(&self.publ, StateMsg { version: WIRE_VERSION, seq: self.seq, ..*msg }, &mut self.stats)
     }
 
     /// The newest command received since the last call, if any (wrong versions are dropped).
