@@ -25,6 +25,8 @@ fn sim_lap(c: &mut Criterion) {
             start: Start::Flying,
             nmpc_horizon: None,
             nmpc_dt_s: None,
+            speed_scale: 1.0,
+            reference: None,
         };
         g.bench_function(format!("figure8_3mps_dynamic/{controller}"), |b| {
             b.iter(|| run_cell(&cell, &track, &config).expect("lap"))

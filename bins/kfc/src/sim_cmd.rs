@@ -11,7 +11,7 @@ use kfc_sim::grid::{self, PaperGrid};
 use kfc_sim::runner::Start;
 use kfc_trajectory::{FeasibleSettings, Kind, Track};
 
-use crate::traj_cmd::KindArg;
+use crate::traj_cmd::{KindArg, RefArgs};
 use crate::{CmdResult, Ctx, output};
 
 /// Options shared by the experiment commands: configuration and overrides.
@@ -60,12 +60,11 @@ pub struct RunArgs {
     /// Controller.
     #[arg(long, default_value = "kfc")]
     pub controller: ControllerKind,
-    /// Trajectory kind.
-    #[arg(long, value_enum)]
-    pub kind: KindArg,
+    #[command(flatten)]
+    pub reference: RefArgs,
     /// V_max (feasible) or the average speed (infeasible), m/s.
-    #[arg(long)]
-    pub speed: f64,
+    #[arg(long, required_if_eq_any = [("kind", "feasible"), ("kind", "infeasible")])]
+    pub speed: Option<f64>,
     /// Feasible only: a_max, m/s².
     #[arg(long, default_value_t = FeasibleSettings::default().a_max_mps2)]
     pub amax: f64,
@@ -100,12 +99,13 @@ pub struct RunArgs {
 /// Run `kfc run`.
 pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
     let config = args.sim.config()?;
+    args.reference.validate()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
-    let cell = Cell {
+    let mut cell = Cell {
         table: None,
         track: args.track.clone(),
-        kind: Kind::from(args.kind),
-        speed_mps: args.speed,
+        kind: args.reference.kind(),
+        speed_mps: args.speed.unwrap_or(0.0),
         a_max_mps2: args.amax,
         u_min_mps: args.umin,
         controller: args.controller,
@@ -115,7 +115,10 @@ pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
         start: args.start,
         nmpc_horizon: args.nmpc_n,
         nmpc_dt_s: args.nmpc_dt,
+        speed_scale: args.reference.speed_scale,
+        reference: args.reference.reference.clone(),
     };
+    cell.resolve_reference(ctx.tracks_dir.as_deref())?;
     if args.runs == 0 {
         return Err("--runs must be at least 1".into());
     }
@@ -163,7 +166,7 @@ fn trace_csv(tr: &kfc_sim::Trace) -> String {
 /// `kfc grid` arguments.
 #[derive(Args)]
 pub struct GridArgs {
-    /// The paper's Tables I-IV (the only grid so far; required for clarity).
+    /// The paper's Tables I-IV (give it, or --tables).
     #[arg(long)]
     pub paper: bool,
     /// Controllers, comma separated.
@@ -178,12 +181,14 @@ pub struct GridArgs {
     /// Simulated car.
     #[arg(long, default_value = "dynamic")]
     pub plant: PlantKind,
-    /// Only these tables (comma separated: I,II,III,IV).
+    /// Only these tables (comma separated: I,II,III,IV, and R for the race lines of the four
+    /// large tracks at speed scales 0.8, 0.9, 1.0; default I-IV).
     #[arg(long, value_delimiter = ',')]
     pub tables: Vec<String>,
-    /// Feasible a_max of Table I, m/s².
-    #[arg(long, default_value_t = 2.0)]
-    pub amax: f64,
+    /// Feasible a_max of Tables I and III, m/s² (default: the paper's, 2 on Table I and 0.5 on
+    /// Table III).
+    #[arg(long)]
+    pub amax: Option<f64>,
     /// Start of every run.
     #[arg(long, default_value = "flying")]
     pub start: Start,
@@ -211,8 +216,16 @@ pub struct GridArgs {
 
 /// Run `kfc grid`.
 pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
-    if !args.paper {
-        return Err("give --paper (the paper's Tables I-IV are the grid this version runs)".into());
+    if !args.paper && args.tables.is_empty() {
+        return Err("give --paper (the paper's Tables I-IV) or --tables (I, II, III, IV, R)".into());
+    }
+    if let Some(t) = args.tables.iter().find(|t| !grid::TABLES.iter().any(|x| x.eq_ignore_ascii_case(t))) {
+        return Err(format!("--tables: unknown table `{t}` (one of {})", grid::TABLES.join(", ")).into());
+    }
+    if let Some(a) = args.amax
+        && !(a.is_finite() && a > 0.0 && a <= 20.0)
+    {
+        return Err(format!("--amax must be in (0, 20] m/s², got {a}").into());
     }
     if args.runs == 0 {
         return Err("--runs must be at least 1".into());
@@ -223,7 +236,8 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
         plant: args.plant,
         runs: args.runs,
         seed: args.seed,
-        a_max_large_mps2: args.amax,
+        a_max_large_mps2: args.amax.unwrap_or(PaperGrid::default().a_max_large_mps2),
+        a_max_small_mps2: args.amax.unwrap_or(PaperGrid::default().a_max_small_mps2),
         start: args.start,
         nmpc_horizons: args.nmpc_n.clone(),
         nmpc_dts_s: args.nmpc_dt.clone(),
@@ -234,9 +248,9 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
     {
         return Err("--nmpc-n / --nmpc-dt sweep the NMPC: add nmpc to --controllers".into());
     }
-    if !args.tables.is_empty() {
-        cells.retain(|c| c.table.as_ref().is_some_and(|t| args.tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
-    }
+    let tables: Vec<String> =
+        if args.tables.is_empty() { ["I", "II", "III", "IV"].map(String::from).to_vec() } else { args.tables.clone() };
+    cells.retain(|c| c.table.as_ref().is_some_and(|t| tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let bar = ProgressBar::new(cells.len() as u64);
     if std::io::stderr().is_terminal() {
@@ -295,6 +309,9 @@ pub struct CompareArgs {
     /// V_max (feasible) or the average speed (infeasible), m/s.
     #[arg(long, default_value_t = 5.0)]
     pub speed: f64,
+    /// Raceline only: factor on the race line's speed profile.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed_scale: f64,
     /// Feasible only: a_max, m/s².
     #[arg(long, default_value_t = 0.5)]
     pub amax: f64,
@@ -318,7 +335,7 @@ pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
     let controllers = if args.controllers.is_empty() { ControllerKind::ALL.to_vec() } else { args.controllers.clone() };
     let mut out = Vec::new();
     for controller in controllers {
-        let cell = Cell {
+        let mut cell = Cell {
             table: None,
             track: args.track.clone(),
             kind: Kind::from(args.kind),
@@ -332,7 +349,10 @@ pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
             start: Start::Flying,
             nmpc_horizon: None,
             nmpc_dt_s: None,
+            speed_scale: args.speed_scale,
+            reference: None,
         };
+        cell.resolve_reference(ctx.tracks_dir.as_deref())?;
         out.push(run_cell(&cell, &track, &config)?.0);
     }
     if ctx.json {

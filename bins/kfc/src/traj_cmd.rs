@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use kfc_trajectory::{FeasibleSettings, FrictionLimit, Kind, NoLimit, Track, Trajectory};
+use kfc_trajectory::{FeasibleSettings, FrictionLimit, Kind, NoLimit, Samples, Track, Trajectory};
 use serde::Serialize;
 
 use crate::{CmdResult, Ctx, output};
@@ -16,6 +16,8 @@ pub enum KindArg {
     Feasible,
     /// Constant speed along the path.
     Infeasible,
+    /// The track's race line (`<Name>_raceline.csv`) at its own speed profile times --speed-scale.
+    Raceline,
 }
 
 impl From<KindArg> for Kind {
@@ -23,7 +25,49 @@ impl From<KindArg> for Kind {
         match k {
             KindArg::Feasible => Kind::Feasible,
             KindArg::Infeasible => Kind::Infeasible,
+            KindArg::Raceline => Kind::Raceline,
         }
+    }
+}
+
+/// Where a reference comes from on the command line: `--kind` with its settings, or
+/// `--reference FILE.csv`; shared by `kfc traj`, `kfc run` and `kfc compare`.
+#[derive(Args, Clone)]
+pub struct RefArgs {
+    /// Time law (not needed with --reference).
+    #[arg(long, value_enum, required_unless_present = "reference")]
+    pub kind: Option<KindArg>,
+    /// Raceline only: factor on the race line's speed profile.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed_scale: f64,
+    /// A CSV of timed samples to follow instead of a planned reference: a header line, then rows
+    /// with at least the columns `t_s,x_m,y_m` (others are ignored). A closed lap when its last
+    /// point returns to its first (within 1 cm). --track names the track whose centre line ε
+    /// is measured against.
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "kind")]
+    pub reference: Option<PathBuf>,
+}
+
+impl RefArgs {
+    /// The kind of reference these arguments describe.
+    pub fn kind(&self) -> Kind {
+        match (&self.reference, self.kind) {
+            (Some(_), _) => Kind::Samples,
+            (None, Some(k)) => Kind::from(k),
+            (None, None) => Kind::Feasible,
+        }
+    }
+
+    /// Check `--speed-scale`.
+    ///
+    /// # Errors
+    /// A message naming the flag, the value and the range.
+    pub fn validate(&self) -> Result<(), String> {
+        let f = self.speed_scale;
+        if !(f.is_finite() && f > 0.0 && f <= 2.0) {
+            return Err(format!("--speed-scale must be in (0, 2] (a factor on the race line's speeds), got {f}"));
+        }
+        Ok(())
     }
 }
 
@@ -41,11 +85,10 @@ pub enum LimitArg {
 pub struct TrajArgs {
     /// Built-in name (loop, figure8, uloop), a CSV file, or a name in --tracks-dir.
     pub track: String,
-    /// Time law.
-    #[arg(long, value_enum)]
-    pub kind: KindArg,
+    #[command(flatten)]
+    pub reference: RefArgs,
     /// V_max (feasible) or the constant speed (infeasible), m/s.
-    #[arg(long, required_unless_present = "lap_time")]
+    #[arg(long)]
     pub speed: Option<f64>,
     /// Infeasible only: lap time instead of a speed, s.
     #[arg(long, conflicts_with = "speed")]
@@ -98,12 +141,26 @@ pub struct TrajSummary {
 /// # Errors
 /// Track and trajectory errors, and argument values out of range.
 pub fn build(ctx: &Ctx, args: &TrajArgs) -> Result<Trajectory, Box<dyn std::error::Error>> {
+    args.reference.validate()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
-    let traj = match (Kind::from(args.kind), args.speed, args.lap_time) {
+    let traj = match (args.reference.kind(), args.speed, args.lap_time) {
+        (Kind::Samples, ..) => {
+            let file = args.reference.reference.as_deref().ok_or("--reference is missing")?;
+            Trajectory::from_samples(&track.name, &Samples::load_csv(file)?)?
+        }
+        (Kind::Raceline, ..) => {
+            let line = Track::resolve_raceline(&args.track, ctx.tracks_dir.as_deref())?;
+            Trajectory::raceline(&line, &track.name, args.reference.speed_scale)?
+        }
         (Kind::Infeasible, _, Some(lap)) => Trajectory::infeasible_lap_time(&track, lap)?,
         (Kind::Infeasible, Some(v), None) => Trajectory::infeasible(&track, v)?,
         (Kind::Feasible, Some(v), None) => {
-            let settings = FeasibleSettings { v_max_mps: v, a_max_mps2: args.amax, u_min_mps: args.umin };
+            let settings = FeasibleSettings {
+                v_max_mps: v,
+                a_max_mps2: args.amax,
+                u_min_mps: args.umin,
+                ..FeasibleSettings::default()
+            };
             match args.limit {
                 LimitArg::Friction => {
                     if !(args.mu.is_finite() && args.mu > 0.0) {
@@ -120,6 +177,14 @@ pub fn build(ctx: &Ctx, args: &TrajArgs) -> Result<Trajectory, Box<dyn std::erro
     Ok(traj)
 }
 
+/// A sample time with as many decimals as the rate needs (2 at 100 Hz), more for a closing
+/// sample between the grid's times.
+fn format_time(t: f64, dt: f64) -> String {
+    let grid = (t / dt).round() * dt;
+    let decimals = (-(dt.log10()).floor()).clamp(0.0, 9.0) as usize;
+    if (t - grid).abs() < 1e-9 { format!("{t:.decimals$}") } else { format!("{t:.9}") }
+}
+
 /// Run `kfc traj`.
 pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
     if !(args.rate.is_finite() && args.rate > 0.0) {
@@ -127,20 +192,25 @@ pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
     }
     let traj = build(ctx, &args)?;
     let dt = 1.0 / args.rate;
-    let n = (traj.lap_time_s() / dt).floor() as usize + 1;
+    // One sample every dt, and the lap's closing sample at the lap time, so that the file reads
+    // back (`--reference`) as the closed lap it is.
+    let steps = (traj.lap_time_s() / dt).floor() as usize;
+    let closing = traj.lap_time_s() - steps as f64 * dt > 1e-9 * dt.max(1.0);
+    let n = steps + 1 + usize::from(closing);
     let mut csv = String::with_capacity(n * 120);
     csv.push_str("t_s,x_m,y_m,vx_mps,vy_mps,ax_mps2,ay_mps2,theta_rad,v_mps,kappa_radpm\n");
     let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
     let mut cursor = traj.cursor();
     for k in 0..n {
-        let s = traj.sample_with(&mut cursor, k as f64 * dt);
+        let t = if k > steps { traj.lap_time_s() } else { k as f64 * dt };
+        let s = if k > steps { traj.sample(t) } else { traj.sample_with(&mut cursor, t) };
         let v = s.speed_mps();
         vmin = vmin.min(v);
         vmax = vmax.max(v);
         let _ = writeln!(
             csv,
-            "{:.2},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
-            s.t_s,
+            "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+            format_time(t, dt),
             s.x_m,
             s.y_m,
             s.vx_mps,

@@ -2,6 +2,8 @@
 
 use core::fmt;
 
+use num_traits::Float;
+
 /// Vehicle constants of the kinematic bicycle, shared by every controller and plant.
 ///
 /// Defaults are the F1tenth 1/10-scale car of the public f1tenth_gym (SPEC section 2).
@@ -23,6 +25,10 @@ pub struct Params {
     pub speed_max_mps: f64,
     /// Lowest speed the controllers may command, m/s (default 0: racing does not reverse).
     pub speed_min_mps: f64,
+    /// Tyre-road friction coefficient μ, dimensionless (default 1.0489, the f1tenth_gym car): the
+    /// car holds at most `μ g` of lateral acceleration. Controllers that judge what a reference
+    /// asks of the tyres (the speed governor of `kfc-path`) read it here.
+    pub mu: f64,
 }
 
 impl Default for Params {
@@ -35,6 +41,7 @@ impl Default for Params {
             accel_max_mps2: 9.51,
             speed_max_mps: 15.0,
             speed_min_mps: 0.0,
+            mu: 1.0489,
         }
     }
 }
@@ -70,6 +77,18 @@ impl Params {
         self.lf_m + self.lr_m
     }
 
+    /// The largest lateral acceleration the tyres hold, `μ g`, m/s².
+    #[inline]
+    pub fn grip_mps2(&self) -> f64 {
+        self.mu * crate::GRAVITY_MPS2
+    }
+
+    /// Full-lock curvature `tan(δ_max) / L`: the tightest bend the car can drive, rad/m.
+    #[inline]
+    pub fn full_lock_curvature_radpm(&self) -> f64 {
+        Float::tan(self.steer_max_rad) / self.wheelbase_m()
+    }
+
     /// Largest steering change in `dt_s` seconds at the rate limit, rad.
     #[inline]
     pub fn steer_rate_max_rad_step(&self, dt_s: f64) -> f64 {
@@ -88,6 +107,7 @@ impl Params {
             ("steer_rate_max_radps", self.steer_rate_max_radps),
             ("accel_max_mps2", self.accel_max_mps2),
             ("speed_max_mps", self.speed_max_mps),
+            ("mu", self.mu),
         ];
         for (name, value) in positive {
             if !(value.is_finite() && value > 0.0) {

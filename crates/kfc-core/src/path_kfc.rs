@@ -160,6 +160,14 @@ pub struct PathSettings {
     pub jerk_max_mps3: f64,
     /// The speed command stays within this of the measured speed, m/s (default 1.5).
     pub speed_window_mps: f64,
+    /// Lead of the speed command while speeding up, s (default 0.21): the time constant of the
+    /// car's own speed loop, whose speed lags the set point by `V̇ τ`. The f1tenth_gym's loop
+    /// (and the simulator's) is `a = k (v_cmd − v)` with `k = 10 a_max / v_max` when speeding up
+    /// (`τ = v_max / (10 a_max)` = 20 / 95.1 s); 0 disables.
+    pub speed_lead_up_s: f64,
+    /// Lead of the speed command while slowing down, s (default 0.053: `k = 10 a_max / |v_min|`
+    /// of the f1tenth_gym's loop when braking, `v_min` −5 m/s).
+    pub speed_lead_down_s: f64,
     /// `V_T`: below this speed, `V_T` replaces `V` in the inverse of `A`, m/s (default 0.5).
     pub v_threshold_mps: f64,
     /// Nominal control period, s (default 0.01).
@@ -199,12 +207,14 @@ pub struct PathSettings {
     pub yaw_damping: f64,
     /// Time constant of the yaw-rate estimate, s (default 0.02).
     pub yaw_filter_s: f64,
-    /// `a_y,max`: the speed governor keeps the car's speed within what this lateral
-    /// acceleration allows on the path ahead, m/s² (default 8.5, 0.83 μg of the f1tenth_gym
-    /// car; 0: off). See item 9 of the module doc.
-    pub lateral_accel_max_mps2: f64,
-    /// Deceleration the governor plans with to slow down for a bend ahead, m/s² (default 2).
-    pub governor_decel_mps2: f64,
+    /// The speed governor's lateral acceleration where the reference asks more than the tyres
+    /// have, as a fraction of the car's grip `μ g` (`Params::mu`), dimensionless (default 0.83:
+    /// 8.5 m/s² on the f1tenth_gym car; 0: governor off). See item 9 of the module doc.
+    pub governor_lateral_grip: f64,
+    /// Deceleration the governor plans with to slow down for a bend the reference takes too
+    /// fast, as a fraction of `μ g`, dimensionless (default 0.2: 2.1 m/s²; where the reference
+    /// itself brakes harder, its own braking is used).
+    pub governor_brake_grip: f64,
     /// Distance of path the governor looks ahead, m (default 15).
     pub governor_preview_m: f64,
 }
@@ -223,6 +233,8 @@ impl Default for PathSettings {
             understeer_radpmps2: 0.0028,
             jerk_max_mps3: 50.0,
             speed_window_mps: 1.5,
+            speed_lead_up_s: 0.21,
+            speed_lead_down_s: 0.053,
             v_threshold_mps: 0.5,
             dt_s: 0.01,
             slip_filter_s: 0.0,
@@ -234,8 +246,8 @@ impl Default for PathSettings {
             curvature_window_s: 0.2,
             yaw_damping: 3.0,
             yaw_filter_s: 0.02,
-            lateral_accel_max_mps2: 8.5,
-            governor_decel_mps2: 2.0,
+            governor_lateral_grip: 0.83,
+            governor_brake_grip: 0.2,
             governor_preview_m: 15.0,
         }
     }
@@ -256,7 +268,7 @@ impl PathSettings {
             ("speed_window_mps", self.speed_window_mps),
             ("v_threshold_mps", self.v_threshold_mps),
             ("dt_s", self.dt_s),
-            ("governor_decel_mps2", self.governor_decel_mps2),
+            ("governor_brake_grip", self.governor_brake_grip),
             ("governor_preview_m", self.governor_preview_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
@@ -272,11 +284,13 @@ impl PathSettings {
             ("schedule_low_mps", self.schedule_low_mps),
             ("rear_slip_radpmps2", self.rear_slip_radpmps2),
             ("catch_up_mps", self.catch_up_mps),
+            ("speed_lead_up_s", self.speed_lead_up_s),
+            ("speed_lead_down_s", self.speed_lead_down_s),
             ("catch_up_gain_per_s", self.catch_up_gain_per_s),
             ("curvature_window_s", self.curvature_window_s),
             ("yaw_damping", self.yaw_damping),
             ("yaw_filter_s", self.yaw_filter_s),
-            ("lateral_accel_max_mps2", self.lateral_accel_max_mps2),
+            ("governor_lateral_grip", self.governor_lateral_grip),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
@@ -295,21 +309,47 @@ const GOVERNOR_SAMPLES: usize = 24;
 const GOVERNOR_PERIOD: u8 = 5;
 
 /// The speed governor: the highest speed at the car's point `foot` of the path from which the
-/// car can still slow down, at `governor_decel_mps2`, to `sqrt(a_y,max / |κ|)` at every preview
-/// point up to `governor_preview_m` ahead: `min_j sqrt(a_y,max / |κ_j| + 2 b d_j)` with `d_j` the
-/// arc length to preview point `j` (trapezoid over the reference's speed). An infeasible
-/// reference asks for more lateral acceleration than the tyres have in the tight bends; the
-/// governor slows the car for them before it gets there, and the time law's lag is made up on
-/// the straights.
+/// car can still slow down to what it may drive at every preview point `j` up to
+/// `governor_preview_m` ahead:
+///
+/// ```text
+/// cap² = min_j ( w_j + 2 b_j d_j ),
+/// w_j = max(v_j², a_y / |κ_j|)   where the reference's own v_j² |κ_j| ≤ μ g (the car can give it),
+/// w_j = a_y / |κ_j|              where it asks more than the tyres have,
+/// b_j = max(b, (v_0² − v_j²) / (2 d_j)),
+/// ```
+///
+/// with `a_y = governor_lateral_grip · μ g`, `b = governor_brake_grip · μ g`, `v_j` and `κ_j`
+/// the reference's speed and curvature at preview point `j`, `d_j` the arc length to it
+/// (trapezoid over the reference's speed) and `v_0` the reference's speed at the foot. Where
+/// the reference stays within the tyres, `w_j + 2 b_j d_j ≥ v_0²`: the cap never falls below
+/// the reference's own plan, however hard the reference brakes, and only bounds how fast a late
+/// car may catch up. Where the reference asks more (an infeasible reference, a race line faster
+/// than the car), the car is slowed before the bend at `b` (or the reference's own braking) to
+/// `a_y`.
 ///
 /// # Errors
 /// [`StepError::NonFiniteReference`] for a non-finite preview sample.
-fn speed_governor(reference: &mut dyn Reference, foot: &FlatSample, k: &PathSettings) -> Result<f64, StepError> {
-    let v0 = foot.speed_mps().max(1.0);
-    let h = k.governor_preview_m / (GOVERNOR_SAMPLES as f64 * v0);
-    let allowed = |kappa: f64| if kappa == 0.0 { f64::INFINITY } else { k.lateral_accel_max_mps2 / kappa.abs() };
-    let mut cap2 = allowed(foot.curvature_radpm());
-    let (mut d, mut v_prev) = (0.0, foot.speed_mps());
+fn speed_governor(
+    reference: &mut dyn Reference,
+    foot: &FlatSample,
+    k: &PathSettings,
+    p: &Params,
+) -> Result<f64, StepError> {
+    let grip = p.grip_mps2();
+    let (a_y, b) = (k.governor_lateral_grip * grip, k.governor_brake_grip * grip);
+    let allowed = |v: f64, kappa: f64| {
+        let kappa = kappa.abs();
+        if kappa == 0.0 {
+            return f64::INFINITY;
+        }
+        let w = a_y / kappa;
+        if v * v * kappa <= grip { w.max(v * v) } else { w }
+    };
+    let v0 = foot.speed_mps();
+    let h = k.governor_preview_m / (GOVERNOR_SAMPLES as f64 * v0.max(1.0));
+    let mut cap2 = allowed(v0, foot.curvature_radpm());
+    let (mut d, mut v_prev) = (0.0, v0);
     for j in 1..=GOVERNOR_SAMPLES {
         let r = reference.sample(foot.t_s + j as f64 * h);
         check_reference(&r)?;
@@ -319,7 +359,10 @@ fn speed_governor(reference: &mut dyn Reference, foot: &FlatSample, k: &PathSett
         if d > k.governor_preview_m {
             break;
         }
-        cap2 = cap2.min(allowed(r.curvature_radpm()) + 2.0 * k.governor_decel_mps2 * d);
+        if d > 0.0 {
+            let brake = b.max((v0 * v0 - v * v) / (2.0 * d));
+            cap2 = cap2.min(allowed(v, r.curvature_radpm()) + 2.0 * brake * d);
+        }
     }
     Ok(cap2.sqrt())
 }
@@ -473,7 +516,7 @@ impl Controller for PathKfc {
 
         // The point the errors are taken at: the projection of the car on the path, or the
         // time-indexed reference point.
-        let governed = k.lateral_accel_max_mps2 > 0.0;
+        let governed = k.governor_lateral_grip > 0.0;
         let foot = if k.projection || governed {
             let guess = self.t_proj_s.map_or(t_ref, |tp| tp + dt);
             let foot = nearest_sample(reference, x.x_m, x.y_m, guess, PROJECTION_WINDOW_S, PROJECTION_ITERATIONS);
@@ -490,7 +533,7 @@ impl Controller for PathKfc {
         let speed_cap = match foot {
             Some(foot) if governed => {
                 if self.governor_countdown == 0 {
-                    self.governor_cap_mps = speed_governor(reference, &foot, &k)?;
+                    self.governor_cap_mps = speed_governor(reference, &foot, &k, &p)?;
                     self.governor_countdown = GOVERNOR_PERIOD - 1;
                 } else {
                     self.governor_countdown -= 1;
@@ -534,7 +577,7 @@ impl Controller for PathKfc {
         let span = (k.schedule_high_mps - k.schedule_low_mps).max(1e-6);
         let w = ((vr - k.schedule_low_mps) / span).clamp(0.0, 1.0);
         let (wn, ws) = (k.omega_n_radps + w * (k.omega_n_high_radps - k.omega_n_radps), k.omega_s_radps);
-        let (u_s, u_n_ff, de_n) = if k.projection {
+        let (u_s, a_ff, u_n_ff, de_n) = if k.projection {
             // Along-track: the path's own speed profile where the car is (its speed `v_p` and
             // its acceleration `dv/ds · V`), plus a catch-up on the time law's lag `e_s` (arc
             // length, trapezoid over the time gap) bounded by `catch_up_mps`, so a late car
@@ -548,12 +591,13 @@ impl Controller for PathKfc {
             let u_s = a_p + 2.0 * ws * (vp + catch_up - v_along);
             let de_n = -(cvx * nx + cvy * ny);
             let kappa_car = kappa / (1.0 + kappa * e_n).max(0.5);
-            (u_s, v_along * v_along * kappa_car, de_n)
+            (u_s, a_p, v_along * v_along * kappa_car, de_n)
         } else {
             let (dvx, dvy) = (r.vx_mps - cvx, r.vy_mps - cvy);
             let (e_s, de_s) = (dx * tx + dy * ty, dvx * tx + dvy * ty);
-            let u_s = r.ax_mps2 * tx + r.ay_mps2 * ty + 2.0 * ws * de_s + ws * ws * e_s;
-            (u_s, r.ax_mps2 * nx + r.ay_mps2 * ny, dvx * nx + dvy * ny)
+            let a_t = r.ax_mps2 * tx + r.ay_mps2 * ty;
+            let u_s = a_t + 2.0 * ws * de_s + ws * ws * e_s;
+            (u_s, a_t, r.ax_mps2 * nx + r.ay_mps2 * ny, dvx * nx + dvy * ny)
         };
 
         // Bounded integral of the cross-track error (anti-windup by clamping the integral state).
@@ -579,7 +623,12 @@ impl Controller for PathKfc {
         let v_dot = v_dot_limited.clamp(-p.accel_max_mps2, p.accel_max_mps2);
         let v_prev = if self.last_t_s.is_some() { self.v_cmd_mps } else { state.v_mps };
         let v_int = (v_prev + v_dot * dt).clamp(state.v_mps - k.speed_window_mps, state.v_mps + k.speed_window_mps);
-        let speed = v_int.min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
+        let v_held = v_int.min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
+        // The car's speed loop lags its set point by V̇ τ: lead it by the reference's own planned
+        // acceleration (not integrated; the feedback part of V̇ is not led, so a car catching up
+        // or held by the governor is not pushed harder).
+        let lead = a_ff * if a_ff > 0.0 { k.speed_lead_up_s } else { k.speed_lead_down_s };
+        let speed = (v_int + lead).min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
         let rate = p.steer_rate_max_rad_step(dt);
         let steer_limited = delta_raw.clamp(self.steer_rad - rate, self.steer_rad + rate);
         let steer = steer_limited.clamp(-p.steer_max_rad, p.steer_max_rad);
@@ -588,7 +637,7 @@ impl Controller for PathKfc {
         if !command.is_finite() {
             return Err(StepError::NonFiniteState);
         }
-        self.v_cmd_mps = speed;
+        self.v_cmd_mps = v_held;
         self.v_dot_mps2 = v_dot;
         self.steer_rad = steer;
         self.steer_track_rad = delta_track.clamp(-p.steer_max_rad, p.steer_max_rad);
@@ -596,7 +645,7 @@ impl Controller for PathKfc {
         Ok(Output {
             command,
             status: Status {
-                speed_saturated: v_dot != v_dot_raw || speed != v_prev + v_dot * dt,
+                speed_saturated: v_dot != v_dot_raw || v_held != v_prev + v_dot * dt,
                 steer_saturated: steer != delta_raw,
                 threshold_active,
                 ..Status::default()
@@ -622,11 +671,11 @@ mod tests {
         let mut reference = Circle { radius_m: 2.0, speed_mps: 8.0 };
         c.reset(0.0, &on_circle(2.0, 8.0));
         let out = c.step(0.0, &on_circle(2.0, 8.0), &mut reference).unwrap();
-        let cap = (settings.lateral_accel_max_mps2 * 2.0).sqrt();
+        let cap = (settings.governor_lateral_grip * Params::default().grip_mps2() * 2.0).sqrt();
         assert!(out.command.speed_mps <= cap + 1e-9, "{} above {cap}", out.command.speed_mps);
         // Off, the speed command stays near the reference's speed.
         let mut free =
-            PathKfc::new(Params::default(), PathSettings { lateral_accel_max_mps2: 0.0, ..settings }).unwrap();
+            PathKfc::new(Params::default(), PathSettings { governor_lateral_grip: 0.0, ..settings }).unwrap();
         free.reset(0.0, &on_circle(2.0, 8.0));
         let out = free.step(0.0, &on_circle(2.0, 8.0), &mut reference).unwrap();
         assert!(out.command.speed_mps > 7.0, "{}", out.command.speed_mps);

@@ -161,7 +161,7 @@ impl Default for DynamicParams {
         let speed_min_mps = -5.0;
         let speed_max_mps = 20.0;
         Self {
-            mu: 1.0489,
+            mu: Params::default().mu,
             c_sf_per_rad: 4.718,
             c_sr_per_rad: 5.4562,
             lf_m: 0.15875,
@@ -277,6 +277,7 @@ impl DynamicParams {
             accel_max_mps2: self.accel_max_mps2,
             speed_max_mps: base.speed_max_mps.min(self.speed_max_mps),
             speed_min_mps: base.speed_min_mps,
+            mu: self.mu,
         }
     }
 

@@ -2,8 +2,10 @@
 //! several times with different seeds and summarized as mean and standard deviation.
 
 use kfc_core::{Controller, Kfc, Params};
+use std::path::{Path, PathBuf};
+
 use kfc_trajectory::{
-    CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit, Kind, Scaled, Track, Trajectory,
+    CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit, Kind, Samples, Scaled, Track, Trajectory,
 };
 use serde::{Deserialize, Serialize};
 
@@ -241,9 +243,32 @@ pub struct Cell {
     /// NMPC only: prediction step dt override, s (default: the configuration's).
     #[serde(default)]
     pub nmpc_dt_s: Option<f64>,
+    /// Race lines only: factor on the race line's speed profile (default 1).
+    #[serde(default = "one")]
+    pub speed_scale: f64,
+    /// The file the reference comes from: the race line (`kind` raceline; filled from the track
+    /// name by [`Cell::resolve_reference`]) or a CSV of timed samples (`kind` samples).
+    #[serde(default)]
+    pub reference: Option<PathBuf>,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Cell {
+    /// Find the race line of a raceline cell by its track name in `tracks_dir` (like the centre
+    /// line, [`kfc_trajectory::find_file`]), unless the cell names its file already.
+    ///
+    /// # Errors
+    /// [`SimError::Track`] when there is no race line for the track.
+    pub fn resolve_reference(&mut self, tracks_dir: Option<&Path>) -> Result<(), SimError> {
+        if self.kind == Kind::Raceline && self.reference.is_none() {
+            self.reference = Some(kfc_trajectory::find_file(&self.track, tracks_dir, "raceline")?);
+        }
+        Ok(())
+    }
+
     /// The configuration this cell runs with: `config` with the cell's NMPC overrides.
     pub fn config(&self, config: &SimConfig) -> SimConfig {
         let mut c = config.clone();
@@ -272,8 +297,12 @@ pub struct Summary {
     pub plant: String,
     /// V_max or average speed, m/s.
     pub speed_mps: f64,
-    /// Feasible a_max, m/s² (`None` for infeasible).
+    /// Feasible a_max, m/s² (`None` for the other kinds).
     pub a_max_mps2: Option<f64>,
+    /// Race lines: the factor on their speed profile (`None` for the other kinds).
+    pub speed_scale: Option<f64>,
+    /// The file of a race line or of timed samples (`None` for planned references).
+    pub reference: Option<String>,
     /// Start of the runs.
     pub start: Start,
     /// NMPC horizon N (NMPC cells only).
@@ -345,11 +374,26 @@ fn calibrated(vehicle: &DynamicParams) -> Result<HyperbolaLimit, SimError> {
 /// # Errors
 /// [`SimError`] for bad trajectory settings or a failed calibration.
 pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Trajectory, SimError> {
+    let file = || {
+        cell.reference.as_deref().ok_or_else(|| {
+            SimError::Grid(format!("a {} cell needs its reference file (Cell::resolve_reference)", cell.kind))
+        })
+    };
     Ok(match cell.kind {
         Kind::Infeasible => Trajectory::infeasible(track, cell.speed_mps)?,
+        Kind::Raceline => {
+            let line = Track::resolve_raceline(&file()?.to_string_lossy(), None)?;
+            Trajectory::raceline(&line, &track.name, cell.speed_scale)?
+        }
+        Kind::Samples => Trajectory::from_samples(&track.name, &Samples::load_csv(file()?)?)?,
         Kind::Feasible => {
-            let settings =
-                FeasibleSettings { v_max_mps: cell.speed_mps, a_max_mps2: cell.a_max_mps2, u_min_mps: cell.u_min_mps };
+            let settings = FeasibleSettings {
+                v_max_mps: cell.speed_mps,
+                a_max_mps2: cell.a_max_mps2,
+                u_min_mps: cell.u_min_mps,
+                kappa_max_radpm: config.params().full_lock_curvature_radpm(),
+                ..FeasibleSettings::default()
+            };
             let factor = config.limit_speed_factor;
             if !(factor.is_finite() && factor > 0.0 && factor <= 1.0) {
                 return Err(SimError::Grid(format!("limit_speed_factor must be in (0, 1], got {factor}")));
@@ -381,6 +425,12 @@ impl<'a> CellRun<'a> {
         let config = cell.config(config);
         let traj = reference(cell, track, &config)?;
         Ok(Self { cell, track, config, traj })
+    }
+
+    /// Prepare `cell` on `track` to follow `traj`, a reference built elsewhere (from a
+    /// notebook's samples, say) in place of the one the cell describes.
+    pub fn with_reference(cell: &'a Cell, track: &'a Track, config: &SimConfig, traj: Trajectory) -> Self {
+        Self { cell, track, config: cell.config(config), traj }
     }
 
     /// The reference the runs follow.
@@ -467,10 +517,16 @@ fn summarize(
         table: cell.table.clone(),
         track: track.name.clone(),
         controller: cell.controller.as_str().to_string(),
-        kind: cell.kind,
+        kind: traj.kind(),
         plant: cell.plant.as_str().to_string(),
-        speed_mps: cell.speed_mps,
-        a_max_mps2: (cell.kind == Kind::Feasible).then_some(cell.a_max_mps2),
+        speed_mps: match traj.kind() {
+            // The reference's own top speed: a race line's or a sampled lap's.
+            Kind::Raceline | Kind::Samples => traj.profile().speeds_mps().iter().fold(0.0, |m: f64, &v| m.max(v)),
+            _ => cell.speed_mps,
+        },
+        a_max_mps2: (traj.kind() == Kind::Feasible).then_some(cell.a_max_mps2),
+        speed_scale: (traj.kind() == Kind::Raceline).then_some(cell.speed_scale),
+        reference: cell.reference.as_ref().map(|p| p.display().to_string()),
         start: cell.start,
         nmpc_horizon: is_nmpc.then_some(config.nmpc.horizon),
         nmpc_dt_s: is_nmpc.then_some(config.nmpc.dt_s),

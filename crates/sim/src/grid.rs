@@ -34,6 +34,8 @@ pub struct PaperGrid {
     pub seed: u64,
     /// Feasible a_max of Tables I, m/s² (the paper does not state it; default 2).
     pub a_max_large_mps2: f64,
+    /// Feasible a_max of Table III, m/s² (the paper's 0.5 by default).
+    pub a_max_small_mps2: f64,
     /// Start of every run.
     pub start: Start,
     /// NMPC horizons to sweep (empty: the configuration's).
@@ -50,6 +52,7 @@ impl Default for PaperGrid {
             runs: 5,
             seed: 1,
             a_max_large_mps2: 2.0,
+            a_max_small_mps2: 0.5,
             start: Start::Flying,
             nmpc_horizons: Vec::new(),
             nmpc_dts_s: Vec::new(),
@@ -67,11 +70,13 @@ impl PaperGrid {
     ///   Table III ran on a small IMS, a figure 8 and a U loop; our `loop` stands in for the small
     ///   IMS oval, and its rows are named `Loop`);
     /// - IV: infeasible, 1, 1.5, 2, 3 m/s on the loop and the figure 8, 1, 1.5, 2, 2.5 m/s on the U
-    ///   loop, as in the paper.
+    ///   loop, as in the paper;
+    /// - R (ours, not the paper's): the race lines of the four large tracks with their own speed
+    ///   profiles scaled by 0.8, 0.9 and 1.0 ([`RACELINE_SCALES`]).
     pub fn cells(&self) -> Vec<Cell> {
         let mut cells = Vec::new();
         let large = ["IMS", "Monza", "Silverstone", "Oschersleben"];
-        let mut add = |table: &str, track: &str, kind: Kind, speed: f64, a_max: f64| {
+        let mut add = |table: &str, track: &str, kind: Kind, speed: f64, a_max: f64, scale: f64| {
             for &controller in &self.controllers {
                 cells.push(Cell {
                     table: Some(table.to_string()),
@@ -87,28 +92,35 @@ impl PaperGrid {
                     start: self.start,
                     nmpc_horizon: None,
                     nmpc_dt_s: None,
+                    speed_scale: scale,
+                    reference: None,
                 });
             }
         };
         for track in large {
             for v in [8.0, 10.0, 12.0] {
-                add("I", track, Kind::Feasible, v, self.a_max_large_mps2);
+                add("I", track, Kind::Feasible, v, self.a_max_large_mps2, 1.0);
             }
         }
         for track in large {
             let speeds: &[f64] =
                 if matches!(track, "IMS" | "Monza") { &[5.0, 8.0, 10.0, 12.0] } else { &[5.0, 6.0, 7.0] };
             for &v in speeds {
-                add("II", track, Kind::Infeasible, v, self.a_max_large_mps2);
+                add("II", track, Kind::Infeasible, v, self.a_max_large_mps2, 1.0);
             }
         }
         for track in ["loop", "figure8", "uloop"] {
-            add("III", track, Kind::Feasible, 5.0, 0.5);
+            add("III", track, Kind::Feasible, 5.0, self.a_max_small_mps2, 1.0);
         }
         for track in ["loop", "figure8", "uloop"] {
             let speeds: &[f64] = if track == "uloop" { &[1.0, 1.5, 2.0, 2.5] } else { &[1.0, 1.5, 2.0, 3.0] };
             for &v in speeds {
-                add("IV", track, Kind::Infeasible, v, 0.5);
+                add("IV", track, Kind::Infeasible, v, 0.5, 1.0);
+            }
+        }
+        for track in large {
+            for scale in RACELINE_SCALES {
+                add("R", track, Kind::Raceline, 0.0, self.a_max_large_mps2, scale);
             }
         }
         self.sweep_nmpc(cells)
@@ -142,8 +154,15 @@ impl PaperGrid {
     }
 }
 
+/// Speed scales of the race-line table R.
+pub const RACELINE_SCALES: [f64; 3] = [0.8, 0.9, 1.0];
+
+/// The paper's tables, in order; `R` (the race lines) is ours.
+pub const TABLES: [&str; 5] = ["I", "II", "III", "IV", "R"];
+
 /// Run `cells` on `jobs` threads (results in the order of `cells`), loading each track once
-/// from `tracks_dir`. `progress(done, total)` is called after each cell.
+/// from `tracks_dir` (and finding the race line of raceline cells there).
+/// `progress(done, total)` is called after each cell.
 ///
 /// # Errors
 /// The first [`SimError`] of any cell (a missing track, bad settings).
@@ -154,6 +173,11 @@ pub fn run_grid(
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<Summary>, SimError> {
+    let mut resolved = cells.to_vec();
+    for c in &mut resolved {
+        c.resolve_reference(tracks_dir)?;
+    }
+    let cells = &resolved[..];
     let mut tracks: HashMap<String, Track> = HashMap::new();
     for c in cells {
         if !tracks.contains_key(&c.track) {
@@ -190,7 +214,7 @@ pub fn run_grid(
 
 /// The header of the paper-comparable CSV: the columns of `paper_tables.csv`, then ours.
 pub const CSV_HEADER: &str = "table,track,speed,controller,rmse_t_mean,rmse_t_std,rmse_p_mean,rmse_p_std,eps_mean,eps_std,\
-source,kind,plant,runs,completed_runs,left_track_runs,lap_time_s_mean,nmpc_horizon,nmpc_dt_s";
+source,kind,plant,runs,completed_runs,left_track_runs,lap_time_s_mean,nmpc_horizon,nmpc_dt_s,speed_scale,ref_lap_time_s";
 
 /// One summary as a CSV row under [`CSV_HEADER`] (controller in the paper's capitals).
 pub fn csv_row(s: &Summary) -> String {
@@ -200,7 +224,7 @@ pub fn csv_row(s: &Summary) -> String {
         .map(|c| c.paper_name().to_string())
         .unwrap_or(s.controller.to_uppercase());
     format!(
-        "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},ours,{},{},{},{},{},{},{},{}",
+        "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},ours,{},{},{},{},{},{},{},{},{},{:.3}",
         s.table.as_deref().unwrap_or(""),
         s.track,
         s.speed_mps,
@@ -218,7 +242,9 @@ pub fn csv_row(s: &Summary) -> String {
         s.left_track_runs,
         s.lap_time_s_mean.map(|v| format!("{v:.3}")).unwrap_or_default(),
         s.nmpc_horizon.map(|v| v.to_string()).unwrap_or_default(),
-        s.nmpc_dt_s.map(|v| v.to_string()).unwrap_or_default()
+        s.nmpc_dt_s.map(|v| v.to_string()).unwrap_or_default(),
+        s.speed_scale.map(|v| v.to_string()).unwrap_or_default(),
+        s.ref_lap_time_s
     )
 }
 
@@ -269,8 +295,10 @@ pub fn paper_rows(text: &str) -> Vec<PaperRow> {
 /// our controllers, as `rmse_t / rmse_p / ε` in metres; `✗` marks runs that did not complete
 /// the lap (stopped 5 m off the path), `—` a cell the paper did not record. The last columns say
 /// whether our best completed controller is at most the paper's best on every metric.
-pub fn markdown_report(summaries: &[Summary], paper: &[PaperRow]) -> String {
+pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
     use std::fmt::Write as _;
+    let (lines, summaries): (Vec<Summary>, Vec<Summary>) = all.iter().cloned().partition(|s| s.kind == Kind::Raceline);
+    let summaries = &summaries[..];
     let mut controllers: Vec<String> = Vec::new();
     for s in summaries {
         if !controllers.contains(&s.controller) {
@@ -343,6 +371,67 @@ pub fn markdown_report(summaries: &[Summary], paper: &[PaperRow]) -> String {
             }
         };
         let _ = writeln!(out, " {verdict} |");
+    }
+    if summaries.is_empty() {
+        out.clear();
+    }
+    if !lines.is_empty() {
+        if !out.is_empty() {
+            out.push('\n');
+        }
+        out.push_str(&raceline_report(&lines));
+    }
+    out
+}
+
+/// The race-line table R in markdown: per track and speed scale, the reference's lap time and,
+/// per controller, the lap time (and how far from the reference's, in %) with
+/// `rmse_t / rmse_p / ε` in metres; `✗` marks runs that did not complete the lap.
+pub fn raceline_report(summaries: &[Summary]) -> String {
+    use std::fmt::Write as _;
+    let mut controllers: Vec<String> = Vec::new();
+    let mut keys: Vec<(String, f64)> = Vec::new();
+    for s in summaries {
+        if !controllers.contains(&s.controller) {
+            controllers.push(s.controller.clone());
+        }
+        let k = (s.track.clone(), s.speed_scale.unwrap_or(1.0));
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let mut out = String::from("| table | track | speed scale | reference lap s |");
+    for c in &controllers {
+        let _ = write!(out, " {c}: lap s (Δ) · rmse_t / rmse_p / ε |");
+    }
+    out.push_str("\n|---|---|---|---|");
+    for _ in &controllers {
+        out.push_str("---|");
+    }
+    out.push('\n');
+    for (track, scale) in keys {
+        let row: Vec<&Summary> =
+            summaries.iter().filter(|s| s.track == track && s.speed_scale.unwrap_or(1.0) == scale).collect();
+        let ref_lap = row.first().map_or(f64::NAN, |s| s.ref_lap_time_s);
+        let _ = write!(out, "| R | {track} | {scale} | {ref_lap:.2} |");
+        for c in &controllers {
+            match row.iter().find(|s| &s.controller == c) {
+                Some(s) => {
+                    let lap = match s.lap_time_s_mean {
+                        Some(l) => format!("{l:.2} ({:+.2} %)", 100.0 * (l / s.ref_lap_time_s - 1.0)),
+                        None => "—".into(),
+                    };
+                    let done = if s.completed_runs == s.runs { "" } else { " ✗" };
+                    let _ = write!(
+                        out,
+                        " {lap} · {:.3} / {:.3} / {:.2}{done} |",
+                        s.rmse_t_m_mean, s.rmse_p_m_mean, s.eps_m_mean
+                    );
+                }
+                None => out.push_str(" |"),
+            }
+        }
+        out.push('\n');
     }
     out
 }

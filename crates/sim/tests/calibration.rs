@@ -174,7 +174,7 @@ fn the_linear_tyre_car_holds_full_lock_until_its_slip_angle_bound() {
 #[test]
 fn feasible_trajectories_build_on_the_small_tracks_and_the_race_tracks() {
     let fit = default_hyperbola().unwrap();
-    let settings = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, u_min_mps: 0.5 };
+    let settings = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, u_min_mps: 0.5, ..FeasibleSettings::default() };
     let mut tracks: Vec<Track> = builtin::NAMES.iter().map(|name| builtin::by_name(name).unwrap()).collect();
     assert_eq!(tracks.len(), 3);
     for name in ["Monza", "IMS", "Silverstone", "Oschersleben"] {

@@ -21,6 +21,8 @@ fn cell(seed: u64, start: Start) -> Cell {
         start,
         nmpc_horizon: None,
         nmpc_dt_s: None,
+        speed_scale: 1.0,
+        reference: None,
     }
 }
 

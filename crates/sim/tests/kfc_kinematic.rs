@@ -11,7 +11,7 @@ fn kfc_tracks_feasible_ims_at_8_mps_within_a_centimetre() {
     let track = common::track("IMS");
     let traj = Trajectory::feasible(
         &track,
-        &FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, u_min_mps: 0.5 },
+        &FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, u_min_mps: 0.5, ..FeasibleSettings::default() },
         &FrictionLimit::default(),
     )
     .unwrap();

@@ -58,6 +58,61 @@ pub enum TrackErrorKind {
         /// Line of the previous, identical point.
         previous_line: usize,
     },
+    /// A sample's time is not after the previous sample's.
+    #[error("time {t_s} s does not increase (line {previous_line}: {previous_t_s} s)")]
+    TimeNotIncreasing {
+        /// Line (or index + 1) of the previous sample.
+        previous_line: usize,
+        /// This sample's time, s.
+        t_s: f64,
+        /// The previous sample's time, s.
+        previous_t_s: f64,
+    },
+    /// Two samples so far apart for their time step that the data must have a gap.
+    #[error(
+        "{distance_m:.3} m in {dt_s:.4} s from line {previous_line}: {:.1} m/s, above the {} m/s a car can drive (a jump in the data?)",
+        distance_m / dt_s,
+        crate::samples::MAX_SAMPLE_SPEED_MPS
+    )]
+    Jump {
+        /// Line (or index + 1) of the previous sample.
+        previous_line: usize,
+        /// Distance between the two samples, m.
+        distance_m: f64,
+        /// Time between them, s.
+        dt_s: f64,
+    },
+    /// A speed column holds a value that is not above 0.
+    #[error("`{column}` must be > 0, got {value}")]
+    NotPositiveSpeed {
+        /// Column name.
+        column: &'static str,
+        /// The value read.
+        value: f64,
+    },
+    /// A required column is not in the header.
+    #[error("no column `{column}` in the header (found: {found})")]
+    MissingColumn {
+        /// The column wanted.
+        column: &'static str,
+        /// The columns the header names.
+        found: String,
+    },
+    /// Arrays of samples of different lengths.
+    #[error("t, x and y have different lengths ({t}, {x}, {y})")]
+    LengthMismatch {
+        /// Length of t.
+        t: usize,
+        /// Length of x.
+        x: usize,
+        /// Length of y.
+        y: usize,
+    },
+    /// A race line was asked for, and the file is in another format.
+    #[error(
+        "not a race-line file (the {0} format); race lines are `s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2`"
+    )]
+    NotARaceLine(&'static str),
     /// The file could not be read.
     #[error("cannot read: {0}")]
     Io(String),
@@ -112,6 +167,9 @@ pub enum TrajectoryError {
         /// The requested minimum, m/s.
         u_min_mps: f64,
     },
+    /// Samples of a reference that do not make a time law.
+    #[error("reference samples: {0}")]
+    BadSamples(String),
     /// The curvature speed limit returned a non-finite or non-positive speed.
     #[error("the curvature speed limit gave {limit_mps} m/s at waypoint {waypoint}")]
     BadLimit {

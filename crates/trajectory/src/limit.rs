@@ -30,9 +30,9 @@ pub struct FrictionLimit {
 }
 
 impl Default for FrictionLimit {
-    /// μ = 1.0489, the tyre friction of the f1tenth_gym car.
+    /// μ of the default vehicle (`kfc_bicycle::Params`), 1.0489: the f1tenth_gym car.
     fn default() -> Self {
-        Self { mu: 1.0489 }
+        Self { mu: kfc_bicycle::Params::default().mu }
     }
 }
 

@@ -26,7 +26,30 @@
 //! 9 points each), so that the speed, which varies monotonically between waypoints, stays below
 //! `u_max(κ)` along the whole segment and not only at the waypoints.
 //!
+//! **Friction ellipse.** A car that brakes while it turns shares the tyres' grip between the two:
+//! with [`FeasibleSettings::friction_ellipse`] (the default) the tangential acceleration on the
+//! segment after waypoint `i` (forward pass) or before it (backward pass) is held to
+//! `a_max · sqrt(1 − (u_i / ū_i)⁴)`, the ellipse of the g-g diagram with axes `a_max` and the
+//! lateral acceleration `ū_i² |κ_i|` of the curvature bound (`u_i² |κ| / (ū_i² |κ|)` is the
+//! fraction of the lateral grip in use). Without it, a reference planned with a large `a_max`
+//! brakes at `a_max` into bends taken at the lateral limit, which no controller can follow on a
+//! car with tyres (measured on the dynamic plant: Table I at a_max 5 m/s² without the ellipse,
+//! the NMPC completed 2 of 12 cells). Each pass only lowers speeds, and a lower speed leaves more
+//! grip, so the constraints set by the forward pass still hold after the backward one.
+//!
+//! **Full lock.** A bend tighter than the car's full-lock curvature
+//! [`FeasibleSettings::kappa_max_radpm`] cannot be driven at any speed: its bound is `u_min` (and
+//! the waypoint is listed in [`Profile::floored_waypoints`]), whatever the curvature limit says.
+//!
 //! **Infeasible** (constant speed): `u_i = V` everywhere, `a_i = 0`.
+//!
+//! **From samples** ([`Profile::from_times`], [`Profile::from_speeds_along`]): the times (or the
+//! speeds) of given samples at the waypoints; between two waypoints the arc length is the cubic
+//! Hermite polynomial in time `σ(τ)` with `σ(0) = 0`, `σ(Δt_i) = D_i` and the waypoint speeds as
+//! end slopes, which is the constant-acceleration law above when `Δt_i = 2 D_i / (u_i + u_{i+1})`.
+//! From times, the waypoint speeds are the weighted harmonic means of the two neighbouring mean
+//! speeds `D / Δt` (the monotone PCHIP slopes of Fritsch and Butland), so the arc length never
+//! runs backwards and the reference passes every sample at its time.
 
 use crate::{CurvatureSpeedLimit, PeriodicSpline, TrajectoryError};
 
@@ -41,11 +64,24 @@ pub struct FeasibleSettings {
     pub a_max_mps2: f64,
     /// Lowest speed `u_min`, m/s (default 0.5). Must be > 0 unless every limit is above 0.
     pub u_min_mps: f64,
+    /// Full-lock curvature `tan(δ_max) / L` of the car, rad/m (default 1.348, the f1tenth_gym
+    /// car: `tan 0.4189 / 0.3302`; infinity turns the bound off). Bends tighter than this get
+    /// `u_min`.
+    pub kappa_max_radpm: f64,
+    /// Share the grip between braking and turning (default true; see the module doc).
+    pub friction_ellipse: bool,
 }
 
 impl Default for FeasibleSettings {
     fn default() -> Self {
-        Self { v_max_mps: 8.0, a_max_mps2: 2.0, u_min_mps: 0.5 }
+        let p = kfc_bicycle::Params::default();
+        Self {
+            v_max_mps: 8.0,
+            a_max_mps2: 2.0,
+            u_min_mps: 0.5,
+            kappa_max_radpm: p.full_lock_curvature_radpm(),
+            friction_ellipse: true,
+        }
     }
 }
 
@@ -54,8 +90,11 @@ impl Default for FeasibleSettings {
 pub struct Profile {
     /// Speed at waypoints `0..=n` (the last repeats the first), m/s.
     pub(crate) u: Vec<f64>,
-    /// Constant tangential acceleration on each segment, m/s².
+    /// Tangential acceleration at the start of each segment, m/s².
     pub(crate) a: Vec<f64>,
+    /// Rate of change of the tangential acceleration on each segment (0 for the planned laws),
+    /// m/s³.
+    pub(crate) jerk: Vec<f64>,
     /// Time at waypoints `0..=n`, s; `t[n]` is the lap time.
     pub(crate) t: Vec<f64>,
     /// Arc length of each segment, m.
@@ -98,6 +137,9 @@ impl Profile {
         if !(settings.u_min_mps.is_finite() && settings.u_min_mps >= 0.0) {
             return Err(TrajectoryError::MinimumSpeed);
         }
+        if settings.kappa_max_radpm.is_nan() || settings.kappa_max_radpm <= 0.0 {
+            return Err(TrajectoryError::NotPositive("kappa_max_radpm"));
+        }
         let n = d.len();
         // Largest |κ| on each segment, from 9 samples including both ends.
         let seg_kappa: Vec<f64> = (0..n)
@@ -115,7 +157,7 @@ impl Profile {
                 return Err(TrajectoryError::BadLimit { waypoint: i, limit_mps: lim });
             }
             let mut b = lim.min(settings.v_max_mps);
-            if b < settings.u_min_mps {
+            if kappa > settings.kappa_max_radpm || b < settings.u_min_mps {
                 // A bend the car cannot take at u_min (tighter than full lock, say): u_min wins,
                 // so the lap can still be driven, and the waypoint is reported.
                 b = settings.u_min_mps;
@@ -133,16 +175,28 @@ impl Profile {
         }
         let two_a = 2.0 * settings.a_max_mps2;
         let mut w: Vec<f64> = bound.iter().map(|b| b * b).collect();
+        // The tangential acceleration left at waypoint i with speed² w (the friction ellipse).
+        let lateral_bound: Vec<f64> = (0..n)
+            .map(|i| {
+                let kappa = seg_kappa[i].max(seg_kappa[(i + n - 1) % n]);
+                let lim = limit.u_max(kappa);
+                if settings.friction_ellipse && lim.is_finite() { lim * lim } else { f64::INFINITY }
+            })
+            .collect();
+        let accel = |i: usize, w: f64| {
+            let r = w / lateral_bound[i];
+            two_a * (1.0 - r * r).max(0.0).sqrt()
+        };
         let start = (0..n).fold(0, |best, i| if bound[i] < bound[best] { i } else { best });
         for k in 0..n {
             let i = (start + k) % n;
             let j = (i + 1) % n;
-            w[j] = w[j].min(w[i] + two_a * d[i]);
+            w[j] = w[j].min(w[i] + accel(i, w[i]) * d[i]);
         }
         for k in 0..n {
             let j = (start + n - k) % n;
             let i = (j + n - 1) % n;
-            w[i] = w[i].min(w[j] + two_a * d[i]);
+            w[i] = w[i].min(w[j] + accel(j, w[j]) * d[i]);
         }
         let mut u: Vec<f64> = w.iter().map(|w| w.sqrt()).collect();
         u.push(u[0]);
@@ -161,7 +215,70 @@ impl Profile {
             t.push(t[i] + 2.0 * d[i] / (u[i] + u[i + 1]));
         }
         let bound = u[..n].to_vec();
-        Self { u, a, t, d, bound, floored: Vec::new() }
+        Self { u, a, jerk: vec![0.0; n], t, d, bound, floored: Vec::new() }
+    }
+
+    /// The law of given speeds at the waypoints (`n + 1` values over segments of length `d`; for
+    /// a closed lap the last repeats the first): constant tangential acceleration between them,
+    /// so the time is `t = ∫ ds / v` (a race line's `vx_mps` profile).
+    ///
+    /// # Errors
+    /// [`TrajectoryError::BadSamples`] when the lengths differ or a speed is not finite and > 0.
+    pub fn from_speeds_along(d: Vec<f64>, u: Vec<f64>) -> Result<Self, TrajectoryError> {
+        let n = d.len();
+        if u.len() != n + 1 {
+            return Err(TrajectoryError::BadSamples(format!("{} speeds for {} segments (need {})", u.len(), n, n + 1)));
+        }
+        if let Some(i) = u.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(TrajectoryError::BadSamples(format!("speed {} at sample {} is not finite and > 0", u[i], i)));
+        }
+        let a = (0..n).map(|i| (u[i + 1] * u[i + 1] - u[i] * u[i]) / (2.0 * d[i])).collect();
+        Ok(Self::from_speeds(d, u, a))
+    }
+
+    /// The law that passes waypoint `i` at time `t[i]` (`n + 1` increasing times over segments of
+    /// length `d`, starting at 0), arc length cubic in time between them (see the module doc).
+    /// `closed`: the waypoint speeds wrap around the lap (the speed at the end is the speed at the
+    /// start); otherwise the end speeds are those of the first and last segment.
+    ///
+    /// # Errors
+    /// [`TrajectoryError::BadSamples`] when the lengths differ or the times do not increase.
+    pub fn from_times(d: Vec<f64>, t: Vec<f64>, closed: bool) -> Result<Self, TrajectoryError> {
+        let n = d.len();
+        if t.len() != n + 1 || n == 0 {
+            return Err(TrajectoryError::BadSamples(format!("{} times for {} segments (need {})", t.len(), n, n + 1)));
+        }
+        let dt: Vec<f64> = (0..n).map(|i| t[i + 1] - t[i]).collect();
+        if let Some(i) = (0..n).find(|&i| !(dt[i].is_finite() && dt[i] > 0.0 && d[i] > 0.0)) {
+            return Err(TrajectoryError::BadSamples(format!("time does not increase from sample {} to {}", i, i + 1)));
+        }
+        let mean: Vec<f64> = (0..n).map(|i| d[i] / dt[i]).collect();
+        // Fritsch-Butland: weighted harmonic mean of the neighbouring mean speeds.
+        let pchip = |prev: usize, next: usize| {
+            let (h0, h1) = (dt[prev], dt[next]);
+            let (w0, w1) = (2.0 * h1 + h0, h1 + 2.0 * h0);
+            (w0 + w1) / (w0 / mean[prev] + w1 / mean[next])
+        };
+        let mut u: Vec<f64> = (0..=n)
+            .map(|i| match i {
+                0 if closed => pchip(n - 1, 0),
+                0 => mean[0],
+                i if i == n => mean[n - 1],
+                i => pchip(i - 1, i),
+            })
+            .collect();
+        if closed {
+            u[n] = u[0];
+        }
+        let (mut a, mut jerk) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for i in 0..n {
+            // σ(τ) = u_i τ + a τ² / 2 + j τ³ / 6 with σ(Δt) = D and σ̇(Δt) = u_{i+1}.
+            let (h, m) = (dt[i], mean[i]);
+            a.push(2.0 * (3.0 * m - 2.0 * u[i] - u[i + 1]) / h);
+            jerk.push(6.0 * (u[i] + u[i + 1] - 2.0 * m) / (h * h));
+        }
+        let bound = u[..n].to_vec();
+        Ok(Self { u, a, jerk, t, d, bound, floored: Vec::new() })
     }
 
     /// Lap time, s.
@@ -186,9 +303,16 @@ impl Profile {
         &self.floored
     }
 
-    /// Tangential acceleration on each segment, m/s².
+    /// Tangential acceleration at the start of each segment (constant over the segment for the
+    /// planned laws), m/s².
     pub fn accels_mps2(&self) -> &[f64] {
         &self.a
+    }
+
+    /// Rate of change of the tangential acceleration on each segment, m/s³ (0 for the planned
+    /// laws; the laws from sampled times are cubic in time).
+    pub fn jerks_mps3(&self) -> &[f64] {
+        &self.jerk
     }
 
     /// Arc length of each segment, m.

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::{PeriodicSpline, TrackError, TrackErrorKind, builtin};
+use crate::{PeriodicSpline, Samples, TrackError, TrackErrorKind, builtin};
 
 /// Half width used for race-line files, which carry no widths: the 2.2 m of the TUMFTM /
 /// F1tenth tracks, m.
@@ -55,7 +55,7 @@ pub struct Track {
 }
 
 impl Track {
-    /// Find a track by built-in name, file path, or `<Name>_centerline.csv` in `tracks_dir`.
+    /// Find a track by built-in name, file path, or name in `tracks_dir` (see [`find_file`]).
     ///
     /// # Errors
     /// A [`TrackError`] naming the file and line of a malformed file, or listing where an
@@ -64,27 +64,34 @@ impl Track {
         if let Some(t) = builtin::by_name(name_or_path) {
             return Ok(t);
         }
-        let as_path = Path::new(name_or_path);
-        if as_path.is_file() {
-            return Self::load(as_path);
+        Self::load(&find_file(name_or_path, tracks_dir, "centerline")?)
+    }
+
+    /// The race line of a track: a race-line file, or `<Name>_raceline.csv` found in
+    /// `tracks_dir` like the centre line (see [`find_file`]). Built-in tracks have none.
+    ///
+    /// # Errors
+    /// A [`TrackError`] naming the file and line of a malformed file, or where it was looked for.
+    pub fn resolve_raceline(name_or_path: &str, tracks_dir: Option<&Path>) -> Result<Samples, TrackError> {
+        if builtin::by_name(name_or_path).is_some() {
+            return Err(TrackError {
+                file: PathBuf::from(name_or_path),
+                line: 0,
+                kind: TrackErrorKind::Unknown {
+                    builtins: builtin::NAMES.join(", "),
+                    hint: " (they have no race line; race lines are `<Name>_raceline.csv` in the tracks directory)"
+                        .into(),
+                },
+            });
         }
-        let mut hint = String::new();
-        if let Some(dir) = tracks_dir {
-            for candidate in [format!("{name_or_path}_centerline.csv"), format!("{name_or_path}.csv")] {
-                let p = dir.join(&candidate);
-                if p.is_file() {
-                    return Self::load(&p);
-                }
-            }
-            hint = format!("; not a file, and no {name_or_path}_centerline.csv in {}", dir.display());
-        } else {
-            hint.push_str("; not a file (give --tracks-dir or set KFC_TRACKS_DIR to look up track names)");
+        let path = find_file(name_or_path, tracks_dir, "raceline")?;
+        let text = read(&path)?;
+        let (format, rows) = read_rows(&path, &text)?;
+        if format != TrackFormat::RaceLine {
+            return Err(TrackError { file: path, line: 0, kind: TrackErrorKind::NotARaceLine(format.name()) });
         }
-        Err(TrackError {
-            file: PathBuf::from(name_or_path),
-            line: 0,
-            kind: TrackErrorKind::Unknown { builtins: builtin::NAMES.join(", "), hint },
-        })
+        let rows: Vec<(usize, [f64; 2], f64)> = rows.iter().map(|(line, v)| (*line, [v[1], v[2]], v[5])).collect();
+        Samples::from_raceline_rows(&path, &rows)
     }
 
     /// Load a track file; the format is told by the separator of the first data line.
@@ -92,11 +99,7 @@ impl Track {
     /// # Errors
     /// A [`TrackError`] with the file, the line and the problem.
     pub fn load(path: &Path) -> Result<Self, TrackError> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrackError {
-            file: path.to_path_buf(),
-            line: 0,
-            kind: TrackErrorKind::Io(e.to_string()),
-        })?;
+        let text = read(path)?;
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("track");
         let name = stem.trim_end_matches("_centerline").trim_end_matches("_raceline");
         Self::parse(name, path, &text)
@@ -111,53 +114,12 @@ impl Track {
     /// A [`TrackError`] with the file, the line and the problem.
     pub fn parse(name: &str, file: &Path, text: &str) -> Result<Self, TrackError> {
         let err = |line: usize, kind| TrackError { file: file.to_path_buf(), line, kind };
-        let mut format = None;
+        let (format, rows) = read_rows(file, text)?;
         let mut lines = Vec::new();
         let (mut points, mut w_right_m, mut w_left_m) = (Vec::new(), Vec::new(), Vec::new());
-        for (idx, raw) in text.lines().enumerate() {
-            let line_no = idx + 1;
-            let line = raw.trim();
-            if line.is_empty() || line.starts_with('#') {
-                continue;
-            }
-            let fmt =
-                *format.get_or_insert(if line.contains(';') { TrackFormat::RaceLine } else { TrackFormat::CenterLine });
-            let columns = fmt.columns();
-            let fields: Vec<&str> = line.split(fmt.separator()).map(str::trim).collect();
-            if fields.len() != columns.len() {
-                return Err(err(
-                    line_no,
-                    TrackErrorKind::ColumnCount { found: fields.len(), expected: columns.len(), format: fmt.name() },
-                ));
-            }
-            let mut values = [0.0; 7];
-            for (k, text) in fields.iter().enumerate() {
-                let v: f64 = text.parse().map_err(|_| {
-                    err(
-                        line_no,
-                        TrackErrorKind::NotANumber { field: k + 1, column: columns[k], text: (*text).to_string() },
-                    )
-                })?;
-                if !v.is_finite() {
-                    return Err(err(
-                        line_no,
-                        TrackErrorKind::NotFinite { field: k + 1, column: columns[k], text: (*text).to_string() },
-                    ));
-                }
-                values[k] = v;
-            }
-            let (p, wr, wl) = match fmt {
-                TrackFormat::CenterLine => {
-                    for k in [2, 3] {
-                        if values[k] < 0.0 {
-                            return Err(err(
-                                line_no,
-                                TrackErrorKind::NegativeWidth { field: k + 1, column: columns[k], value: values[k] },
-                            ));
-                        }
-                    }
-                    ([values[0], values[1]], values[2], values[3])
-                }
+        for &(line_no, values) in &rows {
+            let (p, wr, wl) = match format {
+                TrackFormat::CenterLine => ([values[0], values[1]], values[2], values[3]),
                 TrackFormat::RaceLine => ([values[1], values[2]], RACELINE_HALF_WIDTH_M, RACELINE_HALF_WIDTH_M),
             };
             if let Some(last) = points.last()
@@ -217,6 +179,131 @@ impl Track {
         }
         s
     }
+}
+
+/// The file of track `name` of kind `suffix` (`centerline` or `raceline`): `name` itself when it
+/// is a file; else, in `tracks_dir`, `<Name>_<suffix>.csv` (the flat layout), `<Name>/<Name>_<suffix>.csv`
+/// (the layout of the public f1tenth_racetracks repository) or `<Name>.csv`, with names matched
+/// ignoring case, spaces, `_` and `-` (`"brands hatch"` finds `BrandsHatch/BrandsHatch_centerline.csv`).
+///
+/// # Errors
+/// [`TrackErrorKind::Unknown`] saying where it was looked for.
+pub fn find_file(name: &str, tracks_dir: Option<&Path>, suffix: &str) -> Result<PathBuf, TrackError> {
+    let as_path = Path::new(name);
+    if as_path.is_file() {
+        return Ok(as_path.to_path_buf());
+    }
+    let unknown = |hint: String| TrackError {
+        file: PathBuf::from(name),
+        line: 0,
+        kind: TrackErrorKind::Unknown { builtins: builtin::NAMES.join(", "), hint },
+    };
+    let Some(dir) = tracks_dir else {
+        return Err(unknown("; not a file (give --tracks-dir or set KFC_TRACKS_DIR to look up track names)".into()));
+    };
+    let want = normalize(name);
+    let file_of = |stem: &str| {
+        let s = normalize(stem);
+        s == format!("{want}{}", normalize(suffix)) || (suffix == "centerline" && s == want)
+    };
+    let mut entries: Vec<(PathBuf, bool)> = std::fs::read_dir(dir)
+        .map(|rd| rd.filter_map(|e| e.ok()).map(|e| (e.path(), e.path().is_dir())).collect())
+        .unwrap_or_default();
+    entries.sort();
+    let csv_stem = |p: &Path| {
+        (p.extension().and_then(|e| e.to_str()) == Some("csv"))
+            .then(|| p.file_stem().and_then(|s| s.to_str()))
+            .flatten()
+            .map(str::to_string)
+    };
+    // The flat layout first, then one folder per track.
+    for (path, is_dir) in &entries {
+        if !is_dir && csv_stem(path).is_some_and(|s| file_of(&s)) {
+            return Ok(path.clone());
+        }
+    }
+    for (path, is_dir) in &entries {
+        let folder = path.file_name().and_then(|s| s.to_str()).map(normalize);
+        if *is_dir && folder.as_deref() == Some(want.as_str()) {
+            let mut inner: Vec<PathBuf> = std::fs::read_dir(path)
+                .map(|rd| rd.filter_map(|e| e.ok()).map(|e| e.path()).collect())
+                .unwrap_or_default();
+            inner.sort();
+            if let Some(p) = inner.into_iter().find(|p| csv_stem(p).is_some_and(|s| file_of(&s))) {
+                return Ok(p);
+            }
+        }
+    }
+    Err(unknown(format!(
+        "; not a file, and no {name}_{suffix}.csv or {name}/{name}_{suffix}.csv in {} (names match ignoring case and spaces)",
+        dir.display()
+    )))
+}
+
+/// A track name for matching: lower case, without spaces, `_` and `-`.
+fn normalize(name: &str) -> String {
+    name.chars().filter(|c| !matches!(c, ' ' | '_' | '-')).flat_map(char::to_lowercase).collect()
+}
+
+fn read(path: &Path) -> Result<String, TrackError> {
+    std::fs::read_to_string(path).map_err(|e| TrackError {
+        file: path.to_path_buf(),
+        line: 0,
+        kind: TrackErrorKind::Io(e.to_string()),
+    })
+}
+
+/// A data line of a track file: its 1-based line and its values (the format's columns).
+type Row = (usize, [f64; 7]);
+
+/// The data rows of a track file with their 1-based lines, every value parsed and checked
+/// (finite; widths not negative); the format is told by the separator of the first data line.
+fn read_rows(file: &Path, text: &str) -> Result<(TrackFormat, Vec<Row>), TrackError> {
+    let err = |line: usize, kind| TrackError { file: file.to_path_buf(), line, kind };
+    let mut format = None;
+    let mut rows = Vec::new();
+    for (idx, raw) in text.lines().enumerate() {
+        let line_no = idx + 1;
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fmt =
+            *format.get_or_insert(if line.contains(';') { TrackFormat::RaceLine } else { TrackFormat::CenterLine });
+        let columns = fmt.columns();
+        let fields: Vec<&str> = line.split(fmt.separator()).map(str::trim).collect();
+        if fields.len() != columns.len() {
+            return Err(err(
+                line_no,
+                TrackErrorKind::ColumnCount { found: fields.len(), expected: columns.len(), format: fmt.name() },
+            ));
+        }
+        let mut values = [0.0; 7];
+        for (k, text) in fields.iter().enumerate() {
+            let v: f64 = text.parse().map_err(|_| {
+                err(line_no, TrackErrorKind::NotANumber { field: k + 1, column: columns[k], text: (*text).to_string() })
+            })?;
+            if !v.is_finite() {
+                return Err(err(
+                    line_no,
+                    TrackErrorKind::NotFinite { field: k + 1, column: columns[k], text: (*text).to_string() },
+                ));
+            }
+            values[k] = v;
+        }
+        if fmt == TrackFormat::CenterLine {
+            for k in [2, 3] {
+                if values[k] < 0.0 {
+                    return Err(err(
+                        line_no,
+                        TrackErrorKind::NegativeWidth { field: k + 1, column: columns[k], value: values[k] },
+                    ));
+                }
+            }
+        }
+        rows.push((line_no, values));
+    }
+    Ok((format.unwrap_or(TrackFormat::CenterLine), rows))
 }
 
 #[cfg(test)]

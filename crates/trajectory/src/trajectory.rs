@@ -5,7 +5,7 @@ use core::str::FromStr;
 
 use kfc_bicycle::{FlatSample, Reference};
 
-use crate::{CurvatureSpeedLimit, FeasibleSettings, PeriodicSpline, Profile, Track, TrajectoryError};
+use crate::{CurvatureSpeedLimit, FeasibleSettings, PeriodicSpline, Profile, Samples, Track, TrajectoryError};
 
 /// Which time law a trajectory follows (SPEC section 3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -16,6 +16,10 @@ pub enum Kind {
     Feasible,
     /// Constant speed along the path, whatever the curvature.
     Infeasible,
+    /// A track's race line with its own speed profile (`vx_mps`, times `t = ∫ ds / v`).
+    Raceline,
+    /// Timed samples from outside: the path through the points, the time law from their times.
+    Samples,
 }
 
 impl Kind {
@@ -24,6 +28,8 @@ impl Kind {
         match self {
             Self::Feasible => "feasible",
             Self::Infeasible => "infeasible",
+            Self::Raceline => "raceline",
+            Self::Samples => "samples",
         }
     }
 }
@@ -40,7 +46,9 @@ impl FromStr for Kind {
         match s.to_ascii_lowercase().as_str() {
             "feasible" => Ok(Self::Feasible),
             "infeasible" => Ok(Self::Infeasible),
-            other => Err(format!("unknown trajectory kind `{other}` (feasible or infeasible)")),
+            "raceline" => Ok(Self::Raceline),
+            "samples" => Ok(Self::Samples),
+            other => Err(format!("unknown trajectory kind `{other}` (feasible, infeasible, raceline or samples)")),
         }
     }
 }
@@ -128,6 +136,46 @@ impl Trajectory {
         let d = segment_lengths(&path);
         let profile = Profile::feasible(&path, d, settings, limit)?;
         Ok(Self { name: track.name.clone(), kind: Kind::Feasible, path, profile })
+    }
+
+    /// The trajectory through timed samples (see [`Samples`]): the periodic spline through the
+    /// points, passing sample `i` at time `t_i − t_0` ([`Profile::from_times`]), or at the given
+    /// speeds when the samples carry them ([`Profile::from_speeds_along`], times `∫ ds / v`).
+    ///
+    /// # Errors
+    /// [`TrajectoryError::BadSamples`] for samples that do not make a closed lap.
+    pub fn from_samples(name: &str, samples: &Samples) -> Result<Self, TrajectoryError> {
+        if !samples.closed {
+            return Err(TrajectoryError::BadSamples(
+                "the samples do not return to their first point (an open reference)".into(),
+            ));
+        }
+        let path = PeriodicSpline::through(&samples.points);
+        let d = segment_lengths(&path);
+        let profile = match &samples.speeds_mps {
+            Some(u) => Profile::from_speeds_along(d, u.clone())?,
+            None => {
+                let t0 = samples.t_s[0];
+                Profile::from_times(d, samples.t_s.iter().map(|t| t - t0).collect(), true)?
+            }
+        };
+        let kind = if samples.speeds_mps.is_some() { Kind::Raceline } else { Kind::Samples };
+        Ok(Self { name: name.to_string(), kind, path, profile })
+    }
+
+    /// The race line `line` driven at its own speed profile times `speed_scale`.
+    ///
+    /// # Errors
+    /// [`TrajectoryError::NotPositive`] for a scale that is not finite and > 0.
+    pub fn raceline(line: &Samples, name: &str, speed_scale: f64) -> Result<Self, TrajectoryError> {
+        if !(speed_scale.is_finite() && speed_scale > 0.0) {
+            return Err(TrajectoryError::NotPositive("speed_scale"));
+        }
+        let Some(speeds) = &line.speeds_mps else {
+            return Err(TrajectoryError::BadSamples("a race line needs its speeds (`vx_mps`)".into()));
+        };
+        let scaled = Samples { speeds_mps: Some(speeds.iter().map(|v| v * speed_scale).collect()), ..line.clone() };
+        Self::from_samples(name, &scaled)
     }
 
     /// Name of the track it runs on.
@@ -243,9 +291,10 @@ impl Trajectory {
     fn sample_on(&self, i: usize, tau_lap: f64, t_s: f64) -> FlatSample {
         let p = &self.profile;
         let tau = (tau_lap - p.t[i]).max(0.0);
-        let (u0, a) = (p.u[i], p.a[i]);
-        let sigma = (u0 * tau + 0.5 * a * tau * tau).clamp(0.0, p.d[i]);
-        let speed = (u0 + a * tau).max(0.0);
+        let (u0, a0, j) = (p.u[i], p.a[i], p.jerk[i]);
+        let sigma = (u0 * tau + 0.5 * a0 * tau * tau + j * tau * tau * tau / 6.0).clamp(0.0, p.d[i]);
+        let speed = (u0 + a0 * tau + 0.5 * j * tau * tau).max(0.0);
+        let a = a0 + j * tau;
         let h = self.path.knots()[i + 1] - self.path.knots()[i];
         let e = self.path.eval_local(i, sigma * h / p.d[i]);
         let ([tx, ty], kappa) = e.tangent_and_curvature();

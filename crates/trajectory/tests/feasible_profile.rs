@@ -31,7 +31,7 @@ fn check_bounds(traj: &Trajectory, settings: &FeasibleSettings, limit: &dyn Curv
 #[test]
 fn feasible_monza_stays_inside_speed_and_acceleration_bounds() {
     let track = common::f1tenth("Monza");
-    let settings = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, u_min_mps: 0.5 };
+    let settings = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, u_min_mps: 0.5, ..FeasibleSettings::default() };
     let limit = FrictionLimit::default();
     let traj = Trajectory::feasible(&track, &settings, &limit).unwrap();
     check_bounds(&traj, &settings, &limit);
@@ -42,7 +42,7 @@ fn feasible_monza_stays_inside_speed_and_acceleration_bounds() {
 #[test]
 fn hyperbola_limit_profile_stays_inside_bounds() {
     let track = builtin::by_name("uloop").unwrap();
-    let settings = FeasibleSettings { v_max_mps: 5.0, a_max_mps2: 0.5, u_min_mps: 0.3 };
+    let settings = FeasibleSettings { v_max_mps: 5.0, a_max_mps2: 0.5, u_min_mps: 0.3, ..FeasibleSettings::default() };
     let limit = HyperbolaLimit { u0_mps: 0.5, kappa0_radpm: 0.1, c: 1.5 };
     let traj = Trajectory::feasible(&track, &settings, &limit).unwrap();
     check_bounds(&traj, &settings, &limit);
@@ -102,7 +102,13 @@ fn lp_profile(bounds: &[f64], d: &[f64], a_max: f64, u_min: f64) -> Vec<f64> {
 fn forward_backward_matches_an_independent_lp_on_small_tracks() {
     for name in builtin::NAMES {
         let track = builtin::by_name(name).unwrap();
-        let settings = FeasibleSettings { v_max_mps: 5.0, a_max_mps2: 0.5, u_min_mps: 0.5 };
+        let settings = FeasibleSettings {
+            v_max_mps: 5.0,
+            a_max_mps2: 0.5,
+            u_min_mps: 0.5,
+            friction_ellipse: false,
+            ..FeasibleSettings::default()
+        };
         let traj = Trajectory::feasible(&track, &settings, &FrictionLimit { mu: 0.3 }).unwrap();
         let p = traj.profile();
         let lp = lp_profile(p.bounds_mps(), p.segment_lengths_m(), settings.a_max_mps2, settings.u_min_mps);
@@ -124,7 +130,7 @@ fn forward_backward_matches_an_independent_lp_on_small_tracks() {
 #[test]
 fn limits_below_u_min_are_floored_and_reported() {
     let track = builtin::by_name("loop").unwrap();
-    let settings = FeasibleSettings { v_max_mps: 5.0, a_max_mps2: 0.5, u_min_mps: 2.0 };
+    let settings = FeasibleSettings { v_max_mps: 5.0, a_max_mps2: 0.5, u_min_mps: 2.0, ..FeasibleSettings::default() };
     let traj = Trajectory::feasible(&track, &settings, &FrictionLimit { mu: 0.2 }).unwrap();
     let p = traj.profile();
     assert!(!p.floored_waypoints().is_empty());
@@ -154,7 +160,7 @@ fn sampling_wraps_laps_and_is_consistent_with_finite_differences() {
     let track = builtin::by_name("figure8").unwrap();
     let t = Trajectory::feasible(
         &track,
-        &FeasibleSettings { v_max_mps: 4.0, a_max_mps2: 1.0, u_min_mps: 0.5 },
+        &FeasibleSettings { v_max_mps: 4.0, a_max_mps2: 1.0, u_min_mps: 0.5, ..FeasibleSettings::default() },
         &FrictionLimit::default(),
     )
     .unwrap();

@@ -1,0 +1,271 @@
+//! References from outside: timed samples of a path (a notebook's arrays, a CSV file, a race
+//! line's speed profile), checked before anything is built from them.
+//!
+//! One mechanism serves all of them: [`Samples`] holds the points with their times (and, for a
+//! race line, their speeds); [`Trajectory::from_samples`](crate::Trajectory::from_samples) lays
+//! the periodic spline through the points and the time law through their times.
+
+use std::path::Path;
+
+use crate::{TrackError, TrackErrorKind};
+
+/// Samples faster than this between two points are a jump in the data (a missing stretch, a
+/// wrong unit), not a car: twice the top speed of the f1tenth_gym car (20 m/s), m/s.
+pub const MAX_SAMPLE_SPEED_MPS: f64 = 40.0;
+
+/// A last point this close to the first closes the lap, m (1 cm: a lap written out by a
+/// program repeats its first point exactly; a recorded one ends within centimetres of it).
+pub const CLOSE_TOLERANCE_M: f64 = 0.01;
+
+/// Timed samples of a reference, checked: at least 4 distinct points, times increasing, every
+/// value finite, no two consecutive points equal, no implied speed above
+/// [`MAX_SAMPLE_SPEED_MPS`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Samples {
+    /// Time of each point, s (increasing; for a closed lap one more than `points`: the last is
+    /// the time the lap returns to its first point).
+    pub t_s: Vec<f64>,
+    /// The points `(x, y)`, m (a closed lap's closing point is not repeated).
+    pub points: Vec<[f64; 2]>,
+    /// Speed at each time of `t_s`, m/s, when the source gives it (a race line's `vx_mps`).
+    pub speeds_mps: Option<Vec<f64>>,
+    /// The last sample returned to the first (within [`CLOSE_TOLERANCE_M`]).
+    pub closed: bool,
+}
+
+/// One sample as read: its 1-based line (or index + 1 for arrays), time, position and speed.
+#[derive(Clone, Copy, Debug)]
+struct Row {
+    line: usize,
+    t_s: f64,
+    p: [f64; 2],
+    v_mps: Option<f64>,
+}
+
+impl Samples {
+    /// Samples from arrays of times, x and y (a notebook's numpy arrays). Errors give the sample's
+    /// index + 1 as the line, and `source` as the file.
+    ///
+    /// # Errors
+    /// A [`TrackError`] naming the sample and the problem.
+    pub fn from_arrays(source: &str, t_s: &[f64], x_m: &[f64], y_m: &[f64]) -> Result<Self, TrackError> {
+        let file = Path::new(source);
+        if t_s.len() != x_m.len() || t_s.len() != y_m.len() {
+            return Err(TrackError {
+                file: file.to_path_buf(),
+                line: 0,
+                kind: TrackErrorKind::LengthMismatch { t: t_s.len(), x: x_m.len(), y: y_m.len() },
+            });
+        }
+        let mut rows = Vec::with_capacity(t_s.len());
+        for i in 0..t_s.len() {
+            for (column, v) in [("t_s", t_s[i]), ("x_m", x_m[i]), ("y_m", y_m[i])] {
+                if !v.is_finite() {
+                    let kind = TrackErrorKind::NotFinite { field: 0, column, text: v.to_string() };
+                    return Err(TrackError { file: file.to_path_buf(), line: i + 1, kind });
+                }
+            }
+            rows.push(Row { line: i + 1, t_s: t_s[i], p: [x_m[i], y_m[i]], v_mps: None });
+        }
+        Self::check(file, &rows)
+    }
+
+    /// Parse a CSV of timed samples: a header line naming the columns (`,` or `;` separated, an
+    /// optional leading `#`), then one row per sample with at least `t_s`, `x_m` and `y_m`
+    /// (other columns are allowed and ignored). Blank lines and `#` lines after the header are
+    /// skipped. `file` is only used in error messages.
+    ///
+    /// # Errors
+    /// A [`TrackError`] with the file, the line and the problem.
+    pub fn parse_csv(file: &Path, text: &str) -> Result<Self, TrackError> {
+        let err = |line: usize, kind| TrackError { file: file.to_path_buf(), line, kind };
+        let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty());
+        let Some((_, header)) = lines.next() else {
+            return Err(err(0, TrackErrorKind::Empty));
+        };
+        let sep = if header.contains(';') { ';' } else { ',' };
+        let names: Vec<String> = header.trim_start_matches('#').split(sep).map(|c| c.trim().to_string()).collect();
+        let find = |want: &'static str| {
+            names
+                .iter()
+                .position(|n| n == want)
+                .ok_or_else(|| err(1, TrackErrorKind::MissingColumn { column: want, found: names.join(", ") }))
+        };
+        let cols = [find("t_s")?, find("x_m")?, find("y_m")?];
+        let mut rows = Vec::new();
+        for (line_no, line) in lines {
+            if line.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = line.split(sep).map(str::trim).collect();
+            if fields.len() != names.len() {
+                let kind =
+                    TrackErrorKind::ColumnCount { found: fields.len(), expected: names.len(), format: "header's" };
+                return Err(err(line_no, kind));
+            }
+            let mut v = [0.0; 3];
+            for (k, (&c, column)) in cols.iter().zip(["t_s", "x_m", "y_m"]).enumerate() {
+                let text = fields[c];
+                let value: f64 = text.parse().map_err(|_| {
+                    err(line_no, TrackErrorKind::NotANumber { field: c + 1, column, text: text.to_string() })
+                })?;
+                if !value.is_finite() {
+                    return Err(err(
+                        line_no,
+                        TrackErrorKind::NotFinite { field: c + 1, column, text: text.to_string() },
+                    ));
+                }
+                v[k] = value;
+            }
+            rows.push(Row { line: line_no, t_s: v[0], p: [v[1], v[2]], v_mps: None });
+        }
+        Self::check(file, &rows)
+    }
+
+    /// Load a CSV of timed samples (see [`Samples::parse_csv`]).
+    ///
+    /// # Errors
+    /// A [`TrackError`] with the file, the line and the problem.
+    pub fn load_csv(path: &Path) -> Result<Self, TrackError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrackError {
+            file: path.to_path_buf(),
+            line: 0,
+            kind: TrackErrorKind::Io(e.to_string()),
+        })?;
+        Self::parse_csv(path, &text)
+    }
+
+    /// Samples of a race line: points and speeds, timed by `t = ∫ ds / v` along the polygon
+    /// (each segment at the mean of its end speeds). Used by the race-line loader.
+    pub(crate) fn from_raceline_rows(file: &Path, rows: &[(usize, [f64; 2], f64)]) -> Result<Self, TrackError> {
+        let mut out = Vec::with_capacity(rows.len());
+        let mut t = 0.0;
+        for (k, &(line, p, v)) in rows.iter().enumerate() {
+            if v.is_nan() || v <= 0.0 {
+                let kind = TrackErrorKind::NotPositiveSpeed { column: "vx_mps", value: v };
+                return Err(TrackError { file: file.to_path_buf(), line, kind });
+            }
+            if k > 0 {
+                let (_, q, u) = rows[k - 1];
+                t += (p[0] - q[0]).hypot(p[1] - q[1]) * 2.0 / (u + v);
+            }
+            out.push(Row { line, t_s: t, p, v_mps: Some(v) });
+        }
+        Self::check(file, &out)
+    }
+
+    /// Check the rows and close the lap when the last point returns to the first.
+    fn check(file: &Path, rows: &[Row]) -> Result<Self, TrackError> {
+        let err = |line: usize, kind| TrackError { file: file.to_path_buf(), line, kind };
+        if rows.is_empty() {
+            return Err(err(0, TrackErrorKind::Empty));
+        }
+        for w in rows.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let dt = b.t_s - a.t_s;
+            if dt <= 0.0 {
+                let kind = TrackErrorKind::TimeNotIncreasing { previous_line: a.line, t_s: b.t_s, previous_t_s: a.t_s };
+                return Err(err(b.line, kind));
+            }
+            let dist = (b.p[0] - a.p[0]).hypot(b.p[1] - a.p[1]);
+            if dist == 0.0 {
+                return Err(err(b.line, TrackErrorKind::RepeatedPoint { previous_line: a.line }));
+            }
+            if a.v_mps.is_none() && dist / dt > MAX_SAMPLE_SPEED_MPS {
+                let kind = TrackErrorKind::Jump { previous_line: a.line, distance_m: dist, dt_s: dt };
+                return Err(err(b.line, kind));
+            }
+        }
+        let (first, last) = (rows[0], rows[rows.len() - 1]);
+        let closed = rows.len() > 1 && (last.p[0] - first.p[0]).hypot(last.p[1] - first.p[1]) <= CLOSE_TOLERANCE_M;
+        let kept = if closed { &rows[..rows.len() - 1] } else { rows };
+        if kept.len() < 4 {
+            return Err(err(0, TrackErrorKind::TooFewPoints(kept.len())));
+        }
+        let speeds_mps = if first.v_mps.is_some() { Some(rows.iter().filter_map(|r| r.v_mps).collect()) } else { None };
+        Ok(Self {
+            t_s: rows.iter().map(|r| r.t_s).collect(),
+            points: kept.iter().map(|r| r.p).collect(),
+            speeds_mps,
+            closed,
+        })
+    }
+
+    /// Duration from the first sample to the last, s.
+    pub fn duration_s(&self) -> f64 {
+        self.t_s[self.t_s.len() - 1] - self.t_s[0]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circle(n: usize, closed: bool) -> String {
+        let mut s = String::from("t_s,x_m,y_m,extra\n");
+        let count = if closed { n + 1 } else { n };
+        for i in 0..count {
+            let a = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+            s.push_str(&format!("{},{},{},label\n", i as f64 * 0.1, 5.0 * a.cos(), 5.0 * a.sin()));
+        }
+        s
+    }
+
+    fn parse(text: &str) -> Result<Samples, TrackError> {
+        Samples::parse_csv(Path::new("ref.csv"), text)
+    }
+
+    #[test]
+    fn a_lap_that_returns_to_its_start_is_closed() {
+        let s = parse(&circle(40, true)).unwrap();
+        assert!(s.closed);
+        assert_eq!(s.points.len(), 40);
+        assert_eq!(s.t_s.len(), 41);
+        assert!((s.duration_s() - 4.0).abs() < 1e-12);
+        let open = parse(&circle(40, false)).unwrap();
+        assert!(!open.closed);
+        assert_eq!(open.points.len(), 40);
+    }
+
+    #[test]
+    fn columns_are_found_by_name_in_any_order() {
+        let s = parse("# y_m; t_s; x_m\n0;0;0\n0;1;1\n1;2;1\n1;3;0\n0;4;0\n").unwrap();
+        assert!(s.closed);
+        assert_eq!(s.points[1], [1.0, 0.0]);
+    }
+
+    #[test]
+    fn bad_samples_get_the_file_the_line_and_the_problem() {
+        let e = parse("x_m,y_m\n0,0\n").unwrap_err();
+        assert!(e.to_string().starts_with("ref.csv:1: no column `t_s`"), "{e}");
+        let e = parse("t_s,x_m,y_m\n0,0,0\n1,1,0\n1,2,0\n3,3,0\n").unwrap_err();
+        assert_eq!(e.line, 4);
+        assert!(e.to_string().contains("time 1 s does not increase (line 3: 1 s)"), "{e}");
+        let e = parse("t_s,x_m,y_m\n0,0,0\n1,NaN,0\n").unwrap_err();
+        assert!(e.to_string().contains("ref.csv:3: field 2 (`x_m`) is not finite"), "{e}");
+        let e = parse("t_s,x_m,y_m\n0,0,0\n1,1,0\n2,1,0\n").unwrap_err();
+        assert_eq!(e.to_string(), "ref.csv:4: point repeats the point of line 3");
+        let e = parse("t_s,x_m,y_m\n0,0,0\n0.01,1,0\n").unwrap_err();
+        assert!(e.to_string().contains("ref.csv:3: 1.000 m in 0.0100 s from line 2"), "{e}");
+        let e = parse("t_s,x_m,y_m\n0,0,0\n1,1,0\n2,1,1\n").unwrap_err();
+        assert_eq!(e.kind, TrackErrorKind::TooFewPoints(3));
+        let e = parse("t_s,x_m,y_m\n0,0\n").unwrap_err();
+        assert_eq!(e.to_string(), "ref.csv:2: 2 field(s), the header's format has 3");
+    }
+
+    #[test]
+    fn arrays_are_checked_like_files() {
+        let e = Samples::from_arrays("samples", &[0.0, 1.0], &[0.0], &[0.0, 1.0]).unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::LengthMismatch { t: 2, x: 1, y: 2 }));
+        let e = Samples::from_arrays("samples", &[0.0, f64::NAN], &[0.0, 1.0], &[0.0, 1.0]).unwrap_err();
+        assert_eq!(e.line, 2);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn random_text_never_crashes_the_sample_parser(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..300)) {
+            let text = format!("t_s,x_m,y_m\n{}", String::from_utf8_lossy(&bytes));
+            let _ = parse(&text);
+        }
+    }
+}
