@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use kfc_sim::experiment::{Cell, CellRun, ControllerKind, PlantKind, SimConfig, Summary, run_cell};
+use kfc_sim::experiment::{Cell, CellRun, ControllerKind, PlantKind, Sensing, SimConfig, Summary, run_cell};
 use kfc_sim::grid::{self, PaperGrid};
 use kfc_sim::runner::Start;
 use kfc_trajectory::{FeasibleSettings, Kind, Track};
@@ -26,6 +26,22 @@ pub struct SimOpts {
     /// Actuator delay in control periods (default: the plant's; 0 kinematic, 1 dynamic).
     #[arg(long)]
     pub delay_steps: Option<u32>,
+    /// Noise and delay preset: `default` (the plant's) or `realistic` (a real car's particle
+    /// filter: 3 cm, 0.01 rad, 0.05 m/s, a 2 cm bias wandering over 0.5 s, 3 periods of delay,
+    /// on either plant); --no-noise and --delay-steps win over it (default: the
+    /// configuration's, `default`).
+    #[arg(long)]
+    pub sensing: Option<Sensing>,
+    /// Multiplies the dynamic plant's friction μ only, in (0, 2]; the controllers and the
+    /// feasible reference keep the nominal car (default: the configuration's, 1).
+    #[arg(long, value_name = "F", value_parser = parse_plant_mu_scale)]
+    pub plant_mu_scale: Option<f64>,
+}
+
+/// `--plant-mu-scale`: a number the simulator accepts as a friction scale.
+fn parse_plant_mu_scale(s: &str) -> Result<f64, String> {
+    let scale: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    kfc_sim::experiment::check_plant_mu_scale(scale).map_err(|e| e.to_string())
 }
 
 impl SimOpts {
@@ -37,10 +53,18 @@ impl SimOpts {
         let mut config = match &self.config {
             Some(path) => {
                 let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-                toml::from_str::<SimConfig>(&text).map_err(|e| format!("{}: {e}", path.display()))?
+                let config = toml::from_str::<SimConfig>(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+                config.validate().map_err(|e| format!("{}: {e}", path.display()))?;
+                config
             }
             None => SimConfig::default(),
         };
+        if let Some(sensing) = self.sensing {
+            config.sensing = sensing;
+        }
+        if let Some(scale) = self.plant_mu_scale {
+            config.plant_mu_scale = scale;
+        }
         if self.no_noise {
             config.noise = Some(kfc_sim::NoiseSettings::NONE);
         }

@@ -189,3 +189,54 @@ fn bad_config_files_name_the_field() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("bad.toml") && err.contains("k9"), "{err}");
 }
+
+#[test]
+fn realistic_sensing_and_the_plant_mu_scale_appear_in_the_json_record() {
+    let base = ["run", "--track", "loop", "--kind", "infeasible", "--speed", "1.5", "--json"];
+    let default = json(&kfc(&base));
+    assert_eq!(default["sensing"], "default");
+    assert_eq!(default["plant_mu_scale"], 1.0);
+    let realistic = json(&kfc(&[&base[..], &["--sensing", "realistic", "--plant-mu-scale", "0.95"]].concat()));
+    assert_eq!(realistic["sensing"], "realistic");
+    assert_eq!(realistic["plant_mu_scale"], 0.95);
+    assert_ne!(realistic["rmse_p_m_mean"], default["rmse_p_m_mean"]);
+    let grid = json(&kfc(&[
+        "grid",
+        "--paper",
+        "--tables",
+        "III",
+        "--runs",
+        "1",
+        "--controllers",
+        "kfc",
+        "--sensing",
+        "realistic",
+        "--json",
+    ]));
+    assert!(grid.as_array().unwrap().iter().all(|s| s["sensing"] == "realistic" && s["plant_mu_scale"] == 1.0));
+}
+
+#[test]
+fn sensing_and_plant_mu_scale_are_read_from_the_config_file() {
+    let path = tmp("sensing.toml");
+    std::fs::write(&path, "sensing = \"realistic\"\nplant_mu_scale = 0.9\n").unwrap();
+    let args = ["run", "--track", "loop", "--kind", "infeasible", "--speed", "1.5", "--json", "--config"];
+    let v = json(&kfc(&[&args[..], &[path.to_str().unwrap()]].concat()));
+    assert_eq!((v["sensing"].as_str(), v["plant_mu_scale"].as_f64()), (Some("realistic"), Some(0.9)));
+    std::fs::write(&path, "plant_mu_scale = 3.0\n").unwrap();
+    let out = kfc(&[&args[..], &[path.to_str().unwrap()]].concat());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("sensing.toml") && err.contains("plant_mu_scale") && err.contains("(0, 2]"), "{err}");
+}
+
+#[test]
+fn a_plant_mu_scale_of_zero_fails_naming_the_flag_and_the_range() {
+    let out = kfc(&["run", "--track", "loop", "--kind", "infeasible", "--speed", "1.5", "--plant-mu-scale", "0"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(matches!(out.status.code(), Some(1 | 2)), "{err}");
+    assert!(err.contains("--plant-mu-scale") && err.contains("(0, 2]") && err.contains('0'), "{err}");
+    let out = kfc(&["run", "--track", "loop", "--kind", "infeasible", "--speed", "1.5", "--sensing", "perfect"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("default or realistic"));
+}

@@ -124,7 +124,7 @@ impl From<kfc_sim::SimError> for Error {
         match e {
             S::Track(_) => Self::Track(message),
             S::Trajectory(_) => Self::Trajectory(message),
-            S::Controller(_) | S::Vehicle(_) | S::Run(_) => Self::Settings(message),
+            S::Controller(_) | S::Vehicle(_) | S::Run(_) | S::Config(_) => Self::Settings(message),
             _ => Self::Sim(message),
         }
     }

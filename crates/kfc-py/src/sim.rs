@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use kfc_sim::NoiseSettings;
-use kfc_sim::experiment::{self, Cell, ControllerKind, PlantKind, SimConfig};
+use kfc_sim::experiment::{self, Cell, ControllerKind, PlantKind, Sensing, SimConfig};
 use kfc_sim::grid::{self, PaperGrid};
 use kfc_sim::runner::Start;
 use kfc_trajectory::{FeasibleSettings, Kind};
@@ -17,9 +17,27 @@ use crate::error::Error;
 use crate::track::{self, Track};
 use crate::trajectory::Trajectory;
 
-/// The configuration as the CLI builds it: the `SimConfig` dict, then the overrides.
-fn sim_config(config: Option<&Bound<'_, PyAny>>, no_noise: bool, delay_steps: Option<u32>) -> Result<SimConfig, Error> {
+/// The CLI's overrides of the configuration: `no_noise`, `delay_steps`, `sensing`,
+/// `plant_mu_scale` (`None`: the configuration's).
+#[derive(Default)]
+struct Overrides<'a> {
+    no_noise: bool,
+    delay_steps: Option<u32>,
+    sensing: Option<&'a str>,
+    plant_mu_scale: Option<f64>,
+}
+
+/// The configuration as the CLI builds it: the `SimConfig` dict, then the overrides (the core
+/// checks them when it runs).
+fn sim_config(config: Option<&Bound<'_, PyAny>>, overrides: Overrides<'_>) -> Result<SimConfig, Error> {
+    let Overrides { no_noise, delay_steps, sensing, plant_mu_scale } = overrides;
     let mut config: SimConfig = convert::from_py("config", config)?;
+    if let Some(s) = sensing {
+        config.sensing = parse::<Sensing>(s)?;
+    }
+    if let Some(scale) = plant_mu_scale {
+        config.plant_mu_scale = scale;
+    }
     if no_noise {
         config.noise = Some(NoiseSettings::NONE);
     }
@@ -93,12 +111,13 @@ impl CellArgs<'_> {
 /// the average speed, m/s; `amax`: a_max, m/s² and `umin`: u_min, m/s for feasible references;
 /// `plant`: `"dynamic"` or `"kinematic"`; run `i` uses noise seed `seed + i`; `start`:
 /// `"flying"` or `"rest"`). `config` is a dict of the `SimConfig` (the `--config` TOML file's
-/// sections); `no_noise` and `delay_steps` are the CLI's flags. `track` is a `kfc.Track` or a
-/// name / path looked up in `tracks_dir` (default `$KFC_TRACKS_DIR`).
+/// sections); `no_noise`, `delay_steps`, `sensing` (`"default"` or `"realistic"`) and
+/// `plant_mu_scale` are the CLI's flags (`None`: the configuration's). `track` is a `kfc.Track`
+/// or a name / path looked up in `tracks_dir` (default `$KFC_TRACKS_DIR`).
 #[pyfunction]
 #[pyo3(signature = (track, kind, speed, controller = "kfc", plant = "dynamic", runs = 1, seed = 1, start = "flying",
     amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
-    tracks_dir = None))]
+    tracks_dir = None, sensing = None, plant_mu_scale = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run<'py>(
     py: Python<'py>,
@@ -118,8 +137,10 @@ pub fn run<'py>(
     no_noise: bool,
     delay_steps: Option<u32>,
     tracks_dir: Option<PathBuf>,
+    sensing: Option<&str>,
+    plant_mu_scale: Option<f64>,
 ) -> Result<Bound<'py, PyAny>, Error> {
-    let config = sim_config(config, no_noise, delay_steps)?;
+    let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
     let (track, name) = track_arg(track, tracks_dir)?;
     let args = CellArgs { kind, speed, controller, plant, runs, seed, start, amax, umin, nmpc_n, nmpc_dt };
     let cell = args.cell(name)?;
@@ -135,7 +156,7 @@ pub fn run<'py>(
 #[pyfunction]
 #[pyo3(signature = (track, kind, speed, controller = None, plant = "dynamic", seed = 1, start = "flying",
     amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
-    tracks_dir = None))]
+    tracks_dir = None, sensing = None, plant_mu_scale = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_trace<'py>(
     py: Python<'py>,
@@ -154,8 +175,10 @@ pub fn run_trace<'py>(
     no_noise: bool,
     delay_steps: Option<u32>,
     tracks_dir: Option<PathBuf>,
+    sensing: Option<&str>,
+    plant_mu_scale: Option<f64>,
 ) -> Result<(Bound<'py, PyAny>, Bound<'py, PyAny>), Error> {
-    let config = sim_config(config, no_noise, delay_steps)?;
+    let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
     let (track, name) = track_arg(track, tracks_dir)?;
     let instance = controller.and_then(|c| c.cast::<Controller>().ok());
     let by_name: String = match (controller, instance) {
@@ -191,7 +214,7 @@ pub fn reference(
     config: Option<&Bound<'_, PyAny>>,
     tracks_dir: Option<PathBuf>,
 ) -> Result<Trajectory, Error> {
-    let config = sim_config(config, false, None)?;
+    let config = sim_config(config, Overrides::default())?;
     let (track, name) = track_arg(track, tracks_dir)?;
     let args = CellArgs {
         kind,
@@ -243,9 +266,12 @@ pub fn paper_cells<'py>(
 }
 
 /// Run the `cells` (dicts as `paper_cells` gives them) on `jobs` threads (default: every core)
-/// and return one summary dict per cell, in order: records for `pandas.DataFrame`.
+/// and return one summary dict per cell, in order: records for `pandas.DataFrame`. The
+/// overrides are `run`'s.
 #[pyfunction]
-#[pyo3(signature = (cells, config = None, jobs = None, no_noise = false, delay_steps = None, tracks_dir = None))]
+#[pyo3(signature = (cells, config = None, jobs = None, no_noise = false, delay_steps = None, tracks_dir = None,
+    sensing = None, plant_mu_scale = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn run_grid<'py>(
     py: Python<'py>,
     cells: &Bound<'py, PyAny>,
@@ -254,9 +280,11 @@ pub fn run_grid<'py>(
     no_noise: bool,
     delay_steps: Option<u32>,
     tracks_dir: Option<PathBuf>,
+    sensing: Option<&str>,
+    plant_mu_scale: Option<f64>,
 ) -> Result<Bound<'py, PyAny>, Error> {
     let cells: Vec<Cell> = convert::from_py("cells", Some(cells))?;
-    let config = sim_config(config, no_noise, delay_steps)?;
+    let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
     let dir = track::tracks_dir(tracks_dir);
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let summaries = py.detach(|| grid::run_grid(&cells, dir.as_deref(), &config, jobs, &|_, _| {}))?;

@@ -19,6 +19,9 @@ pub enum SimError {
     /// Invalid vehicle parameters of the dynamic plant.
     #[error(transparent)]
     Vehicle(#[from] crate::dynamic::DynamicParamsError),
+    /// A top-level configuration field out of range.
+    #[error(transparent)]
+    Config(#[from] crate::experiment::ConfigError),
     /// Invalid run settings.
     #[error(transparent)]
     Run(#[from] crate::runner::RunError),

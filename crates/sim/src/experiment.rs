@@ -87,20 +87,28 @@ impl PlantKind {
         }
     }
 
-    /// Default measurement noise: none on the ideal plant; an estimator's on the "real car".
-    pub fn default_noise(&self) -> NoiseSettings {
-        match self {
-            Self::Kinematic => NoiseSettings::NONE,
-            Self::Dynamic => NoiseSettings::ESTIMATOR,
+    /// Default measurement noise under `sensing`. [`Sensing::Default`]: none on the ideal plant,
+    /// an estimator's on the "real car". [`Sensing::Realistic`]: a real car's localisation
+    /// ([`NoiseSettings::REALISTIC`]) on both plants: asking for it is asking to see the
+    /// controller's answer to it, on the kinematic plant too (the noise without the model
+    /// mismatch).
+    pub fn default_noise(&self, sensing: Sensing) -> NoiseSettings {
+        match (sensing, self) {
+            (Sensing::Default, Self::Kinematic) => NoiseSettings::NONE,
+            (Sensing::Default, Self::Dynamic) => NoiseSettings::ESTIMATOR,
+            (Sensing::Realistic, _) => NoiseSettings::REALISTIC,
         }
     }
 
-    /// Default actuator delay in control periods: none on the ideal plant, one period (10 ms at
-    /// 100 Hz, a ROS-style pipeline) on the "real car".
-    pub fn default_delay_steps(&self) -> u32 {
-        match self {
-            Self::Kinematic => 0,
-            Self::Dynamic => 1,
+    /// Default actuator delay in control periods under `sensing`. [`Sensing::Default`]: none on
+    /// the ideal plant, one period (10 ms at 100 Hz, a ROS-style pipeline) on the "real car".
+    /// [`Sensing::Realistic`]: three periods (30 ms: a lidar scan at 40 Hz, the particle
+    /// filter's update and the motor controller's command latency) on both plants.
+    pub fn default_delay_steps(&self, sensing: Sensing) -> u32 {
+        match (sensing, self) {
+            (Sensing::Default, Self::Kinematic) => 0,
+            (Sensing::Default, Self::Dynamic) => 1,
+            (Sensing::Realistic, _) => 3,
         }
     }
 }
@@ -122,6 +130,66 @@ impl std::fmt::Display for PlantKind {
     }
 }
 
+/// How the car is measured: the preset of measurement noise and actuator delay a run takes
+/// unless `noise` / `delay_steps` are given explicitly.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sensing {
+    /// The plant's own defaults: noiseless and undelayed on the kinematic plant; on the dynamic
+    /// plant [`NoiseSettings::ESTIMATOR`] and one period of delay.
+    #[default]
+    Default,
+    /// A real car's localisation on either plant: [`NoiseSettings::REALISTIC`] (white noise and
+    /// a slowly wandering position bias) and three periods of delay.
+    Realistic,
+}
+
+impl Sensing {
+    /// Every preset.
+    pub const ALL: [Self; 2] = [Self::Default, Self::Realistic];
+
+    /// Lower-case name, as on the command line and in JSON.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Default => "default",
+            Self::Realistic => "realistic",
+        }
+    }
+}
+
+impl std::str::FromStr for Sensing {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.as_str().eq_ignore_ascii_case(s))
+            .ok_or_else(|| format!("unknown sensing `{s}` (default or realistic)"))
+    }
+}
+
+impl std::fmt::Display for Sensing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A top-level [`SimConfig`] field out of range.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// `plant_mu_scale` outside (0, 2].
+    #[error("plant_mu_scale must be finite and in (0, 2], got {0}")]
+    PlantMuScale(f64),
+}
+
+/// Check a plant friction scale: finite and in (0, 2].
+///
+/// # Errors
+/// [`ConfigError::PlantMuScale`] with the value.
+pub fn check_plant_mu_scale(scale: f64) -> Result<f64, ConfigError> {
+    if scale.is_finite() && scale > 0.0 && scale <= 2.0 { Ok(scale) } else { Err(ConfigError::PlantMuScale(scale)) }
+}
+
 /// Everything that is the same across the cells of an experiment: vehicle, controller tuning,
 /// plant and run settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -139,10 +207,18 @@ pub struct SimConfig {
     pub fallback: kfc_core::FallbackSettings,
     /// Run settings; `noise` and `delay_steps` of `None` take the plant's defaults.
     pub run: RunSettings,
-    /// Measurement noise override (default: the plant's).
+    /// The preset of measurement noise and actuator delay (default [`Sensing::Default`], the
+    /// plant's own); `noise` and `delay_steps` win over it.
+    pub sensing: Sensing,
+    /// Measurement noise override (default: the plant's under `sensing`).
     pub noise: Option<NoiseSettings>,
-    /// Actuator delay override in control periods (default: the plant's).
+    /// Actuator delay override in control periods (default: the plant's under `sensing`).
     pub delay_steps: Option<u32>,
+    /// Multiplies the friction coefficient μ of the dynamic plant only, dimensionless in (0, 2]
+    /// (default 1): the controllers' parameters and the feasible reference's calibrated limit
+    /// keep the nominal `vehicle`, as on a track more or less grippy than the one the car was
+    /// calibrated on. The kinematic plant has no friction and ignores it.
+    pub plant_mu_scale: f64,
     /// Feasible references use this fraction of the curvature speed limit (calibrated on the
     /// dynamic plant, friction on the kinematic one), dimensionless in (0, 1] (default 0.9: at
     /// most 81 % of the lateral acceleration the car can hold, see [`reference`]).
@@ -158,14 +234,25 @@ impl Default for SimConfig {
             kfc_path: kfc_core::PathSettings::default(),
             fallback: kfc_core::FallbackSettings::default(),
             run: RunSettings::default(),
+            sensing: Sensing::Default,
             noise: None,
             delay_steps: None,
+            plant_mu_scale: 1.0,
             limit_speed_factor: 0.9,
         }
     }
 }
 
 impl SimConfig {
+    /// Check the top-level fields (the sections validate where they are used).
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the field and the value.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_plant_mu_scale(self.plant_mu_scale)?;
+        Ok(())
+    }
+
     /// The controllers' vehicle parameters.
     pub fn params(&self) -> Params {
         self.vehicle.controller_params()
@@ -189,22 +276,28 @@ impl SimConfig {
         })
     }
 
-    /// A fresh plant of `kind`.
+    /// A fresh plant of `kind`; the dynamic plant's μ is the vehicle's times `plant_mu_scale`.
     ///
     /// # Errors
-    /// [`SimError::Vehicle`] for invalid vehicle parameters.
+    /// [`SimError::Config`] for a bad `plant_mu_scale`, [`SimError::Vehicle`] for invalid
+    /// vehicle parameters.
     pub fn plant(&self, kind: PlantKind) -> Result<Box<dyn SimPlant>, SimError> {
+        self.validate()?;
         Ok(match kind {
             PlantKind::Kinematic => Box::new(KinematicPlant::new(self.params())),
-            PlantKind::Dynamic => Box::new(DynamicPlant::new(self.vehicle)?),
+            PlantKind::Dynamic => {
+                let mu = self.vehicle.mu * self.plant_mu_scale;
+                Box::new(DynamicPlant::new(DynamicParams { mu, ..self.vehicle })?)
+            }
         })
     }
 
-    /// Run settings for `plant`, with its default noise and delay unless overridden.
+    /// Run settings for `plant`, with its default noise and delay under `sensing` unless
+    /// overridden.
     pub fn run_settings(&self, plant: PlantKind) -> RunSettings {
         RunSettings {
-            noise: self.noise.unwrap_or(plant.default_noise()),
-            delay_steps: self.delay_steps.unwrap_or(plant.default_delay_steps()),
+            noise: self.noise.unwrap_or(plant.default_noise(self.sensing)),
+            delay_steps: self.delay_steps.unwrap_or(plant.default_delay_steps(self.sensing)),
             ..self.run
         }
     }
@@ -270,6 +363,11 @@ pub struct Summary {
     pub kind: Kind,
     /// Plant name.
     pub plant: String,
+    /// Sensing preset name (`default` or `realistic`; explicit noise / delay overrides win
+    /// over it).
+    pub sensing: String,
+    /// The dynamic plant's friction scale (1: the nominal car).
+    pub plant_mu_scale: f64,
     /// V_max or average speed, m/s.
     pub speed_mps: f64,
     /// Feasible a_max, m/s² (`None` for infeasible).
@@ -378,6 +476,7 @@ impl<'a> CellRun<'a> {
     /// # Errors
     /// [`SimError`] for bad trajectory settings or a failed calibration.
     pub fn new(cell: &'a Cell, track: &'a Track, config: &SimConfig) -> Result<Self, SimError> {
+        config.validate()?;
         let config = cell.config(config);
         let traj = reference(cell, track, &config)?;
         Ok(Self { cell, track, config, traj })
@@ -469,6 +568,8 @@ fn summarize(
         controller: cell.controller.as_str().to_string(),
         kind: cell.kind,
         plant: cell.plant.as_str().to_string(),
+        sensing: config.sensing.as_str().to_string(),
+        plant_mu_scale: config.plant_mu_scale,
         speed_mps: cell.speed_mps,
         a_max_mps2: (cell.kind == Kind::Feasible).then_some(cell.a_max_mps2),
         start: cell.start,
@@ -494,5 +595,85 @@ fn summarize(
         solver_failures: runs.iter().map(|m| m.solver_failures).sum(),
         fallback_steps: runs.iter().map(|m| m.fallback_steps).sum(),
         steer_saturated_steps: runs.iter().map(|m| m.steer_saturated_steps).sum(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sensing_names_round_trip_through_serde_and_from_str() {
+        for s in Sensing::ALL {
+            assert_eq!(s.as_str().parse::<Sensing>(), Ok(s));
+            assert_eq!(serde_json::to_value(s).unwrap(), s.as_str());
+        }
+        assert_eq!("Realistic".parse::<Sensing>(), Ok(Sensing::Realistic));
+        assert!("perfect".parse::<Sensing>().unwrap_err().contains("default or realistic"));
+        let c: SimConfig = serde_json::from_str(r#"{"sensing": "realistic", "plant_mu_scale": 0.95}"#).unwrap();
+        assert_eq!((c.sensing, c.plant_mu_scale), (Sensing::Realistic, 0.95));
+        assert_eq!(SimConfig::default().sensing, Sensing::Default);
+    }
+
+    #[test]
+    fn default_sensing_keeps_the_plants_own_noise_and_delay() {
+        let c = SimConfig::default();
+        let (k, d) = (c.run_settings(PlantKind::Kinematic), c.run_settings(PlantKind::Dynamic));
+        assert_eq!((k.noise, k.delay_steps), (NoiseSettings::NONE, 0));
+        assert_eq!((d.noise, d.delay_steps), (NoiseSettings::ESTIMATOR, 1));
+    }
+
+    #[test]
+    fn realistic_sensing_applies_to_both_plants_and_explicit_overrides_win() {
+        let c = SimConfig { sensing: Sensing::Realistic, ..SimConfig::default() };
+        for plant in [PlantKind::Kinematic, PlantKind::Dynamic] {
+            let r = c.run_settings(plant);
+            assert_eq!((r.noise, r.delay_steps), (NoiseSettings::REALISTIC, 3), "{plant}");
+        }
+        let c = SimConfig { noise: Some(NoiseSettings::NONE), delay_steps: Some(0), ..c };
+        let r = c.run_settings(PlantKind::Dynamic);
+        assert_eq!((r.noise, r.delay_steps), (NoiseSettings::NONE, 0));
+    }
+
+    #[test]
+    fn plant_mu_scale_outside_zero_to_two_is_rejected_naming_the_field() {
+        for bad in [0.0, -1.0, 2.5, f64::NAN, f64::INFINITY] {
+            let c = SimConfig { plant_mu_scale: bad, ..SimConfig::default() };
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("plant_mu_scale") && e.contains("(0, 2]"), "{e}");
+            assert!(c.plant(PlantKind::Dynamic).is_err());
+        }
+        for good in [0.5, 1.0, 2.0] {
+            assert!(SimConfig { plant_mu_scale: good, ..SimConfig::default() }.validate().is_ok());
+        }
+    }
+
+    #[test]
+    fn plant_mu_scale_changes_the_plant_but_not_the_controllers_or_the_reference() {
+        let nominal = SimConfig::default();
+        let slippery = SimConfig { plant_mu_scale: 0.8, ..SimConfig::default() };
+        assert_eq!(nominal.params(), slippery.params());
+        let track = Track::resolve("figure8", None).unwrap();
+        let cell = Cell {
+            table: None,
+            track: "figure8".into(),
+            kind: Kind::Feasible,
+            speed_mps: 5.0,
+            a_max_mps2: 0.5,
+            u_min_mps: FeasibleSettings::default().u_min_mps,
+            controller: ControllerKind::KfcPath,
+            plant: PlantKind::Dynamic,
+            runs: 1,
+            seed: 1,
+            start: Start::Flying,
+            nmpc_horizon: None,
+            nmpc_dt_s: None,
+        };
+        let (a, b) = (reference(&cell, &track, &nominal).unwrap(), reference(&cell, &track, &slippery).unwrap());
+        assert_eq!(a.lap_time_s(), b.lap_time_s());
+        let (sa, _) = run_cell(&cell, &track, &nominal).unwrap();
+        let (sb, _) = run_cell(&cell, &track, &slippery).unwrap();
+        assert_eq!((sa.sensing.as_str(), sa.plant_mu_scale, sb.plant_mu_scale), ("default", 1.0, 0.8));
+        assert_ne!(sa.rmse_p_m_mean, sb.rmse_p_m_mean, "the scaled plant drives differently");
     }
 }

@@ -20,7 +20,7 @@ pub use calibrate::{
 };
 pub use dynamic::{DynamicParams, DynamicParamsError, DynamicPlant, DynamicState};
 pub use error::SimError;
-pub use experiment::{Cell, ControllerKind, PlantKind, SimConfig, Summary};
+pub use experiment::{Cell, ControllerKind, PlantKind, Sensing, SimConfig, Summary};
 pub use kinematic::KinematicPlant;
 pub use metrics::RunMetrics;
 pub use noise::NoiseSettings;

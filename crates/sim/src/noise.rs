@@ -1,11 +1,21 @@
 //! Seeded measurement noise and actuator delay.
+//!
+//! The noise is white Gaussian noise on each measured state plus, optionally, a correlated
+//! position bias: a first-order Gauss-Markov process (an AR(1) sequence sampled at the control
+//! period `dt`), the slowly wandering offset of a particle filter's estimate,
+//!
+//!     b_0 ~ N(0, σ_b²),   b_k = φ b_(k-1) + σ_b √(1 − φ²) w_k,   φ = exp(−dt / τ_b),   w_k ~ N(0, 1),
+//!
+//! per axis, stationary from the first step (its standard deviation is σ_b at every step, its
+//! autocorrelation at lag j is φ^j = exp(−j dt / τ_b)).
 
 use kfc_core::{Command, State};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-/// Standard deviations of the zero-mean Gaussian noise added to each measured state.
+/// Standard deviations of the zero-mean Gaussian noise added to each measured state, and of the
+/// correlated position bias.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NoiseSettings {
@@ -15,46 +25,104 @@ pub struct NoiseSettings {
     pub heading_rad: f64,
     /// Speed noise, m/s.
     pub speed_mps: f64,
+    /// Standard deviation σ_b of the correlated position bias, each axis, m (0: none, and no
+    /// random draws for it).
+    pub bias_position_m: f64,
+    /// Time constant τ_b of the position bias, s (> 0 when `bias_position_m` is > 0).
+    pub bias_time_constant_s: f64,
 }
 
 impl NoiseSettings {
     /// No noise.
-    pub const NONE: Self = Self { position_m: 0.0, heading_rad: 0.0, speed_mps: 0.0 };
+    pub const NONE: Self =
+        Self { position_m: 0.0, heading_rad: 0.0, speed_mps: 0.0, bias_position_m: 0.0, bias_time_constant_s: 0.0 };
 
-    /// A motion-capture / particle-filter grade estimate: 5 mm, 0.005 rad, 0.02 m/s.
-    pub const ESTIMATOR: Self = Self { position_m: 0.005, heading_rad: 0.005, speed_mps: 0.02 };
+    /// A motion-capture / particle-filter grade estimate: 5 mm, 0.005 rad, 0.02 m/s, no bias.
+    pub const ESTIMATOR: Self = Self { position_m: 0.005, heading_rad: 0.005, speed_mps: 0.02, ..Self::NONE };
+
+    /// A real F1tenth car's localisation (`--sensing realistic`): a particle filter on a 2D lidar
+    /// scan matched to the map, with odometry for the speed.
+    ///
+    /// - position 0.03 m each axis: the scatter of AMCL / particle-filter poses on F1tenth-size
+    ///   tracks is a few centimetres;
+    /// - heading 0.01 rad (0.6°): the scan match pins the heading better than the position;
+    /// - speed 0.05 m/s: wheel odometry from the motor's electrical RPM, quantised and slipping;
+    /// - a position bias of σ_b 0.02 m with τ_b 0.5 s: the filter's estimate wanders as the scan
+    ///   match slides along straight walls, and 0.5 s is 4-6 m of track at 8-12 m/s, so the
+    ///   offset changes within a bend rather than from step to step (white noise the controllers
+    ///   filter out) or from lap to lap (a constant the feedback cancels).
+    pub const REALISTIC: Self =
+        Self { position_m: 0.03, heading_rad: 0.01, speed_mps: 0.05, bias_position_m: 0.02, bias_time_constant_s: 0.5 };
+
+    /// True when no noise of any kind is added.
+    fn is_none(&self) -> bool {
+        self.position_m == 0.0 && self.heading_rad == 0.0 && self.speed_mps == 0.0 && self.bias_position_m == 0.0
+    }
 }
 
-/// Adds seeded noise to states: the same seed gives the same sequence.
+/// Adds seeded noise to states, one call per control period: the same seed gives the same
+/// sequence.
+///
+/// Each call draws, in this order, the white noise of x, y, heading and speed and then, only when
+/// σ_b > 0, the two bias innovations (x, y), all from one ChaCha8 stream: without a bias the
+/// draws are exactly those of the noise before the bias existed.
 #[derive(Clone, Debug)]
 pub struct Noise {
     settings: NoiseSettings,
     rng: ChaCha8Rng,
+    /// φ = exp(−dt / τ_b).
+    phi: f64,
+    /// The bias [x, y], m; `None` until the first call draws it from the stationary law.
+    bias: Option<[f64; 2]>,
 }
 
 impl Noise {
-    /// Noise with these deviations from `seed`.
-    pub fn new(settings: NoiseSettings, seed: u64) -> Self {
-        Self { settings, rng: ChaCha8Rng::seed_from_u64(seed) }
+    /// Noise with these deviations from `seed`, applied once every `period_s` seconds (the
+    /// control period, which sets the bias's step-to-step correlation).
+    pub fn new(settings: NoiseSettings, period_s: f64, seed: u64) -> Self {
+        let phi =
+            if settings.bias_time_constant_s > 0.0 { (-period_s / settings.bias_time_constant_s).exp() } else { 0.0 };
+        Self { settings, rng: ChaCha8Rng::seed_from_u64(seed), phi, bias: None }
     }
 
     /// `state` plus one draw of noise (exactly the state when every deviation is 0).
     pub fn apply(&mut self, state: &State) -> State {
-        let s = &self.settings;
-        if s.position_m == 0.0 && s.heading_rad == 0.0 && s.speed_mps == 0.0 {
+        let s = self.settings;
+        if s.is_none() {
             return *state;
         }
-        let rng = &mut self.rng;
-        let mut draw = |sigma: f64| -> f64 {
-            let z: f64 = StandardNormal.sample(rng);
-            sigma * z
+        let mut measured = State {
+            x_m: state.x_m + self.draw(s.position_m),
+            y_m: state.y_m + self.draw(s.position_m),
+            theta_rad: state.theta_rad + self.draw(s.heading_rad),
+            v_mps: state.v_mps + self.draw(s.speed_mps),
         };
-        State {
-            x_m: state.x_m + draw(s.position_m),
-            y_m: state.y_m + draw(s.position_m),
-            theta_rad: state.theta_rad + draw(s.heading_rad),
-            v_mps: state.v_mps + draw(s.speed_mps),
+        if s.bias_position_m > 0.0 {
+            let [bx, by] = self.next_bias();
+            measured.x_m += bx;
+            measured.y_m += by;
         }
+        measured
+    }
+
+    /// `sigma` times one standard normal draw.
+    fn draw(&mut self, sigma: f64) -> f64 {
+        let z: f64 = StandardNormal.sample(&mut self.rng);
+        sigma * z
+    }
+
+    /// The bias of this step: b_0 from the stationary law, then the AR(1) recursion.
+    fn next_bias(&mut self) -> [f64; 2] {
+        let sigma = self.settings.bias_position_m;
+        let b = match self.bias {
+            None => [self.draw(sigma), self.draw(sigma)],
+            Some([bx, by]) => {
+                let innovation = sigma * (1.0 - self.phi * self.phi).sqrt();
+                [self.phi * bx + self.draw(innovation), self.phi * by + self.draw(innovation)]
+            }
+        };
+        self.bias = Some(b);
+        b
     }
 }
 
@@ -90,13 +158,91 @@ mod tests {
     #[test]
     fn same_seed_gives_the_same_noise() {
         let s = State { x_m: 1.0, y_m: 2.0, theta_rad: 0.3, v_mps: 4.0 };
-        let mut a = Noise::new(NoiseSettings::ESTIMATOR, 7);
-        let mut b = Noise::new(NoiseSettings::ESTIMATOR, 7);
-        let mut c = Noise::new(NoiseSettings::ESTIMATOR, 8);
+        let mut a = Noise::new(NoiseSettings::ESTIMATOR, DT, 7);
+        let mut b = Noise::new(NoiseSettings::ESTIMATOR, DT, 7);
+        let mut c = Noise::new(NoiseSettings::ESTIMATOR, DT, 8);
         let (xa, xb, xc) = (a.apply(&s), b.apply(&s), c.apply(&s));
         assert_eq!(xa, xb);
         assert_ne!(xa, xc);
-        assert_eq!(Noise::new(NoiseSettings::NONE, 1).apply(&s), s);
+        assert_eq!(Noise::new(NoiseSettings::NONE, DT, 1).apply(&s), s);
+    }
+
+    const DT: f64 = 0.01;
+
+    /// The measured-minus-true states of `n` calls on a state at the origin.
+    fn errors(settings: NoiseSettings, n: usize, seed: u64) -> Vec<State> {
+        let zero = State { x_m: 0.0, y_m: 0.0, theta_rad: 0.0, v_mps: 0.0 };
+        let mut noise = Noise::new(settings, DT, seed);
+        (0..n).map(|_| noise.apply(&zero)).collect()
+    }
+
+    fn std(xs: &[f64]) -> f64 {
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64).sqrt()
+    }
+
+    /// Sample autocorrelation of `xs` at lag `j`.
+    fn autocorrelation(xs: &[f64], j: usize) -> f64 {
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let var: f64 = xs.iter().map(|x| (x - mean).powi(2)).sum();
+        let cov: f64 = xs.iter().zip(&xs[j..]).map(|(a, b)| (a - mean) * (b - mean)).sum();
+        cov / var
+    }
+
+    #[test]
+    fn default_estimator_noise_draws_exactly_as_before_the_bias_existed() {
+        // The noise as it was: four standard normals per call from one ChaCha8 stream.
+        let s = NoiseSettings::ESTIMATOR;
+        let mut rng = ChaCha8Rng::seed_from_u64(42);
+        let mut old = |sigma: f64| -> f64 {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            sigma * z
+        };
+        for (k, e) in errors(s, 10_000, 42).iter().enumerate() {
+            let expected = [old(s.position_m), old(s.position_m), old(s.heading_rad), old(s.speed_mps)];
+            let got = [e.x_m, e.y_m, e.theta_rad, e.v_mps];
+            assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits), "step {k}");
+        }
+    }
+
+    #[test]
+    fn realistic_noise_has_the_stated_standard_deviations() {
+        let s = NoiseSettings::REALISTIC;
+        let e = errors(s, 400_000, 3);
+        let col = |f: fn(&State) -> f64| e.iter().map(f).collect::<Vec<_>>();
+        // Position: white noise plus the independent bias.
+        let position = s.position_m.hypot(s.bias_position_m);
+        for (name, got, want) in [
+            ("x", std(&col(|e| e.x_m)), position),
+            ("y", std(&col(|e| e.y_m)), position),
+            ("heading", std(&col(|e| e.theta_rad)), s.heading_rad),
+            ("speed", std(&col(|e| e.v_mps)), s.speed_mps),
+        ] {
+            assert!((got / want - 1.0).abs() < 0.03, "{name}: std {got}, want {want}");
+        }
+    }
+
+    #[test]
+    fn position_bias_is_correlated_with_the_stated_time_constant() {
+        let s = NoiseSettings { bias_position_m: 0.02, bias_time_constant_s: 0.5, ..NoiseSettings::NONE };
+        let e = errors(s, 400_000, 5);
+        for bias in [e.iter().map(|e| e.x_m).collect::<Vec<_>>(), e.iter().map(|e| e.y_m).collect()] {
+            let sigma = std(&bias);
+            assert!((sigma / 0.02 - 1.0).abs() < 0.05, "bias std {sigma}");
+            let lag1 = autocorrelation(&bias, 1);
+            assert!((lag1 - (-DT / 0.5f64).exp()).abs() < 0.002, "lag-1 autocorrelation {lag1}");
+            // One time constant (50 steps) apart the correlation is 1/e.
+            let lag50 = autocorrelation(&bias, 50);
+            assert!((lag50 - (-1.0f64).exp()).abs() < 0.05, "lag-50 autocorrelation {lag50}");
+        }
+        assert!(e.iter().all(|e| e.theta_rad == 0.0 && e.v_mps == 0.0));
+    }
+
+    #[test]
+    fn realistic_noise_is_reproducible_from_its_seed() {
+        let (a, b) = (errors(NoiseSettings::REALISTIC, 500, 9), errors(NoiseSettings::REALISTIC, 500, 9));
+        assert_eq!(a, b);
+        assert_ne!(a, errors(NoiseSettings::REALISTIC, 500, 10));
     }
 
     #[test]

@@ -109,10 +109,15 @@ impl RunSettings {
             ("noise.position_m", self.noise.position_m),
             ("noise.heading_rad", self.noise.heading_rad),
             ("noise.speed_mps", self.noise.speed_mps),
+            ("noise.bias_position_m", self.noise.bias_position_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(RunError::NotPositive(name));
             }
+        }
+        let tau = self.noise.bias_time_constant_s;
+        if self.noise.bias_position_m > 0.0 && !(tau.is_finite() && tau > 0.0) {
+            return Err(RunError::NotPositive("noise.bias_time_constant_s"));
         }
         Ok(())
     }
@@ -210,7 +215,7 @@ pub fn run(
     let start = State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 };
     plant.reset(&start);
     controller.reset(0.0, &start);
-    let mut noise = Noise::new(settings.noise, settings.seed);
+    let mut noise = Noise::new(settings.noise, dt, settings.seed);
     let mut delay = Delay::new(settings.delay_steps as usize, Command::brake(0.0));
     let mut sampler = reference.sampler();
     let mut cursor = reference.cursor();

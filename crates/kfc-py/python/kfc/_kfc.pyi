@@ -190,8 +190,13 @@ def run(
     no_noise: bool = False,
     delay_steps: Optional[int] = None,
     tracks_dir: Optional[_Path] = None,
+    sensing: Optional[str] = None,
+    plant_mu_scale: Optional[float] = None,
 ) -> Dict[str, Any]:
-    """Summary of ``runs`` closed-loop runs: the dict ``kfc run --json`` prints."""
+    """Summary of ``runs`` closed-loop runs: the dict ``kfc run --json`` prints.
+
+    ``sensing``: ``"default"`` or ``"realistic"``; ``plant_mu_scale``: the dynamic plant's
+    friction scale in (0, 2] (``None``: the ``config``'s, ``"default"`` and 1)."""
 
 def run_trace(
     track: Union[Track, str],
@@ -209,6 +214,8 @@ def run_trace(
     no_noise: bool = False,
     delay_steps: Optional[int] = None,
     tracks_dir: Optional[_Path] = None,
+    sensing: Optional[str] = None,
+    plant_mu_scale: Optional[float] = None,
 ) -> Tuple[Dict[str, npt.NDArray[Any]], Dict[str, Any]]:
     """One run: ``(trace, metrics)``, the trace a dict of numpy arrays per control step."""
 
@@ -242,6 +249,8 @@ def run_grid(
     no_noise: bool = False,
     delay_steps: Optional[int] = None,
     tracks_dir: Optional[_Path] = None,
+    sensing: Optional[str] = None,
+    plant_mu_scale: Optional[float] = None,
 ) -> List[Dict[str, Any]]:
     """One summary dict per cell (records for ``pandas.DataFrame``)."""
 
