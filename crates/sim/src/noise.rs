@@ -4,7 +4,9 @@
 //! position bias: a first-order Gauss-Markov process (an AR(1) sequence sampled at the control
 //! period `dt`), the slowly wandering offset of a particle filter's estimate,
 //!
-//!     b_0 ~ N(0, σ_b²),   b_k = φ b_(k-1) + σ_b √(1 − φ²) w_k,   φ = exp(−dt / τ_b),   w_k ~ N(0, 1),
+//! ```text
+//! b_0 ~ N(0, σ_b²),   b_k = φ b_(k-1) + σ_b √(1 − φ²) w_k,   φ = exp(−dt / τ_b),   w_k ~ N(0, 1),
+//! ```
 //!
 //! per axis, stationary from the first step (its standard deviation is σ_b at every step, its
 //! autocorrelation at lag j is φ^j = exp(−j dt / τ_b)).
