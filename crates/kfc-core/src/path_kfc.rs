@@ -150,8 +150,10 @@ pub struct PathSettings {
     pub integral_max_mps2: f64,
     /// `ω_s`: along-track bandwidth, rad/s (default 1.0).
     pub omega_s_radps: f64,
-    /// `τ`: delay compensated by prediction, s (default 0.02: one 100 Hz period plus the lag of
-    /// the car's steering loop; 0 disables).
+    /// `τ`: delay compensated by prediction, s (default 0.03: the loop's latency, one to three
+    /// 100 Hz periods from measurement to actuation on a car, plus the lag of its steering loop;
+    /// 0 disables). Measured in the module doc: 0.02 matches one period of delay exactly but
+    /// spins the car with three (`--sensing realistic`); 0.03 completes both.
     pub delay_s: f64,
     /// `K_us`: understeer gradient, rad per m/s² (default 0.0028, the F1tenth car of the
     /// f1tenth_gym: `(m / l)(lr / C_αf − lf / C_αr)` with its cornering stiffnesses).
@@ -229,7 +231,7 @@ impl Default for PathSettings {
             k_i: 2.0,
             integral_max_mps2: 3.0,
             omega_s_radps: 1.0,
-            delay_s: 0.02,
+            delay_s: 0.03,
             understeer_radpmps2: 0.0028,
             jerk_max_mps3: 50.0,
             speed_window_mps: 1.5,
