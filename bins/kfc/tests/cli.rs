@@ -61,8 +61,11 @@ fn traj_writes_the_documented_columns_at_100_hz() {
     assert_eq!(lines.next().unwrap(), "t_s,x_m,y_m,vx_mps,vy_mps,ax_mps2,ay_mps2,theta_rad,v_mps,kappa_radpm");
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|f| f.parse().unwrap()).collect()).collect();
     let lap = v["lap_time_s"].as_f64().unwrap();
-    assert_eq!(rows.len(), (lap / 0.01).floor() as usize + 1);
+    // Every 10 ms, then the closing sample at the lap time, back on the first point.
+    assert_eq!(rows.len(), (lap / 0.01).floor() as usize + 2);
     assert!((rows[1][0] - 0.01).abs() < 1e-9);
+    let (first, last) = (&rows[0], &rows[rows.len() - 1]);
+    assert!((last[0] - lap).abs() < 1e-6 && (last[1] - first[1]).abs() < 1e-9 && (last[2] - first[2]).abs() < 1e-9);
     let vmax = rows.iter().map(|r| r[8]).fold(0.0, f64::max);
     assert!(vmax <= 5.0 + 1e-6 && (vmax - v["v_max_mps"].as_f64().unwrap()).abs() < 1e-5);
 }
@@ -239,4 +242,109 @@ fn a_plant_mu_scale_of_zero_fails_naming_the_flag_and_the_range() {
     let out = kfc(&["run", "--track", "loop", "--kind", "infeasible", "--speed", "1.5", "--sensing", "perfect"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("default or realistic"));
+}
+
+/// `kfc` with `--tracks-dir` the F1tenth tracks.
+fn kfc_t(args: &[&str]) -> Output {
+    let dir = tracks_dir();
+    let mut all = vec!["--tracks-dir", dir.as_str()];
+    all.extend_from_slice(args);
+    kfc(&all)
+}
+
+#[test]
+fn a_lap_written_by_traj_runs_back_as_a_reference() {
+    // The 1 % agreement with the planned reference is checked in kfc-sim's
+    // references_from_samples test; here the file round trip of the command line.
+    let dir = std::env::temp_dir().join(format!("kfc-cli-samples-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let lap = dir.join("lap.csv");
+    let t = json(&kfc_t(&[
+        "traj",
+        "Oschersleben",
+        "--kind",
+        "feasible",
+        "--speed",
+        "10",
+        "--amax",
+        "5",
+        "-o",
+        lap.to_str().unwrap(),
+        "--json",
+    ]));
+    let v = json(&kfc_t(&[
+        "run",
+        "--track",
+        "Oschersleben",
+        "--reference",
+        lap.to_str().unwrap(),
+        "--controller",
+        "kfc-path",
+        "--json",
+    ]));
+    assert_eq!(v["kind"], "samples");
+    assert_eq!(v["completed_runs"], 1);
+    let (a, b) = (t["lap_time_s"].as_f64().unwrap(), v["ref_lap_time_s"].as_f64().unwrap());
+    assert!((a - b).abs() < 1e-6, "traj lap {a} s, reference {b} s");
+    assert!(v["rmse_p_m_mean"].as_f64().unwrap() < 0.1);
+    let again = json(&kfc_t(&["traj", "Oschersleben", "--reference", lap.to_str().unwrap(), "--json"]));
+    assert!((again["lap_time_s"].as_f64().unwrap() - a).abs() < 1e-6);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn race_lines_run_at_their_own_speed_profile() {
+    let v = json(&kfc_t(&[
+        "run",
+        "--track",
+        "IMS",
+        "--kind",
+        "raceline",
+        "--speed-scale",
+        "0.9",
+        "--controller",
+        "kfc-path",
+        "--json",
+    ]));
+    assert_eq!(v["kind"], "raceline");
+    assert_eq!(v["speed_scale"], 0.9);
+    assert_eq!(v["completed_runs"], 1);
+    let (lap, reference) = (v["lap_time_s_mean"].as_f64().unwrap(), v["ref_lap_time_s"].as_f64().unwrap());
+    assert!((lap / reference - 1.0).abs() < 0.01, "lap {lap} s against the race line's {reference} s");
+    // The race line's own top speed, 8 m/s, scaled.
+    assert!((v["speed_mps"].as_f64().unwrap() - 7.2).abs() < 1e-9);
+}
+
+#[test]
+fn bad_reference_files_name_the_file_the_line_and_the_problem() {
+    let dir = std::env::temp_dir().join(format!("kfc-cli-badref-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bad.csv");
+    std::fs::write(&file, "t_s,x_m,y_m\n0,0,0\n1,1,0\n0.5,2,0\n3,3,0\n").unwrap();
+    let out = kfc_t(&["run", "--track", "loop", "--reference", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.csv:4: time 0.5 s does not increase"), "{err}");
+    let out = kfc_t(&["traj", "loop", "--kind", "raceline"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no race line"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn grid_r_records_carry_the_race_line_fields() {
+    let out = kfc_t(&["grid", "--tables", "R", "--controllers", "kfc-path", "--runs", "1", "--json", "--no-timing"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = json(&out);
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 12);
+    for r in rows {
+        assert_eq!(r["kind"], "raceline");
+        assert_eq!(r["table"], "R");
+        for k in ["speed_scale", "ref_lap_time_s", "lap_time_s_mean"] {
+            assert!(r[k].as_f64().is_some(), "{k} in {r}");
+        }
+    }
+    let bad = kfc_t(&["grid", "--tables", "IX"]);
+    assert_eq!(bad.status.code(), Some(1));
 }

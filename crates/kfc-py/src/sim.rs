@@ -67,6 +67,7 @@ fn parse<T: std::str::FromStr<Err = String>>(s: &str) -> Result<T, Error> {
 struct CellArgs<'a> {
     kind: &'a str,
     speed: f64,
+    speed_scale: f64,
     controller: &'a str,
     plant: &'a str,
     runs: u32,
@@ -95,6 +96,7 @@ impl CellArgs<'_> {
             "runs": self.runs,
             "seed": self.seed,
             "start": parse::<Start>(self.start)?,
+            "speed_scale": self.speed_scale,
         });
         if let Some(n) = self.nmpc_n {
             cell["nmpc_horizon"] = n.into();
@@ -115,15 +117,15 @@ impl CellArgs<'_> {
 /// `plant_mu_scale` are the CLI's flags (`None`: the configuration's). `track` is a `kfc.Track`
 /// or a name / path looked up in `tracks_dir` (default `$KFC_TRACKS_DIR`).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed, controller = "kfc", plant = "dynamic", runs = 1, seed = 1, start = "flying",
+#[pyo3(signature = (track, kind, speed = None, controller = "kfc", plant = "dynamic", runs = 1, seed = 1, start = "flying",
     amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
-    tracks_dir = None, sensing = None, plant_mu_scale = None))]
+    tracks_dir = None, sensing = None, plant_mu_scale = None, speed_scale = 1.0))]
 #[allow(clippy::too_many_arguments)]
 pub fn run<'py>(
     py: Python<'py>,
     track: &Bound<'py, PyAny>,
-    kind: &str,
-    speed: f64,
+    kind: &Bound<'py, PyAny>,
+    speed: Option<f64>,
     controller: &str,
     plant: &str,
     runs: u32,
@@ -139,13 +141,44 @@ pub fn run<'py>(
     tracks_dir: Option<PathBuf>,
     sensing: Option<&str>,
     plant_mu_scale: Option<f64>,
+    speed_scale: f64,
 ) -> Result<Bound<'py, PyAny>, Error> {
     let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
-    let (track, name) = track_arg(track, tracks_dir)?;
-    let args = CellArgs { kind, speed, controller, plant, runs, seed, start, amax, umin, nmpc_n, nmpc_dt };
-    let cell = args.cell(name)?;
-    let (summary, _) = py.detach(|| experiment::run_cell(&cell, &track, &config))?;
+    let (kind, given) = reference_arg(kind)?;
+    let dir = track::tracks_dir(tracks_dir);
+    let (track, name) = track_arg(track, dir.clone())?;
+    let speed = speed_arg(&kind, speed)?;
+    let args =
+        CellArgs { kind: &kind, speed, speed_scale, controller, plant, runs, seed, start, amax, umin, nmpc_n, nmpc_dt };
+    let mut cell = args.cell(name)?;
+    if given.is_none() {
+        cell.resolve_reference(dir.as_deref())?;
+    }
+    let prepared = match given {
+        Some(traj) => experiment::CellRun::with_reference(&cell, &track, &config, traj),
+        None => experiment::CellRun::new(&cell, &track, &config)?,
+    };
+    let (summary, _, _) = py.detach(|| prepared.run_all(false))?;
     convert::to_py(py, &summary)
+}
+
+/// `kind` as `run` takes it: a kind's name, or a `kfc.Trajectory` to follow as it is.
+fn reference_arg(kind: &Bound<'_, PyAny>) -> Result<(String, Option<kfc_trajectory::Trajectory>), Error> {
+    if let Ok(t) = kind.cast::<Trajectory>() {
+        let inner = t.get().inner.clone();
+        return Ok((inner.kind().as_str().to_string(), Some(inner)));
+    }
+    Ok((kind.extract()?, None))
+}
+
+/// `speed` as `run` takes it: needed by the planned kinds, not by race lines or a trajectory.
+fn speed_arg(kind: &str, speed: Option<f64>) -> Result<f64, Error> {
+    match (kind, speed) {
+        ("feasible" | "infeasible", None) => {
+            Err(Error::Settings(format!("a {kind} reference needs `speed` (V_max or the average speed, m/s)")))
+        }
+        (_, s) => Ok(s.unwrap_or(0.0)),
+    }
 }
 
 /// One closed-loop run with its trace: the run `kfc run --trace` records (seed `seed`), as
@@ -154,15 +187,15 @@ pub fn run<'py>(
 /// `step_ns`), `metrics` the run's metrics dict. Arguments as `run`; `controller` may also be
 /// a `kfc.Controller` (reset, then driven by the Rust runner).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed, controller = None, plant = "dynamic", seed = 1, start = "flying",
+#[pyo3(signature = (track, kind, speed = None, controller = None, plant = "dynamic", seed = 1, start = "flying",
     amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
-    tracks_dir = None, sensing = None, plant_mu_scale = None))]
+    tracks_dir = None, sensing = None, plant_mu_scale = None, speed_scale = 1.0))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_trace<'py>(
     py: Python<'py>,
     track: &Bound<'py, PyAny>,
-    kind: &str,
-    speed: f64,
+    kind: &Bound<'py, PyAny>,
+    speed: Option<f64>,
     controller: Option<&Bound<'py, PyAny>>,
     plant: &str,
     seed: u64,
@@ -177,17 +210,40 @@ pub fn run_trace<'py>(
     tracks_dir: Option<PathBuf>,
     sensing: Option<&str>,
     plant_mu_scale: Option<f64>,
+    speed_scale: f64,
 ) -> Result<(Bound<'py, PyAny>, Bound<'py, PyAny>), Error> {
     let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
-    let (track, name) = track_arg(track, tracks_dir)?;
+    let (kind, given) = reference_arg(kind)?;
+    let dir = track::tracks_dir(tracks_dir);
+    let (track, name) = track_arg(track, dir.clone())?;
+    let speed = speed_arg(&kind, speed)?;
     let instance = controller.and_then(|c| c.cast::<Controller>().ok());
     let by_name: String = match (controller, instance) {
         (Some(c), None) => c.extract()?,
         _ => ControllerKind::Kfc.as_str().to_string(),
     };
-    let args = CellArgs { kind, speed, controller: &by_name, plant, runs: 1, seed, start, amax, umin, nmpc_n, nmpc_dt };
-    let cell = args.cell(name)?;
-    let prepared = experiment::CellRun::new(&cell, &track, &config)?;
+    let args = CellArgs {
+        kind: &kind,
+        speed,
+        speed_scale,
+        controller: &by_name,
+        plant,
+        runs: 1,
+        seed,
+        start,
+        amax,
+        umin,
+        nmpc_n,
+        nmpc_dt,
+    };
+    let mut cell = args.cell(name)?;
+    if given.is_none() {
+        cell.resolve_reference(dir.as_deref())?;
+    }
+    let prepared = match given {
+        Some(traj) => experiment::CellRun::with_reference(&cell, &track, &config, traj),
+        None => experiment::CellRun::new(&cell, &track, &config)?,
+    };
     let result = match instance {
         Some(c) => {
             let mut c = c.borrow_mut();
@@ -219,6 +275,7 @@ pub fn reference(
     let args = CellArgs {
         kind,
         speed,
+        speed_scale: 1.0,
         controller: "kfc",
         plant,
         runs: 1,

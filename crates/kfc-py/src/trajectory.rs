@@ -3,6 +3,8 @@
 use kfc_bicycle::FlatSample;
 use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit};
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use std::path::PathBuf;
+
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use serde::Deserialize;
@@ -104,13 +106,45 @@ impl Trajectory {
         Ok(Self { inner: kfc_trajectory::Trajectory::infeasible_lap_time(&track.inner, lap_time_s)? })
     }
 
+    /// The trajectory through timed samples (numpy arrays of equal length: times `t` in s,
+    /// increasing; positions `x`, `y` in m): the periodic spline through the points, passing
+    /// each at its time (shifted so that the first is 0). The samples must return to their first
+    /// point (within 1 cm) to close the lap; bad samples raise `kfc.TrackError` naming the
+    /// sample (its index + 1) and the problem.
+    #[staticmethod]
+    #[pyo3(signature = (t, x, y, name = "samples"))]
+    fn from_samples(
+        t: PyArrayLike1<'_, f64, AllowTypeChange>,
+        x: PyArrayLike1<'_, f64, AllowTypeChange>,
+        y: PyArrayLike1<'_, f64, AllowTypeChange>,
+        name: &str,
+    ) -> Result<Self, Error> {
+        let (t, x, y) = (t.as_array().to_vec(), x.as_array().to_vec(), y.as_array().to_vec());
+        let samples = kfc_trajectory::Samples::from_arrays(name, &t, &x, &y)?;
+        Ok(Self { inner: kfc_trajectory::Trajectory::from_samples(name, &samples)? })
+    }
+
+    /// The race line of `track` (a `<Name>_raceline.csv` file, or a track name looked up like
+    /// the centre line in `tracks_dir`, default `$KFC_TRACKS_DIR`) at its own speed profile
+    /// (`vx_mps`) times `speed_scale`.
+    #[staticmethod]
+    #[pyo3(signature = (track, speed_scale = 1.0, tracks_dir = None))]
+    fn raceline(track: &str, speed_scale: f64, tracks_dir: Option<PathBuf>) -> Result<Self, Error> {
+        let dir = crate::track::tracks_dir(tracks_dir);
+        let line = kfc_trajectory::Track::resolve_raceline(track, dir.as_deref())?;
+        let path = kfc_trajectory::find_file(track, dir.as_deref(), "raceline")?;
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or(track);
+        let name = stem.trim_end_matches("_raceline");
+        Ok(Self { inner: kfc_trajectory::Trajectory::raceline(&line, name, speed_scale)? })
+    }
+
     /// Name of the track.
     #[getter]
     fn name(&self) -> &str {
         self.inner.name()
     }
 
-    /// `"feasible"` or `"infeasible"`.
+    /// `"feasible"`, `"infeasible"`, `"raceline"` or `"samples"`.
     #[getter]
     fn kind(&self) -> &'static str {
         self.inner.kind().as_str()

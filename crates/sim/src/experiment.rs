@@ -365,6 +365,11 @@ impl Cell {
     /// The configuration this cell runs with: `config` with the cell's NMPC overrides.
     pub fn config(&self, config: &SimConfig) -> SimConfig {
         let mut c = config.clone();
+        if self.plant == PlantKind::Kinematic {
+            // The kinematic plant takes the commanded speed at once: no speed loop to lead.
+            c.kfc_path.speed_lead_up_s = 0.0;
+            c.kfc_path.speed_lead_down_s = 0.0;
+        }
         if let Some(n) = self.nmpc_horizon {
             c.nmpc.horizon = n;
         }

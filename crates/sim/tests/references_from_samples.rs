@@ -1,0 +1,85 @@
+//! References from outside: the same lap given as timed samples gives the same closed-loop
+//! metrics as the planned reference it was sampled from, and `kfc-path` follows race lines and
+//! references planned with a large a_max in time (issue 11's bars, on a few cells).
+
+mod common;
+
+use kfc_sim::experiment::{Cell, CellRun, ControllerKind, PlantKind, SimConfig};
+use kfc_sim::runner::Start;
+use kfc_trajectory::{Kind, Samples, Trajectory};
+
+fn cell(track: &str, kind: Kind, speed_mps: f64, a_max_mps2: f64) -> Cell {
+    Cell {
+        table: None,
+        track: track.into(),
+        kind,
+        speed_mps,
+        a_max_mps2,
+        u_min_mps: 0.5,
+        controller: ControllerKind::KfcPath,
+        plant: PlantKind::Dynamic,
+        runs: 2,
+        seed: 1,
+        start: Start::Flying,
+        nmpc_horizon: None,
+        nmpc_dt_s: None,
+        speed_scale: 1.0,
+        reference: None,
+    }
+}
+
+/// `traj` sampled every 10 ms over one lap, with the closing sample at the lap time.
+fn resampled(traj: &Trajectory) -> Trajectory {
+    let lap = traj.lap_time_s();
+    let mut t: Vec<f64> = (0..).map(|k| f64::from(k) * 0.01).take_while(|&t| t < lap - 1e-9).collect();
+    t.push(lap);
+    let (x, y): (Vec<f64>, Vec<f64>) = t.iter().map(|&t| traj.sample(t)).map(|s| (s.x_m, s.y_m)).unzip();
+    Trajectory::from_samples(traj.name(), &Samples::from_arrays("samples", &t, &x, &y).unwrap()).unwrap()
+}
+
+#[test]
+fn the_same_lap_given_as_samples_gives_the_same_metrics_within_one_percent() {
+    let config = SimConfig::default();
+    for (track, v, a) in [("Oschersleben", 10.0, 5.0), ("IMS", 8.0, 2.0)] {
+        let c = cell(track, Kind::Feasible, v, a);
+        let t = common::track(track);
+        let planned = CellRun::new(&c, &t, &config).unwrap();
+        let sampled = CellRun::with_reference(&c, &t, &config, resampled(planned.reference()));
+        let (a, _, _) = planned.run_all(false).unwrap();
+        let (b, _, _) = sampled.run_all(false).unwrap();
+        assert_eq!(b.kind, Kind::Samples);
+        assert_eq!(a.completed_runs, b.completed_runs);
+        for (name, x, y) in [
+            ("rmse_t", a.rmse_t_m_mean, b.rmse_t_m_mean),
+            ("rmse_p", a.rmse_p_m_mean, b.rmse_p_m_mean),
+            ("eps", a.eps_m_mean, b.eps_m_mean),
+            ("lap", a.lap_time_s_mean.unwrap(), b.lap_time_s_mean.unwrap()),
+        ] {
+            assert!((x - y).abs() <= 0.01 * x, "{track} {name}: planned {x}, samples {y}");
+        }
+    }
+}
+
+#[test]
+fn kfc_path_keeps_the_time_law_of_a_reference_planned_with_a_max_5() {
+    // Issue 11: rmse_t was 1.38 m here, the governor braking at its own 2 m/s².
+    let c = cell("Monza", Kind::Feasible, 12.0, 5.0);
+    let (s, _, _) = CellRun::new(&c, &common::track("Monza"), &SimConfig::default()).unwrap().run_all(false).unwrap();
+    assert_eq!(s.completed_runs, 2);
+    assert!(s.rmse_t_m_mean <= 0.20, "rmse_t {}", s.rmse_t_m_mean);
+    assert!(s.eps_m_mean < 0.8, "eps {}", s.eps_m_mean);
+}
+
+#[test]
+fn kfc_path_laps_a_race_line_in_its_own_time() {
+    let mut c = cell("Silverstone", Kind::Raceline, 0.0, 2.0);
+    c.speed_scale = 0.9;
+    c.resolve_reference(Some(&common::tracks_dir())).unwrap();
+    let (s, _, _) =
+        CellRun::new(&c, &common::track("Silverstone"), &SimConfig::default()).unwrap().run_all(false).unwrap();
+    assert_eq!(s.completed_runs, 2);
+    assert_eq!(s.left_track_runs, 0);
+    assert!(s.rmse_p_m_mean <= 0.05, "rmse_p {}", s.rmse_p_m_mean);
+    let lap = s.lap_time_s_mean.unwrap();
+    assert!((lap / s.ref_lap_time_s - 1.0).abs() <= 0.01, "lap {lap} s, reference {} s", s.ref_lap_time_s);
+}
