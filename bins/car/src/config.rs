@@ -18,7 +18,8 @@
 //!
 //! [trajectory]
 //! track = "loop"       # built-in name, CSV file, or a name in tracks_dir
-//! kind = "infeasible"  # or "feasible"
+//! kind = "infeasible"  # or "feasible", or "raceline" (<track>_raceline.csv, speed_scale = 1.0)
+//! # reference = "lap.csv"  # timed samples (t_s,x_m,y_m) instead of a planned reference
 //! speed_mps = 2.0      # average speed (infeasible) or V_max (feasible)
 //! a_max_mps2 = 2.0     # feasible only
 //! u_min_mps = 0.5      # feasible only
@@ -86,10 +87,16 @@ pub struct TrajectorySection {
     pub track: String,
     /// Where track names are looked up (default `$KFC_TRACKS_DIR`).
     pub tracks_dir: Option<PathBuf>,
-    /// Time law (default infeasible).
+    /// Time law (default infeasible): `feasible`, `infeasible`, or `raceline` (the track's
+    /// `<Name>_raceline.csv`, found like the centre line, at its own speed profile).
     pub kind: Kind,
     /// Average speed (infeasible) or `V_max` (feasible), m/s (default 2).
     pub speed_mps: f64,
+    /// Raceline: factor on the race line's speed profile (default 1).
+    pub speed_scale: f64,
+    /// A CSV of timed samples to follow instead (a header line, then rows with at least
+    /// `t_s,x_m,y_m`); `kind` is then ignored and `track` names the track ε is measured against.
+    pub reference: Option<PathBuf>,
     /// Feasible: `a_max`, m/s² (default 2).
     pub a_max_mps2: f64,
     /// Feasible: `u_min`, m/s (default 0.5).
@@ -108,6 +115,8 @@ impl Default for TrajectorySection {
             tracks_dir: None,
             kind: Kind::Infeasible,
             speed_mps: 2.0,
+            speed_scale: 1.0,
+            reference: None,
             a_max_mps2: f.a_max_mps2,
             u_min_mps: f.u_min_mps,
             start: Start::Rest,
@@ -222,7 +231,12 @@ impl CarConfig {
             return Err(self.err(format!("[controller] stale_after_s = {}: must be finite and > 0", c.stale_after_s)));
         }
         let t = &self.trajectory;
-        for (name, v) in [("speed_mps", t.speed_mps), ("a_max_mps2", t.a_max_mps2), ("u_min_mps", t.u_min_mps)] {
+        for (name, v) in [
+            ("speed_mps", t.speed_mps),
+            ("speed_scale", t.speed_scale),
+            ("a_max_mps2", t.a_max_mps2),
+            ("u_min_mps", t.u_min_mps),
+        ] {
             if !positive(v) {
                 return Err(self.err(format!("[trajectory] {name} = {v}: must be finite and > 0")));
             }
@@ -291,10 +305,13 @@ impl CarConfig {
         let track =
             Track::resolve(&t.track, dir.as_deref()).map_err(|e| self.err(format!("[trajectory] track: {e}")))?;
         // Built through serde so that fields kfc-sim adds to `Cell` later take their defaults.
-        let cell: Cell = serde_json::from_value(serde_json::json!({
+        let kind = if t.reference.is_some() { Kind::Samples } else { t.kind };
+        let mut cell: Cell = serde_json::from_value(serde_json::json!({
             "table": null,
             "track": t.track,
-            "kind": t.kind,
+            "kind": kind,
+            "speed_scale": t.speed_scale,
+            "reference": t.reference,
             "speed_mps": t.speed_mps,
             "a_max_mps2": t.a_max_mps2,
             "u_min_mps": t.u_min_mps,
@@ -305,6 +322,7 @@ impl CarConfig {
             "start": t.start,
         }))
         .map_err(|e| self.err(format!("[trajectory] {e}")))?;
+        cell.resolve_reference(dir.as_deref()).map_err(|e| self.err(format!("[trajectory] {e}")))?;
         let sim = self.sim_config()?;
         let traj = experiment::reference(&cell, &track, &sim).map_err(|e| self.err(format!("[trajectory] {e}")))?;
         Ok((track, traj))
@@ -314,6 +332,20 @@ impl CarConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_race_line_and_a_reference_file_are_accepted() {
+        let dir = std::env::var("KFC_TRACKS_DIR")
+            .unwrap_or_else(|_| format!("{}/../../../shared/tracks", env!("CARGO_MANIFEST_DIR")));
+        let text =
+            format!("[trajectory]\ntrack = \"IMS\"\ntracks_dir = \"{dir}\"\nkind = \"raceline\"\nspeed_scale = 0.9\n");
+        let c = CarConfig::parse(&text, "car.toml").unwrap();
+        let (_, traj) = c.trajectory().unwrap();
+        assert_eq!(traj.kind(), Kind::Raceline);
+        let text = "[trajectory]\nreference = \"/nonexistent/lap.csv\"\n";
+        let e = CarConfig::parse(text, "car.toml").unwrap().trajectory().unwrap_err();
+        assert!(e.to_string().contains("lap.csv"), "{e}");
+    }
 
     #[test]
     fn every_controller_kind_and_its_section_are_accepted() {
