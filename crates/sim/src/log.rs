@@ -144,8 +144,11 @@ pub struct TickRecord {
 /// What a log is about: written once at the start.
 #[derive(Clone, Debug)]
 pub struct LogHeader<'a> {
-    /// The track (its centre line is the reference path).
+    /// The track (its centre line gives ε and the track limits).
     pub track: &'a Track,
+    /// The reference path's waypoints and whether it closes (`None`: the centre line, as for
+    /// the planned references; a race line or timed samples have their own).
+    pub reference_path: Option<(&'a [[f64; 2]], bool)>,
     /// Laps the run is meant to drive (0: open-ended).
     pub laps: u32,
     /// Free-form settings of the run (controller, trajectory kind, speed, ...), stored in the
@@ -297,6 +300,15 @@ mod json {
         pub y_m: Vec<f64>,
         pub w_right_m: Vec<f64>,
         pub w_left_m: Vec<f64>,
+        /// The reference path's waypoints when it is not the centre line (a race line, samples).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pub reference_x_m: Option<Vec<f64>>,
+        /// See `reference_x_m`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pub reference_y_m: Option<Vec<f64>>,
+        /// Whether that reference path closes (default true).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pub reference_closed: Option<bool>,
     }
 
     #[derive(Serialize, Deserialize)]
@@ -476,13 +488,18 @@ impl Recorder {
             y_m: track.points.iter().map(|p| p[1]).collect(),
             w_right_m: track.w_right_m.clone(),
             w_left_m: track.w_left_m.clone(),
+            reference_x_m: header.reference_path.map(|(p, _)| p.iter().map(|p| p[0]).collect()),
+            reference_y_m: header.reference_path.map(|(p, _)| p.iter().map(|p| p[1]).collect()),
+            reference_closed: header.reference_path.map(|(_, closed)| closed),
         };
         sink.write(0, t, &track_msg)?;
-        let n = track.points.len();
+        let (points, closed) = header.reference_path.unwrap_or((&track.points, true));
+        let n = points.len();
         let poses = (0..n)
             .map(|i| {
-                let (p, q) = (track.points[i], track.points[(i + 1) % n]);
-                json::Pose::planar(p[0], p[1], (q[1] - p[1]).atan2(q[0] - p[0]))
+                let (p, q) =
+                    if i + 1 < n || closed { (points[i], points[(i + 1) % n]) } else { (points[i - 1], points[i]) };
+                json::Pose::planar(points[i][0], points[i][1], (q[1] - p[1]).atan2(q[0] - p[0]))
             })
             .collect();
         sink.write(1, t, &json::PosesInFrame { timestamp: json::Time::from_ns(t), frame_id: "map", poses })?;
@@ -716,6 +733,12 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
     let track = track.ok_or_else(|| LogError::NoTrack(path.to_path_buf()))?;
     out.track = track.name.clone();
     let laps = track.laps;
+    let reference = match (&track.reference_x_m, &track.reference_y_m) {
+        (Some(x), Some(y)) => {
+            Some((x.iter().zip(y).map(|(&x, &y)| [x, y]).collect::<Vec<_>>(), track.reference_closed.unwrap_or(true)))
+        }
+        _ => None,
+    };
     let track = Track {
         name: track.name,
         points: track.x_m.iter().zip(&track.y_m).map(|(&x, &y)| [x, y]).collect(),
@@ -723,7 +746,7 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
         w_left_m: track.w_left_m,
     };
     out.ticks = ticks.len() as u64;
-    out.metrics = metrics_of(&track, laps, &ticks);
+    out.metrics = metrics_of(&track, reference.as_ref().map(|(p, c)| (&p[..], *c)), laps, &ticks);
     out.state_ticks = ticks.values().filter(|j| j.state.is_some()).count() as u64;
     out.brake_ticks = ticks.values().filter(|j| j.brake).count() as u64;
     let mut prev_seq: Option<u64> = None;
@@ -737,15 +760,29 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
 }
 
 /// Metrics over the joined ticks; `laps` of 0 means open-ended (no lap time).
-fn metrics_of(track: &Track, laps: u32, ticks: &BTreeMap<u64, Joined>) -> RunMetrics {
+fn metrics_of(
+    track: &Track,
+    reference: Option<(&[[f64; 2]], bool)>,
+    laps: u32,
+    ticks: &BTreeMap<u64, Joined>,
+) -> RunMetrics {
     let mut m = RunMetrics::default();
-    let path = track.spline();
+    let centre = track.spline();
+    let path = match reference {
+        Some((points, true)) if points.len() >= 3 => kfc_trajectory::PeriodicSpline::through(points),
+        Some((points, false)) if points.len() >= 3 => kfc_trajectory::PeriodicSpline::open_through(points),
+        _ => centre.clone(),
+    };
     let Some(first) = ticks.values().find_map(|j| j.state) else { return m };
     let start = [first.x_m, first.y_m];
-    // The reference path and the centre line are the same spline for kfc-car logs.
+    // The reference path is the centre line unless the log names its own (a race line).
     let mut on_path = PathProgress::new(&path, start);
-    let mut on_centre = PathProgress::new(&path, start);
-    let goal = if laps == 0 { f64::INFINITY } else { f64::from(laps) * path.period() };
+    let mut on_centre = PathProgress::new(&centre, start);
+    let goal = match (laps, path.is_closed()) {
+        (_, false) => path.period() - crate::runner::OPEN_END_TOLERANCE_M,
+        (0, true) => f64::INFINITY,
+        (laps, true) => f64::from(laps) * path.period(),
+    };
     let (mut sq_t, mut sq_p, mut step_ns) = (Vec::new(), Vec::new(), Vec::new());
     let mut t0 = None;
     let (mut prev_t, mut prev_travelled) = (0.0, 0.0);
@@ -811,7 +848,13 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.mcap");
         let track = kfc_trajectory::builtin::by_name("loop").unwrap();
-        let header = LogHeader { track: &track, laps: 1, metadata: BTreeMap::new(), start_ns: 1_000_000_000 };
+        let header = LogHeader {
+            track: &track,
+            reference_path: None,
+            laps: 1,
+            metadata: BTreeMap::new(),
+            start_ns: 1_000_000_000,
+        };
         let rec = Recorder::create(&path, &header, &RecorderSettings::default()).unwrap();
         for k in 0..100 {
             assert!(rec.record(&record(k, 0.01 * k as f64)));
@@ -837,7 +880,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("q.mcap");
         let track = kfc_trajectory::builtin::by_name("loop").unwrap();
-        let header = LogHeader { track: &track, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
+        let header = LogHeader { track: &track, reference_path: None, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
         let rec = Recorder::create(&path, &header, &RecorderSettings { queue: 1, flush_every_s: 1.0 }).unwrap();
         let accepted = (0..10_000).filter(|&k| rec.record(&record(k, 0.0))).count() as u64;
         let stats = rec.finish().unwrap();
@@ -852,7 +895,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("t.mcap");
         let track = kfc_trajectory::builtin::by_name("loop").unwrap();
-        let header = LogHeader { track: &track, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
+        let header = LogHeader { track: &track, reference_path: None, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
         let rec = Recorder::create(&path, &header, &RecorderSettings::default()).unwrap();
         for k in 0..50 {
             rec.record(&record(k, 0.0));

@@ -70,10 +70,12 @@ impl<'a> PathProgress<'a> {
         }
         let period = self.path.period();
         let mut dq = q - self.q;
-        if dq > 0.5 * period {
-            dq -= period;
-        } else if dq < -0.5 * period {
-            dq += period;
+        if self.path.is_closed() {
+            if dq > 0.5 * period {
+                dq -= period;
+            } else if dq < -0.5 * period {
+                dq += period;
+            }
         }
         self.travelled_m += dq;
         self.q = q;

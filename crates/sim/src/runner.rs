@@ -10,6 +10,10 @@ use crate::SimPlant;
 use crate::metrics::{self, PathProgress, RunMetrics};
 use crate::noise::{Delay, Noise, NoiseSettings};
 
+/// A run along an open reference completes when the car is this close to its end, along the
+/// path, m.
+pub const OPEN_END_TOLERANCE_M: f64 = 0.05;
+
 /// How a run starts.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -221,8 +225,14 @@ pub fn run(
     let mut cursor = reference.cursor();
     let mut on_path = PathProgress::new(reference.path(), [start.x_m, start.y_m]);
     let mut on_centre = PathProgress::new(&centre, [start.x_m, start.y_m]);
-    let goal = f64::from(settings.laps) * reference.path().period();
-    let timeout_s = settings.timeout_laps * reference.lap_time_s() * f64::from(settings.laps) + 5.0;
+    // An open reference is driven once, to within `OPEN_END_TOLERANCE_M` of its end.
+    let goal = if reference.is_closed() {
+        f64::from(settings.laps) * reference.path().period()
+    } else {
+        reference.path().period() - OPEN_END_TOLERANCE_M
+    };
+    let laps = if reference.is_closed() { f64::from(settings.laps) } else { 1.0 };
+    let timeout_s = settings.timeout_laps * reference.lap_time_s() * laps + 5.0;
     let max_steps = (timeout_s * settings.rate_hz).ceil() as usize;
 
     let mut m = RunMetrics::default();

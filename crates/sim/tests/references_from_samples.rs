@@ -83,3 +83,25 @@ fn kfc_path_laps_a_race_line_in_its_own_time() {
     let lap = s.lap_time_s_mean.unwrap();
     assert!((lap / s.ref_lap_time_s - 1.0).abs() <= 0.01, "lap {lap} s, reference {} s", s.ref_lap_time_s);
 }
+
+#[test]
+fn a_run_along_an_open_reference_ends_at_its_end() {
+    // The first 60 % of a feasible IMS lap, as samples: the run completes at their end.
+    let c = cell("IMS", Kind::Feasible, 8.0, 2.0);
+    let track = common::track("IMS");
+    let planned = CellRun::new(&c, &track, &SimConfig::default()).unwrap();
+    let full = planned.reference();
+    let end = 0.6 * full.lap_time_s();
+    let t: Vec<f64> = (0..).map(|k| f64::from(k) * 0.01).take_while(|&t| t <= end).collect();
+    let (x, y): (Vec<f64>, Vec<f64>) = t.iter().map(|&t| full.sample(t)).map(|s| (s.x_m, s.y_m)).unzip();
+    let open = Trajectory::from_samples("IMS", &Samples::from_arrays("part", &t, &x, &y).unwrap()).unwrap();
+    assert!(!open.is_closed());
+    let length = open.length_m();
+    let run = CellRun::with_reference(&c, &track, &SimConfig::default(), open);
+    let (s, runs, _) = run.run_all(false).unwrap();
+    assert_eq!(s.completed_runs, 2);
+    let lap = s.lap_time_s_mean.unwrap();
+    assert!((lap - t[t.len() - 1]).abs() < 0.2, "ended after {lap} s, the samples after {} s", t[t.len() - 1]);
+    assert!(runs.iter().all(|m| m.rmse_p_m < 0.05));
+    assert!(length < 0.7 * full.length_m());
+}

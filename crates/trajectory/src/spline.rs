@@ -43,13 +43,17 @@ impl PathPoint {
     }
 }
 
-/// A closed, C2 periodic cubic spline through `n` points, parameterized by chord length.
+/// A closed, C2 periodic cubic spline through `n` points, parameterized by chord length; or,
+/// made by [`PeriodicSpline::open_through`], an open one (a path with two ends, natural end
+/// conditions `M = 0` there), whose parameter is clamped to `[0, length]` instead of wrapped.
 #[derive(Clone, Debug)]
 pub struct PeriodicSpline {
     /// Knots `q_0 = 0 < q_1 < … < q_n` (length `n + 1`; `q_n` closes the loop), m.
     knots: Vec<f64>,
     /// Per segment, the cubic coefficients `[c0, c1, c2, c3]` of x and of y.
     coeffs: Vec<[[f64; 4]; 2]>,
+    /// A closed loop (the default) or an open path.
+    closed: bool,
 }
 
 impl PeriodicSpline {
@@ -83,7 +87,64 @@ impl PeriodicSpline {
                 coeffs[i][dim] = [y[i], slope[i] - hi * (2.0 * m0 + m1) / 6.0, 0.5 * m0, (m1 - m0) / (6.0 * hi)];
             }
         }
-        Self { knots, coeffs }
+        Self { knots, coeffs, closed: true }
+    }
+
+    /// The open spline through `points` (`n` points, `n − 1` segments, natural ends: no
+    /// curvature at the first and the last point).
+    ///
+    /// The caller guarantees at least 3 points and no two consecutive equal points.
+    pub fn open_through(points: &[[f64; 2]]) -> Self {
+        let n = points.len() - 1;
+        let h: Vec<f64> =
+            (0..n).map(|i| (points[i + 1][0] - points[i][0]).hypot(points[i + 1][1] - points[i][1])).collect();
+        let mut knots = Vec::with_capacity(n + 1);
+        knots.push(0.0);
+        for i in 0..n {
+            knots.push(knots[i] + h[i]);
+        }
+        let mut coeffs = vec![[[0.0; 4]; 2]; n];
+        for dim in 0..2 {
+            let y: Vec<f64> = points.iter().map(|p| p[dim]).collect();
+            let slope: Vec<f64> = (0..n).map(|i| (y[i + 1] - y[i]) / h[i]).collect();
+            // Interior second derivatives M_1 .. M_{n−1}; M_0 = M_n = 0.
+            let mut m = vec![0.0; n + 1];
+            if n >= 2 {
+                let k = n - 1;
+                let sub: Vec<f64> = (0..k).map(|j| if j == 0 { 0.0 } else { h[j] }).collect();
+                let diag: Vec<f64> = (0..k).map(|j| 2.0 * (h[j] + h[j + 1])).collect();
+                let sup: Vec<f64> = (0..k).map(|j| if j + 1 == k { 0.0 } else { h[j + 1] }).collect();
+                let rhs: Vec<f64> = (0..k).map(|j| 6.0 * (slope[j + 1] - slope[j])).collect();
+                let inner = thomas(&sub, &diag, &sup, &rhs);
+                m[1..n].copy_from_slice(&inner);
+            }
+            for i in 0..n {
+                let (m0, m1, hi) = (m[i], m[i + 1], h[i]);
+                coeffs[i][dim] = [y[i], slope[i] - hi * (2.0 * m0 + m1) / 6.0, 0.5 * m0, (m1 - m0) / (6.0 * hi)];
+            }
+        }
+        Self { knots, coeffs, closed: false }
+    }
+
+    /// The points the spline passes through (an open path's last point included).
+    pub fn waypoints(&self) -> Vec<[f64; 2]> {
+        let mut out: Vec<[f64; 2]> = self.coeffs.iter().map(|c| [c[0][0], c[1][0]]).collect();
+        if !self.closed {
+            out.push(
+                self.eval_local(
+                    self.coeffs.len() - 1,
+                    self.knots[self.coeffs.len()] - self.knots[self.coeffs.len() - 1],
+                )
+                .p,
+            );
+        }
+        out
+    }
+
+    /// A closed loop (`false` for a path with two ends).
+    #[inline]
+    pub fn is_closed(&self) -> bool {
+        self.closed
     }
 
     /// Number of segments (= number of waypoints).
@@ -114,10 +175,13 @@ impl PeriodicSpline {
         i.saturating_sub(1).min(n - 1)
     }
 
-    /// `q` wrapped into `[0, period)`.
+    /// `q` wrapped into `[0, period)` (clamped to `[0, length]` on an open path).
     #[inline]
     pub fn wrap(&self, q: f64) -> f64 {
         let p = self.period();
+        if !self.closed {
+            return if q.is_nan() { 0.0 } else { q.clamp(0.0, p) };
+        }
         let w = q.rem_euclid(p);
         if w >= p { 0.0 } else { w }
     }
@@ -174,6 +238,10 @@ impl PeriodicSpline {
     pub fn project(&self, p: [f64; 2], hint: Option<usize>, window: usize) -> (f64, f64) {
         let n = self.coeffs.len();
         let (start, count) = match hint {
+            Some(h) if !self.closed && 2 * window + 1 < n => {
+                let lo = (h % n).saturating_sub(window);
+                (lo, (2 * window + 1).min(n - lo))
+            }
             Some(h) if 2 * window + 1 < n => ((h % n + n - window) % n, 2 * window + 1),
             _ => (0, n),
         };

@@ -141,22 +141,24 @@ impl Trajectory {
     /// The trajectory through timed samples (see [`Samples`]): the periodic spline through the
     /// points, passing sample `i` at time `t_i − t_0` ([`Profile::from_times`]), or at the given
     /// speeds when the samples carry them ([`Profile::from_speeds_along`], times `∫ ds / v`).
+    /// Samples that do not return to their first point make an open reference
+    /// ([`PeriodicSpline::open_through`]): it ends at its last sample, where it stands still
+    /// from then on, and [`Trajectory::is_closed`] is false.
     ///
     /// # Errors
     /// [`TrajectoryError::BadSamples`] for samples that do not make a closed lap.
     pub fn from_samples(name: &str, samples: &Samples) -> Result<Self, TrajectoryError> {
-        if !samples.closed {
-            return Err(TrajectoryError::BadSamples(
-                "the samples do not return to their first point (an open reference)".into(),
-            ));
-        }
-        let path = PeriodicSpline::through(&samples.points);
+        let path = if samples.closed {
+            PeriodicSpline::through(&samples.points)
+        } else {
+            PeriodicSpline::open_through(&samples.points)
+        };
         let d = segment_lengths(&path);
         let profile = match &samples.speeds_mps {
             Some(u) => Profile::from_speeds_along(d, u.clone())?,
             None => {
                 let t0 = samples.t_s[0];
-                Profile::from_times(d, samples.t_s.iter().map(|t| t - t0).collect(), true)?
+                Profile::from_times(d, samples.t_s.iter().map(|t| t - t0).collect(), samples.closed)?
             }
         };
         let kind = if samples.speeds_mps.is_some() { Kind::Raceline } else { Kind::Samples };
@@ -176,6 +178,11 @@ impl Trajectory {
         };
         let scaled = Samples { speeds_mps: Some(speeds.iter().map(|v| v * speed_scale).collect()), ..line.clone() };
         Self::from_samples(name, &scaled)
+    }
+
+    /// A closed lap (`false`: an open reference from samples, which ends at its last sample).
+    pub fn is_closed(&self) -> bool {
+        self.path.is_closed()
     }
 
     /// Name of the track it runs on.
@@ -224,6 +231,9 @@ impl Trajectory {
     /// Never allocates.
     #[inline]
     pub fn sample(&self, t_s: f64) -> FlatSample {
+        if let Some(end) = self.after_end(t_s) {
+            return end;
+        }
         let tau = self.wrap_time(t_s);
         let i = self.search(tau);
         self.sample_on(i, tau, t_s)
@@ -236,6 +246,9 @@ impl Trajectory {
     /// Never allocates.
     #[inline]
     pub fn sample_with(&self, cursor: &mut Cursor, t_s: f64) -> FlatSample {
+        if let Some(end) = self.after_end(t_s) {
+            return end;
+        }
         let tau = self.wrap_time(t_s);
         let t = &self.profile.t;
         let n = self.profile.d.len();
@@ -268,6 +281,24 @@ impl Trajectory {
     /// Index of the path segment the reference is on at time `t_s`.
     pub fn segment_at(&self, t_s: f64) -> usize {
         self.search(self.wrap_time(t_s))
+    }
+
+    /// An open reference after its end (or before its start): standing still at that end.
+    #[inline]
+    fn after_end(&self, t_s: f64) -> Option<FlatSample> {
+        if self.path.is_closed() {
+            return None;
+        }
+        let lap = self.profile.lap_time_s();
+        let q = if t_s >= lap {
+            self.path.period()
+        } else if t_s < 0.0 {
+            0.0
+        } else {
+            return None;
+        };
+        let p = self.path.eval(q).p;
+        Some(FlatSample { t_s, x_m: p[0], y_m: p[1], ..FlatSample::default() })
     }
 
     #[inline]

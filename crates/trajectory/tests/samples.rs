@@ -183,3 +183,35 @@ fn a_reference_csv_reads_like_its_arrays() {
     let b = Samples::from_arrays("lap", &t, &x, &y).unwrap();
     assert_eq!(a, b);
 }
+
+#[test]
+fn samples_that_do_not_return_make_an_open_reference_that_ends_at_its_last_sample() {
+    // Half of a 5 m circle at 2 m/s.
+    let n = 50;
+    let (mut t, mut x, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..=n {
+        let a = std::f64::consts::PI * f64::from(i) / f64::from(n);
+        t.push(f64::from(i) * 5.0 * std::f64::consts::PI / f64::from(n) / 2.0);
+        x.push(5.0 * a.cos());
+        y.push(5.0 * a.sin());
+    }
+    let samples = Samples::from_arrays("half", &t, &x, &y).unwrap();
+    assert!(!samples.closed);
+    let traj = Trajectory::from_samples("half", &samples).unwrap();
+    assert!(!traj.is_closed());
+    assert!((traj.length_m() - 5.0 * std::f64::consts::PI).abs() < 1e-3, "{}", traj.length_m());
+    assert!((traj.lap_time_s() - t[n as usize]).abs() < 1e-9);
+    let mid = traj.sample(traj.lap_time_s() / 2.0);
+    assert!((mid.speed_mps() - 2.0).abs() < 0.01 && (mid.curvature_radpm() - 0.2).abs() < 0.01);
+    for after in [traj.lap_time_s(), traj.lap_time_s() + 3.0] {
+        let end = traj.sample(after);
+        assert!((end.x_m + 5.0).abs() < 1e-9 && end.y_m.abs() < 1e-9, "{end:?}");
+        assert_eq!(end.speed_mps(), 0.0);
+    }
+    let mut cursor = traj.cursor();
+    let end = traj.sample_with(&mut cursor, 1e3);
+    assert_eq!((end.vx_mps, end.vy_mps), (0.0, 0.0));
+    // The projection of a point past the end is the end itself.
+    let (q, d) = traj.path().project([-5.0, -1.0], None, 0);
+    assert!((q - traj.path().period()).abs() < 1e-9 && (d - 1.0).abs() < 1e-9);
+}

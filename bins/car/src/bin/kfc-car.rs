@@ -24,7 +24,7 @@ use kfc_sim::experiment::ControllerKind;
 use kfc_sim::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
 use kfc_sim::metrics;
 use kfc_sim::metrics::PathProgress;
-use kfc_trajectory::Trajectory;
+use kfc_trajectory::{Kind, Trajectory};
 use serde::{Deserialize, Serialize};
 
 /// The KFC control loop over iceoryx2 shared memory.
@@ -213,17 +213,25 @@ fn run(args: &RunArgs) -> Res<()> {
     let dt = period_ns as f64 * 1e-9;
     let tick_settings = TickSettings { stale_after_s };
 
+    // A race line or timed samples: the log carries the reference's own path for its metrics.
+    let reference_points =
+        matches!(traj.kind(), Kind::Raceline | Kind::Samples).then(|| (traj.path().waypoints(), traj.is_closed()));
     let mut recorder = match &config.log.path {
         Some(path) => {
             let mut md = BTreeMap::new();
             md.insert("controller".to_string(), kind.as_str().to_string());
             md.insert("track".to_string(), track.name.clone());
-            md.insert("kind".to_string(), config.trajectory.kind.as_str().to_string());
+            md.insert("kind".to_string(), traj.kind().as_str().to_string());
             md.insert("speed_mps".to_string(), config.trajectory.speed_mps.to_string());
             md.insert("rate_hz".to_string(), config.controller.rate_hz.to_string());
             md.insert("config".to_string(), toml::to_string(&config).unwrap_or_default());
-            let header =
-                LogHeader { track: &track, laps: config.trajectory.laps, metadata: md, start_ns: monotonic_ns() };
+            let header = LogHeader {
+                track: &track,
+                reference_path: reference_points.as_ref().map(|(p, closed)| (&p[..], *closed)),
+                laps: config.trajectory.laps,
+                metadata: md,
+                start_ns: monotonic_ns(),
+            };
             Some(Recorder::create(path, &header, &config.log.recorder)?)
         }
         None => None,
@@ -241,8 +249,11 @@ fn run(args: &RunArgs) -> Res<()> {
     );
 
     let path = traj.path();
-    let goal =
-        if config.trajectory.laps == 0 { f64::INFINITY } else { f64::from(config.trajectory.laps) * path.period() };
+    let goal = match (config.trajectory.laps, path.is_closed()) {
+        (_, false) => path.period() - kfc_sim::runner::OPEN_END_TOLERANCE_M,
+        (0, true) => f64::INFINITY,
+        (laps, true) => f64::from(laps) * path.period(),
+    };
     let mut sampler = traj.sampler();
     let mut pacer = Pacer::new(period_ns);
     let started_wait = Instant::now();

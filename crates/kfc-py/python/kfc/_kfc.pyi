@@ -79,11 +79,20 @@ class Trajectory:
     @staticmethod
     def infeasible_lap_time(track: Track, lap_time_s: float) -> Trajectory:
         """Constant speed that laps the track in ``lap_time_s`` (s)."""
+    @staticmethod
+    def from_samples(t: _Times, x: _Times, y: _Times, name: str = "samples") -> Trajectory:
+        """Through timed samples (numpy arrays: ``t`` s increasing, ``x``, ``y`` m): the periodic
+        spline through the points, passing each at its time (the first at 0). The last sample
+        must return to the first (within 1 cm); bad samples raise ``TrackError``."""
+    @staticmethod
+    def raceline(track: str, speed_scale: float = 1.0, tracks_dir: Optional[_Path] = None) -> Trajectory:
+        """The track's race line (``<Name>_raceline.csv``, found like the centre line) at its own
+        speed profile times ``speed_scale``."""
     @property
     def name(self) -> str: ...
     @property
     def kind(self) -> str:
-        """``"feasible"`` or ``"infeasible"``."""
+        """``"feasible"``, ``"infeasible"``, ``"raceline"`` or ``"samples"``."""
     @property
     def lap_time_s(self) -> float: ...
     @property
@@ -175,8 +184,8 @@ def controller(kind: str = "kfc", config: Optional[_Dict] = None) -> Controller:
 def controller_names() -> List[str]: ...
 def run(
     track: Union[Track, str],
-    kind: str,
-    speed: float,
+    kind: Union[str, Trajectory],
+    speed: Optional[float] = None,
     controller: str = "kfc",
     plant: str = "dynamic",
     runs: int = 1,
@@ -192,16 +201,21 @@ def run(
     tracks_dir: Optional[_Path] = None,
     sensing: Optional[str] = None,
     plant_mu_scale: Optional[float] = None,
+    speed_scale: float = 1.0,
 ) -> Dict[str, Any]:
     """Summary of ``runs`` closed-loop runs: the dict ``kfc run --json`` prints.
+
+    ``kind``: ``"feasible"``, ``"infeasible"`` (both need ``speed``), ``"raceline"`` (the
+    track's race line times ``speed_scale``), or a ``Trajectory`` to follow as it is (ε is
+    measured against ``track``'s centre line).
 
     ``sensing``: ``"default"`` or ``"realistic"``; ``plant_mu_scale``: the dynamic plant's
     friction scale in (0, 2] (``None``: the ``config``'s, ``"default"`` and 1)."""
 
 def run_trace(
     track: Union[Track, str],
-    kind: str,
-    speed: float,
+    kind: Union[str, Trajectory],
+    speed: Optional[float] = None,
     controller: Union[Controller, str, None] = None,
     plant: str = "dynamic",
     seed: int = 1,
@@ -216,6 +230,7 @@ def run_trace(
     tracks_dir: Optional[_Path] = None,
     sensing: Optional[str] = None,
     plant_mu_scale: Optional[float] = None,
+    speed_scale: float = 1.0,
 ) -> Tuple[Dict[str, npt.NDArray[Any]], Dict[str, Any]]:
     """One run: ``(trace, metrics)``, the trace a dict of numpy arrays per control step."""
 

@@ -1,0 +1,81 @@
+"""References from outside: numpy samples and race lines go wherever a Trajectory goes."""
+
+import json
+
+import numpy as np
+import pytest
+
+import kfc
+
+
+def lap_samples(ref, dt=0.01):
+    """`ref` sampled every `dt` s over one lap, with the closing sample at the lap time."""
+    t = np.append(np.arange(0.0, ref.lap_time_s - 1e-9, dt), ref.lap_time_s)
+    s = ref.sample(t)
+    return t, s["x_m"], s["y_m"]
+
+
+def test_numpy_samples_of_a_lap_give_the_same_metrics_as_the_planned_reference(tracks_dir):
+    if tracks_dir is None:
+        pytest.skip("F1tenth tracks not found")
+    planned = kfc.reference("Oschersleben", "feasible", 10.0, amax=5.0, tracks_dir=tracks_dir)
+    t, x, y = lap_samples(planned)
+    sampled = kfc.Trajectory.from_samples(t, x, y, name="Oschersleben")
+    assert sampled.kind == "samples"
+    assert sampled.lap_time_s == pytest.approx(planned.lap_time_s, abs=1e-9)
+    a = kfc.run("Oschersleben", planned, controller="kfc-path", runs=2, tracks_dir=tracks_dir)
+    b = kfc.run("Oschersleben", sampled, controller="kfc-path", runs=2, tracks_dir=tracks_dir)
+    assert b["kind"] == "samples" and b["completed_runs"] == 2
+    for k in ["rmse_t_m_mean", "rmse_p_m_mean", "eps_m_mean", "lap_time_s_mean"]:
+        assert b[k] == pytest.approx(a[k], rel=0.01), k
+
+
+def test_the_sampled_reference_passes_every_sample_at_its_time():
+    theta = np.linspace(0.0, 2.0 * np.pi, 81)
+    t = 2.0 + np.cumsum(np.r_[0.0, 0.1 + 0.05 * np.abs(np.sin(theta[1:] * 3.0))])
+    x, y = 6.0 * np.cos(theta), 4.0 * np.sin(theta)
+    ref = kfc.Trajectory.from_samples(t, x, y)
+    s = ref.sample(t[:-1] - t[0])
+    assert np.allclose(s["x_m"], x[:-1], atol=1e-9) and np.allclose(s["y_m"], y[:-1], atol=1e-9)
+    assert (ref.sample(np.linspace(0.0, ref.lap_time_s, 2000))["speed_mps"] > 0.0).all()
+    # A Trajectory steps a controller like a planned one.
+    ctrl = kfc.controller("kfc-path")
+    s0 = ref.sample(0.0)
+    ctrl.reset(0.0, s0["x_m"], s0["y_m"], s0["heading_rad"], s0["speed_mps"])
+    speed, steer, status = ctrl.step(0.0, s0["x_m"], s0["y_m"], s0["heading_rad"], s0["speed_mps"], ref)
+    assert speed > 0.0 and abs(steer) < 0.4189 + 1e-12 and status is not None
+
+
+def test_bad_samples_raise_a_track_error_naming_the_sample():
+    t = np.array([0.0, 1.0, 1.0, 3.0, 4.0])
+    x = np.array([0.0, 1.0, 2.0, 3.0, 0.0])
+    with pytest.raises(kfc.TrackError, match=r":3: time 1 s does not increase"):
+        kfc.Trajectory.from_samples(t, x, np.zeros(5))
+    with pytest.raises(kfc.TrackError, match="different lengths"):
+        kfc.Trajectory.from_samples(t, x[:3], np.zeros(5))
+    with pytest.raises(kfc.TrackError, match="not finite"):
+        kfc.Trajectory.from_samples(t, np.array([0.0, np.nan, 2.0, 3.0, 0.0]), np.zeros(5))
+
+
+def test_race_lines_follow_their_speed_profile(kfc_cli, tracks_dir):
+    if tracks_dir is None:
+        pytest.skip("F1tenth tracks not found")
+    line = kfc.Trajectory.raceline("IMS", speed_scale=0.9, tracks_dir=tracks_dir)
+    assert line.kind == "raceline"
+    assert line.sample(np.linspace(0.0, line.lap_time_s, 500))["speed_mps"].max() == pytest.approx(7.2, abs=1e-6)
+    by_name = kfc.run("IMS", "raceline", controller="kfc-path", speed_scale=0.9, tracks_dir=tracks_dir)
+    given = kfc.run("IMS", line, controller="kfc-path", tracks_dir=tracks_dir)
+    assert by_name["speed_scale"] == 0.9 and by_name["completed_runs"] == 1
+    assert given["rmse_t_m_mean"] == pytest.approx(by_name["rmse_t_m_mean"], rel=1e-9)
+    cli = json.loads(
+        kfc_cli("--json", "--tracks-dir", tracks_dir, "run", "--track", "IMS", "--kind", "raceline",
+                "--speed-scale", "0.9", "--controller", "kfc-path")
+    )
+    assert cli["rmse_p_m_mean"] == pytest.approx(by_name["rmse_p_m_mean"], rel=1e-9)
+    trace, metrics = kfc.run_trace("IMS", line, controller="kfc-path", tracks_dir=tracks_dir)
+    assert metrics["completed"] and len(trace["t_s"]) > 1000
+
+
+def test_a_planned_reference_without_a_speed_is_an_error():
+    with pytest.raises(kfc.SettingsError, match="needs `speed`"):
+        kfc.run("loop", "feasible")
