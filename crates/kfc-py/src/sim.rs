@@ -147,7 +147,7 @@ pub fn run<'py>(
     let (kind, given) = reference_arg(kind)?;
     let dir = track::tracks_dir(tracks_dir);
     let (track, name) = track_arg(track, dir.clone())?;
-    let speed = speed_arg(&kind, speed)?;
+    let speed = speed_arg(&kind, speed, given.is_some())?;
     let args =
         CellArgs { kind: &kind, speed, speed_scale, controller, plant, runs, seed, start, amax, umin, nmpc_n, nmpc_dt };
     let mut cell = args.cell(name)?;
@@ -172,9 +172,9 @@ fn reference_arg(kind: &Bound<'_, PyAny>) -> Result<(String, Option<kfc_trajecto
 }
 
 /// `speed` as `run` takes it: needed by the planned kinds, not by race lines or a trajectory.
-fn speed_arg(kind: &str, speed: Option<f64>) -> Result<f64, Error> {
+fn speed_arg(kind: &str, speed: Option<f64>, given: bool) -> Result<f64, Error> {
     match (kind, speed) {
-        ("feasible" | "infeasible", None) => {
+        ("feasible" | "infeasible", None) if !given => {
             Err(Error::Settings(format!("a {kind} reference needs `speed` (V_max or the average speed, m/s)")))
         }
         (_, s) => Ok(s.unwrap_or(0.0)),
@@ -216,7 +216,7 @@ pub fn run_trace<'py>(
     let (kind, given) = reference_arg(kind)?;
     let dir = track::tracks_dir(tracks_dir);
     let (track, name) = track_arg(track, dir.clone())?;
-    let speed = speed_arg(&kind, speed)?;
+    let speed = speed_arg(&kind, speed, given.is_some())?;
     let instance = controller.and_then(|c| c.cast::<Controller>().ok());
     let by_name: String = match (controller, instance) {
         (Some(c), None) => c.extract()?,

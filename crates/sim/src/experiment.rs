@@ -626,9 +626,9 @@ fn summarize(
         sensing: config.sensing.as_str().to_string(),
         plant_mu_scale: config.plant_mu_scale,
         speed_mps: match traj.kind() {
-            // The reference's own top speed: a race line's or a sampled lap's.
-            Kind::Raceline | Kind::Samples => traj.profile().speeds_mps().iter().fold(0.0, |m: f64, &v| m.max(v)),
-            _ => cell.speed_mps,
+            Kind::Feasible | Kind::Infeasible if cell.speed_mps > 0.0 => cell.speed_mps,
+            // The reference's own top speed: a race line's, a sampled lap's, or one given as is.
+            _ => traj.profile().speeds_mps().iter().fold(0.0, |m: f64, &v| m.max(v)),
         },
         a_max_mps2: (traj.kind() == Kind::Feasible).then_some(cell.a_max_mps2),
         speed_scale: (traj.kind() == Kind::Raceline).then_some(cell.speed_scale),
