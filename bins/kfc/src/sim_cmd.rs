@@ -231,6 +231,9 @@ pub struct GridArgs {
     /// Print a markdown report with the paper's numbers beside ours.
     #[arg(long, conflicts_with_all = ["json", "csv"])]
     pub markdown: bool,
+    /// Print a markdown summary per table and controller (the README's summary table).
+    #[arg(long, conflicts_with_all = ["json", "csv", "markdown"])]
+    pub summary: bool,
     /// Leave the compute-time columns out (so the same seed gives byte-identical output).
     #[arg(long)]
     pub no_timing: bool,
@@ -302,6 +305,8 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
             }
         }
         output::print_json(&values)?;
+    } else if args.summary {
+        print!("{}", grid::summary_report(&summaries));
     } else if args.markdown {
         let paper = grid::paper_rows(grid::PAPER_TABLES_CSV);
         println!(

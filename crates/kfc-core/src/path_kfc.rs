@@ -47,10 +47,20 @@
 //!    `curvature_window_s` against the waypoints' curvature ripple). The along-track channel
 //!    follows the path's own speed profile where the car is, plus a catch-up on the time law's
 //!    lag bounded by `catch_up_mps`.
-//! 9. **Speed governor with curvature preview.** The speed command stays
-//!    below what `a_y,max` allows in every bend of the next `governor_preview_m`, braking for it at
-//!    `governor_decel_mps2`. A feasible reference rarely touches it; an infeasible one is slowed
-//!    before the bends it cannot take and made up on the straights.
+//! 9. **Speed governor with curvature preview** ([`speed_governor`]). The speed command stays
+//!    below what the car may drive at every point of the next `governor_preview_m`: where the
+//!    reference's own plan stays within the tyres (`v² |κ| ≤ μ g`, μ of the vehicle
+//!    [`Params`]), at least the reference's speed, however hard the reference brakes; where it
+//!    asks more, `a_y = governor_lateral_grip · μ g`, braking for it at
+//!    `governor_brake_grip · μ g` (or the reference's own braking where that is harder). So on a
+//!    feasible reference, planned with any a_max, or on a race line, the governor only bounds
+//!    how fast a late car catches up, and an infeasible one is slowed before the bends it cannot
+//!    take and made up on the straights.
+//! 10. **Speed-loop lead.** A car's own speed loop lags its set point (the f1tenth_gym's P loop,
+//!    `a = k (v_cmd − v)`, by `V̇ / k`: 1 m/s at 5 m/s² when speeding up, `k = 10 a_max / v_max`).
+//!    The speed command leads by `τ a_p` with `τ = 1 / k` (`speed_lead_up_s`, `speed_lead_down_s`)
+//!    and `a_p` the reference's own planned acceleration; the feedback part of `V̇` is not led, so
+//!    a car catching up or held by the governor is not pushed harder.
 //!
 //! With `U = u_s T + u_n N`, `u_s = a_p + 2 ω_s (v_p + c − V_s)` (`a_p`, `v_p` the path profile's
 //! acceleration and speed at the foot, `c = clamp(g e_s, ±catch_up_mps)` the catch-up, `g = catch_up_gain_per_s`),
@@ -59,10 +69,26 @@
 //! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V` (faded in between 1 and 3 m/s), `V̇ = u_s`. Gains are
 //! critically damped (`K_d = 2 ω`, `K_p = ω²`). The speed command is the integrated `V̇` as in the
 //! KFC, held within `speed_window_mps` of the measured speed (so it cannot wind up while the car
-//! lags) and below the governor's cap. With `projection = false` the errors are those of
-//! item 2 at the time-indexed point (the feed-forward `a_d·N`).
+//! lags) and below the governor's cap, plus the lead `τ a_p` of item 10. With `projection =
+//! false` the errors are those of item 2 at the time-indexed point (the feed-forward `a_d·N`).
 //!
 //! # What the measurements showed
+//!
+//! Issue 11 (references planned with any a_max, race lines, realistic sensing) chose the
+//! governor of item 9, the lead of item 10 and `delay_s`; `scripts/kfc-path-ablation` measures
+//! each against the defaults on all those tables at once, with its configurations in
+//! `docs/kfc-path-ablation/`, and writes the table of `docs/kfc-path-ablation.md`. In short
+//! (Table I at a_max 5 m/s², 3 runs per cell, mean over the 12 cells): the governor of issue 7,
+//! which planned its own braking at 2 m/s² and a_y 8.5 m/s² everywhere, gave rmse_t 0.25-0.67 m
+//! (1.38 m on Monza at 12 m/s before the friction ellipse of the feasible law); the governor of
+//! item 9 brought it to 0.18-0.32 m; the lead of item 10 to 0.02-0.10 m. Leading the whole `V̇`
+//! instead of the planned acceleration pushed a late car into the bends of the infeasible Monza
+//! at 10 m/s (ε 1.9 m). `delay_s` 0.02 is best with one period of delay and spins the car with
+//! three (`--sensing realistic`: 10 of 12 Table I cells, 7 of 12 race lines); 0.04 costs Table
+//! II a cell; 0.03 completes them all.
+//!
+//! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
+//! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):
 //!
 //! On the dynamic plant (friction-limited tyres, 10 ms actuator delay, estimator noise), Tables I
 //! (feasible, V_max 8/10/12 on IMS, Monza, Silverstone, Oschersleben) and II (infeasible, 5-12

@@ -443,3 +443,48 @@ fn min3(best: Option<[f64; 3]>, m: [f64; 3]) -> [f64; 3] {
         Some(b) => [b[0].min(m[0]), b[1].min(m[1]), b[2].min(m[2])],
     }
 }
+
+/// A markdown summary of a grid: per table and controller, the cells whose every run completed
+/// the lap, the cells with a mean ε below 0.8 m, the means over the cells of rmse_t, rmse_p and
+/// ε (m), the worst lap time against the reference's (%, completed cells) and the median over
+/// the cells of the median compute time per step (µs). This is the README's summary table.
+pub fn summary_report(summaries: &[Summary]) -> String {
+    use std::fmt::Write as _;
+    let mut groups: Vec<((String, String), Vec<&Summary>)> = Vec::new();
+    for s in summaries {
+        let key = (s.table.clone().unwrap_or_else(|| "-".into()), s.controller.clone());
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, v)) => v.push(s),
+            None => groups.push((key, vec![s])),
+        }
+    }
+    let mut out = String::from(
+        "| table | controller | completed | ε < 0.8 m | rmse_t | rmse_p | ε | lap vs reference, worst | step µs |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    let mut last_table = String::new();
+    for ((table, controller), rows) in &groups {
+        let n = rows.len() as f64;
+        let mean = |f: fn(&Summary) -> f64| rows.iter().map(|s| f(s)).sum::<f64>() / n;
+        let done = rows.iter().filter(|s| s.completed_runs == s.runs).count();
+        let inside = rows.iter().filter(|s| s.eps_m_mean < 0.8).count();
+        let lap = rows
+            .iter()
+            .filter_map(|s| s.lap_time_s_mean.map(|l| 100.0 * (l / s.ref_lap_time_s - 1.0)))
+            .fold(None, |w: Option<f64>, d| Some(w.map_or(d, |w| if d.abs() > w.abs() { d } else { w })));
+        let mut steps: Vec<f64> = rows.iter().map(|s| s.step_us_median).collect();
+        steps.sort_by(f64::total_cmp);
+        let shown = if *table == last_table { String::new() } else { format!("{table} ({} cells)", rows.len()) };
+        last_table.clone_from(table);
+        let _ = writeln!(
+            out,
+            "| {shown} | {controller} | {done} | {inside} | {:.3} | {:.3} | {:.2} | {} | {:.2} |",
+            mean(|s| s.rmse_t_m_mean),
+            mean(|s| s.rmse_p_m_mean),
+            mean(|s| s.eps_m_mean),
+            lap.map_or("—".into(), |d| format!("{d:+.2} %")),
+            crate::metrics::quantile_sorted(&steps, 0.5)
+        );
+    }
+    out
+}

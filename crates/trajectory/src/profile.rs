@@ -31,11 +31,13 @@
 //! segment after waypoint `i` (forward pass) or before it (backward pass) is held to
 //! `a_max · sqrt(1 − (u_i / ū_i)⁴)`, the ellipse of the g-g diagram with axes `a_max` and the
 //! lateral acceleration `ū_i² |κ_i|` of the curvature bound (`u_i² |κ| / (ū_i² |κ|)` is the
-//! fraction of the lateral grip in use). Without it, a reference planned with a large `a_max`
-//! brakes at `a_max` into bends taken at the lateral limit, which no controller can follow on a
-//! car with tyres (measured on the dynamic plant: Table I at a_max 5 m/s² without the ellipse,
-//! the NMPC completed 2 of 12 cells). Each pass only lowers speeds, and a lower speed leaves more
-//! grip, so the constraints set by the forward pass still hold after the backward one.
+//! fraction of the lateral grip in use). Without it, the law brakes at `a_max` into bends it
+//! takes at the lateral limit: more than the tyres have together. Measured on the dynamic plant
+//! (`kfc grid --paper --tables I --runs 5 --controllers nmpc`): the NMPC completed 8 of the 12
+//! cells of Table I without the ellipse (it spun in Silverstone's slow bends and on IMS at 12
+//! m/s), 12 of 12 with it. Each pass only lowers speeds, and where a pass lowers the speed at a
+//! waypoint the segment after it brakes, so the constraints of the forward pass still hold after
+//! the backward one.
 //!
 //! **Full lock.** A bend tighter than the car's full-lock curvature
 //! [`FeasibleSettings::kappa_max_radpm`] cannot be driven at any speed: its bound is `u_min` (and
