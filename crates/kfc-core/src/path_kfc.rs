@@ -57,10 +57,10 @@
 //!    how fast a late car catches up, and an infeasible one is slowed before the bends it cannot
 //!    take and made up on the straights.
 //! 10. **Speed-loop lead.** A car's own speed loop lags its set point (the f1tenth_gym's P loop,
-//!    `a = k (v_cmd − v)`, by `V̇ / k`: 1 m/s at 5 m/s² when speeding up, `k = 10 a_max / v_max`).
-//!    The speed command leads by `τ a_p` with `τ = 1 / k` (`speed_lead_up_s`, `speed_lead_down_s`)
-//!    and `a_p` the reference's own planned acceleration; the feedback part of `V̇` is not led, so
-//!    a car catching up or held by the governor is not pushed harder.
+//!     `a = k (v_cmd − v)`, by `V̇ / k`: 1 m/s at 5 m/s² when speeding up, `k = 10 a_max / v_max`).
+//!     The speed command leads by `τ a_p` with `τ = 1 / k` (`speed_lead_up_s`, `speed_lead_down_s`)
+//!     and `a_p` the reference's own planned acceleration; the feedback part of `V̇` is not led, so
+//!     a car catching up or held by the governor is not pushed harder.
 //!
 //! With `U = u_s T + u_n N`, `u_s = a_p + 2 ω_s (v_p + c − V_s)` (`a_p`, `v_p` the path profile's
 //! acceleration and speed at the foot, `c = clamp(g e_s, ±catch_up_mps)` the catch-up, `g = catch_up_gain_per_s`),
