@@ -235,7 +235,7 @@ pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
     };
     if summary.floored_waypoints > 0 {
         eprintln!(
-            "warning: at {} waypoint(s) the curvature limit is below --umin {} m/s; u_min was used there",
+            "warning: at {} waypoint(s) the bend is tighter than full lock or the curvature limit is below --umin {} m/s; u_min was used there",
             summary.floored_waypoints, args.umin
         );
     }

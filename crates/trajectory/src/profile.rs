@@ -299,8 +299,8 @@ impl Profile {
         &self.bound
     }
 
-    /// Waypoints where the curvature limit was below `u_min` and the bound was raised to `u_min`
-    /// (bends tighter than the car can take at `u_min`); empty for a fully feasible profile.
+    /// Waypoints held to `u_min`: bends tighter than full lock, or where the curvature limit was
+    /// below `u_min`; empty for a fully feasible profile.
     pub fn floored_waypoints(&self) -> &[usize] {
         &self.floored
     }
