@@ -397,6 +397,12 @@ pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
     Ok(())
 }
 
+/// A number with at most two decimals and no trailing zeros (`6.0048` → `6`, `7.25` → `7.25`).
+fn short(v: f64) -> String {
+    let s = format!("{v:.2}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 /// A readable table of summaries.
 pub fn print_table(rows: &[Summary]) {
     println!(
@@ -421,7 +427,7 @@ pub fn print_table(rows: &[Summary]) {
             s.table.as_deref().unwrap_or("-"),
             s.track,
             s.kind.as_str(),
-            s.speed_mps,
+            short(s.speed_mps),
             match (s.nmpc_horizon, s.nmpc_dt_s) {
                 (Some(n), Some(dt)) => format!("{} N{n}/{dt}", s.controller),
                 _ => s.controller.clone(),
