@@ -136,7 +136,8 @@ impl Samples {
     }
 
     /// Samples of a race line: points and speeds, timed by `t = ∫ ds / v` along the polygon
-    /// (each segment at the mean of its end speeds). Used by the race-line loader.
+    /// (each segment at the mean of its end speeds), always a closed lap (a file that does not
+    /// repeat its first point closes from its last). Used by the race-line loader.
     pub(crate) fn from_raceline_rows(file: &Path, rows: &[(usize, [f64; 2], f64)]) -> Result<Self, TrackError> {
         let mut out = Vec::with_capacity(rows.len());
         let mut t = 0.0;
@@ -150,6 +151,15 @@ impl Samples {
                 t += (p[0] - q[0]).hypot(p[1] - q[1]) * 2.0 / (u + v);
             }
             out.push(Row { line, t_s: t, p, v_mps: Some(v) });
+        }
+        // A race line is a lap: one that does not repeat its first point closes from its last.
+        if let (Some(&first), Some(&last)) = (out.first(), out.last())
+            && out.len() > 1
+            && (last.p[0] - first.p[0]).hypot(last.p[1] - first.p[1]) > CLOSE_TOLERANCE_M
+        {
+            let gap = (last.p[0] - first.p[0]).hypot(last.p[1] - first.p[1]);
+            let (u, v) = (last.v_mps.unwrap_or(1.0), first.v_mps.unwrap_or(1.0));
+            out.push(Row { t_s: last.t_s + gap * 2.0 / (u + v), ..first });
         }
         Self::check(file, &out)
     }

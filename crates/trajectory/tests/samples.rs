@@ -215,3 +215,21 @@ fn samples_that_do_not_return_make_an_open_reference_that_ends_at_its_last_sampl
     let (q, d) = traj.path().project([-5.0, -1.0], None, 0);
     assert!((q - traj.path().period()).abs() < 1e-9 && (d - 1.0).abs() < 1e-9);
 }
+
+#[test]
+fn a_race_line_that_does_not_repeat_its_first_point_still_closes() {
+    let dir = std::env::temp_dir().join(format!("kfc-raceline-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(common::tracks_dir().join("IMS_raceline.csv")).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.pop(); // the closing point
+    let file = dir.join("Open_raceline.csv");
+    std::fs::write(&file, lines.join("\n")).unwrap();
+    let line = Track::resolve_raceline(file.to_str().unwrap(), None).unwrap();
+    let full = Track::resolve_raceline("IMS", Some(&common::tracks_dir())).unwrap();
+    assert!(line.closed);
+    assert_eq!(line.points.len(), full.points.len());
+    let (a, b) = (Trajectory::raceline(&line, "IMS", 1.0).unwrap(), Trajectory::raceline(&full, "IMS", 1.0).unwrap());
+    assert!((a.lap_time_s() - b.lap_time_s()).abs() < 1e-9);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
