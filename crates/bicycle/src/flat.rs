@@ -121,10 +121,14 @@ pub fn nearest_sample(
     window_s: f64,
     iterations: usize,
 ) -> FlatSample {
-    let (lo, hi) = (t_guess_s - window_s, t_guess_s + window_s);
-    let max_step = 0.25 * window_s;
     let mut t = t_guess_s;
     let mut r = reference.sample(t);
+    // A window that is not a finite non-negative span, or a guess that is not finite: no search.
+    if !(window_s.is_finite() && window_s >= 0.0 && t_guess_s.is_finite()) {
+        return r;
+    }
+    let (lo, hi) = (t_guess_s - window_s, t_guess_s + window_s);
+    let max_step = 0.25 * window_s;
     for _ in 0..iterations {
         let (dx, dy) = (r.x_m - x_m, r.y_m - y_m);
         let v2 = r.vx_mps * r.vx_mps + r.vy_mps * r.vy_mps;
@@ -134,11 +138,11 @@ pub fn nearest_sample(
         let g = dx * r.vx_mps + dy * r.vy_mps;
         let curv = v2 + dx * r.ax_mps2 + dy * r.ay_mps2;
         let dg = if curv > 0.1 * v2 { curv } else { v2 };
-        let step = (-g / dg).clamp(-max_step, max_step);
+        let step = (-g / dg).max(-max_step).min(max_step);
         if !step.is_finite() {
             break;
         }
-        let next = (t + step).clamp(lo, hi);
+        let next = (t + step).max(lo).min(hi);
         if next == t {
             break;
         }
@@ -180,6 +184,17 @@ mod tests {
         // Far ahead of the window: the answer stays inside it.
         let s = nearest_sample(&mut circle, x, y, t_true - 1.0, 0.4, 8);
         assert!((s.t_s - (t_true - 0.6)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn nearest_sample_with_a_bad_window_or_guess_returns_the_guess_without_panicking() {
+        let mut circle = Circle { radius_m: 10.0, speed_mps: 5.0 };
+        for (guess, window) in
+            [(1.0, -1.0), (1.0, f64::NAN), (f64::NAN, 1.0), (f64::INFINITY, 1.0), (1.0, f64::INFINITY)]
+        {
+            let s = nearest_sample(&mut circle, 3.0, 4.0, guess, window, 4);
+            assert!(s.t_s == guess || (s.t_s.is_nan() && guess.is_nan()), "{guess} {window}: {}", s.t_s);
+        }
     }
 
     #[test]

@@ -34,7 +34,7 @@ pub(crate) fn check_inputs(t_s: f64, state: &State) -> Result<(), StepError> {
 
 /// A finite reference sample, or [`StepError::NonFiniteReference`].
 pub(crate) fn check_reference(r: &FlatSample) -> Result<(), StepError> {
-    let finite = [r.x_m, r.y_m, r.vx_mps, r.vy_mps, r.ax_mps2, r.ay_mps2].iter().all(|v| v.is_finite());
+    let finite = [r.t_s, r.x_m, r.y_m, r.vx_mps, r.vy_mps, r.ax_mps2, r.ay_mps2].iter().all(|v| v.is_finite());
     if finite { Ok(()) } else { Err(StepError::NonFiniteReference) }
 }
 

@@ -508,6 +508,20 @@ impl Controller for PathKfc {
     }
 
     fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
+        // A failed step leaves the controller as it was (its filters, projection and governor
+        // included): the state is a few hundred bytes, copied, not allocated.
+        let before = self.clone();
+        let out = self.advance(t_s, state, reference);
+        if out.is_err() {
+            *self = before;
+        }
+        out
+    }
+}
+
+impl PathKfc {
+    /// One step of the law (module doc); on error the caller restores the state.
+    fn advance(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
         check_inputs(t_s, state)?;
         let k = self.settings;
         let p = self.params;
