@@ -59,6 +59,7 @@ pub struct Ctx {
 }
 
 fn main() -> ExitCode {
+    quiet_on_closed_stdout();
     let cli = Cli::parse();
     let ctx = Ctx { json: cli.json, tracks_dir: cli.tracks_dir };
     let result = match cli.command {
@@ -81,6 +82,18 @@ fn main() -> ExitCode {
             }
             ExitCode::FAILURE
         }
+    }
+}
+
+/// A closed stdout (`kfc traj ... -o - | head -1`) ends the command quietly, as `head` expects:
+/// the default action of SIGPIPE, which the Rust runtime otherwise ignores (and `println!`
+/// then panics on the write error).
+#[allow(unsafe_code)]
+fn quiet_on_closed_stdout() {
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to its default at start-up, before any thread runs.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

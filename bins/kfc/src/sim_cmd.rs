@@ -278,6 +278,9 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
     let tables: Vec<String> =
         if args.tables.is_empty() { ["I", "II", "III", "IV"].map(String::from).to_vec() } else { args.tables.clone() };
     cells.retain(|c| c.table.as_ref().is_some_and(|t| tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
+    if args.jobs == Some(0) {
+        return Err("--jobs must be at least 1 (worker threads)".into());
+    }
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let bar = ProgressBar::new(cells.len() as u64);
     if std::io::stderr().is_terminal() {
@@ -359,6 +362,9 @@ pub struct CompareArgs {
 
 /// Run `kfc compare`.
 pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
+    if args.runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
     let config = args.sim.config()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
     let controllers = if args.controllers.is_empty() { ControllerKind::ALL.to_vec() } else { args.controllers.clone() };
@@ -373,7 +379,7 @@ pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
             u_min_mps: FeasibleSettings::default().u_min_mps,
             controller,
             plant: args.plant,
-            runs: args.runs.max(1),
+            runs: args.runs,
             seed: 1,
             start: Start::Flying,
             nmpc_horizon: None,

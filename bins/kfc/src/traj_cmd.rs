@@ -185,13 +185,25 @@ fn format_time(t: f64, dt: f64) -> String {
     if (t - grid).abs() < 1e-9 { format!("{t:.decimals$}") } else { format!("{t:.9}") }
 }
 
+/// The most rows `kfc traj` writes (about 1 GB of CSV).
+const MAX_ROWS: f64 = 1e7;
+
 /// Run `kfc traj`.
 pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
-    if !(args.rate.is_finite() && args.rate > 0.0) {
-        return Err(format!("--rate must be finite and > 0, got {}", args.rate).into());
+    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 10_000.0) {
+        return Err(format!("--rate must be in (0, 10000] Hz, got {}", args.rate).into());
     }
     let traj = build(ctx, &args)?;
     let dt = 1.0 / args.rate;
+    let rows = traj.lap_time_s() / dt;
+    if rows.is_nan() || rows > MAX_ROWS {
+        return Err(format!(
+            "a lap of {:.0} s at {} Hz is {rows:.0} rows, more than {MAX_ROWS:.0}: lower --rate",
+            traj.lap_time_s(),
+            args.rate
+        )
+        .into());
+    }
     // One sample every dt, and the lap's closing sample at the lap time, so that the file reads
     // back (`--reference`) as the closed lap it is.
     let steps = (traj.lap_time_s() / dt).floor() as usize;

@@ -348,3 +348,41 @@ fn grid_r_records_carry_the_race_line_fields() {
     let bad = kfc_t(&["grid", "--tables", "IX"]);
     assert_eq!(bad.status.code(), Some(1));
 }
+
+#[test]
+fn inputs_out_of_range_are_named_errors_not_panics() {
+    let cases: [(&[&str], &str); 7] = [
+        (&["run", "--track", "loop", "--kind", "infeasible", "--speed=1e-300"], "`speed_mps` = 1e-300 is out of range"),
+        (&["traj", "loop", "--kind", "infeasible", "--speed", "1e-9"], "`speed_mps`"),
+        (&["traj", "loop", "--kind", "feasible", "--speed", "5", "--rate", "1e12"], "--rate must be in (0, 10000]"),
+        (&["run", "--track", "loop", "--kind", "feasible", "--speed", "3", "--umin", "1000"], "`u_min_mps` = 1000.0"),
+        (
+            &["run", "--track", "loop", "--kind", "infeasible", "--speed", "2", "--delay-steps", "4294967295"],
+            "`delay_steps`",
+        ),
+        (&["compare", "--runs", "0"], "--runs must be at least 1"),
+        (&["grid", "--paper", "--jobs", "0"], "--jobs must be at least 1"),
+    ];
+    for (args, want) in cases {
+        let out = kfc(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(want) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn a_closed_stdout_ends_the_command_quietly() {
+    use std::io::Read;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_kfc"))
+        .args(["traj", "loop", "--kind", "feasible", "--speed", "5", "--rate", "1000", "-o", "-"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 16];
+    child.stdout.as_mut().unwrap().read_exact(&mut first).unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"), "{}", String::from_utf8_lossy(&out.stderr));
+}

@@ -79,3 +79,12 @@ def test_race_lines_follow_their_speed_profile(kfc_cli, tracks_dir):
 def test_a_planned_reference_without_a_speed_is_an_error():
     with pytest.raises(kfc.SettingsError, match="needs `speed`"):
         kfc.run("loop", "feasible")
+
+
+def test_out_of_range_inputs_raise_kfc_errors_not_panics():
+    with pytest.raises(kfc.KfcError, match="out of range"):
+        kfc.run("loop", "infeasible", 1e-300)
+    with pytest.raises(kfc.KfcError, match="timeout_laps"):
+        kfc.run("loop", "infeasible", 2.0, config={"run": {"timeout_laps": 1e300}})
+    with pytest.raises(kfc.KfcError, match="delay_steps"):
+        kfc.run("loop", "infeasible", 2.0, delay_steps=4_000_000_000)

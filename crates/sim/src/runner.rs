@@ -90,7 +90,31 @@ pub enum RunError {
     /// The named setting must be finite and > 0.
     #[error("run setting `{0}` must be finite and > 0")]
     NotPositive(&'static str),
+    /// A setting outside its documented range.
+    #[error("run setting `{field}` = {value:?} is out of range: {range}")]
+    OutOfRange {
+        /// The setting.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The range and its reason.
+        range: &'static str,
+    },
+    /// The run would take more control steps than a simulation holds.
+    #[error(
+        "the run would take {steps} control steps ({timeout_s:.0} s of timeout at the control rate), more than {MAX_STEPS}: lower timeout_laps, laps or rate_hz, or give a faster reference"
+    )]
+    TooLong {
+        /// Steps the timeout allows.
+        steps: f64,
+        /// The timeout, s.
+        timeout_s: f64,
+    },
 }
+
+/// The most control steps a run may take: 10⁸, 11.6 days at 100 Hz (its per-step records then
+/// hold 2.4 GB).
+pub const MAX_STEPS: usize = 100_000_000;
 
 impl RunSettings {
     /// Check every field; the error names the first bad one.
@@ -107,6 +131,18 @@ impl RunSettings {
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(RunError::NotPositive(name));
+            }
+        }
+        for (field, value, lo, hi, range) in [
+            ("rate_hz", self.rate_hz, 1.0, 10_000.0, "1 to 10000 Hz"),
+            ("substeps", f64::from(self.substeps), 1.0, 10_000.0, "1 to 10000 plant steps per control period"),
+            ("laps", f64::from(self.laps), 1.0, 1000.0, "1 to 1000"),
+            ("timeout_laps", self.timeout_laps, 1e-3, 100.0, "1e-3 to 100 reference lap times"),
+            ("abort_distance_m", self.abort_distance_m, 1e-3, 1e4, "1 mm to 10 km"),
+            ("delay_steps", f64::from(self.delay_steps), 0.0, 1000.0, "0 to 1000 control periods"),
+        ] {
+            if !(lo..=hi).contains(&value) {
+                return Err(RunError::OutOfRange { field, value, range });
             }
         }
         for (name, v) in [
@@ -233,12 +269,18 @@ pub fn run(
     };
     let laps = if reference.is_closed() { f64::from(settings.laps) } else { 1.0 };
     let timeout_s = settings.timeout_laps * reference.lap_time_s() * laps + 5.0;
-    let max_steps = (timeout_s * settings.rate_hz).ceil() as usize;
+    let steps = (timeout_s * settings.rate_hz).ceil();
+    if steps.is_nan() || steps > MAX_STEPS as f64 {
+        return Err(RunError::TooLong { steps, timeout_s });
+    }
+    let max_steps = steps as usize;
 
     let mut m = RunMetrics::default();
     let mut trace = settings.record_trace.then(Trace::default);
-    let (mut sq_t, mut sq_p) = (Vec::with_capacity(max_steps), Vec::with_capacity(max_steps));
-    let mut step_ns = Vec::with_capacity(max_steps);
+    // Room for a lap at the reference's pace; a late car grows them.
+    let expected = max_steps.min((reference.lap_time_s() * laps * settings.rate_hz) as usize + 1).min(1 << 22);
+    let (mut sq_t, mut sq_p) = (Vec::with_capacity(expected), Vec::with_capacity(expected));
+    let mut step_ns = Vec::with_capacity(expected);
     let mut last_steer = 0.0;
     let mut prev_travelled = 0.0;
     for k in 0..max_steps {

@@ -167,6 +167,16 @@ pub enum TrajectoryError {
         /// The requested minimum, m/s.
         u_min_mps: f64,
     },
+    /// A setting outside its documented range.
+    #[error("trajectory setting `{field}` = {value:?} is out of range: {range}")]
+    OutOfRange {
+        /// The setting.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// The range and its reason.
+        range: &'static str,
+    },
     /// Samples of a reference that do not make a time law.
     #[error("reference samples: {0}")]
     BadSamples(String),

@@ -74,6 +74,21 @@ pub struct FeasibleSettings {
     pub friction_ellipse: bool,
 }
 
+/// Speeds a reference may have, m/s: a lap slower than 1 cm/s takes days to simulate, and no
+/// F1tenth-scale car reaches 100 m/s.
+pub(crate) const SPEED_RANGE_MPS: (f64, f64) = (0.01, 100.0);
+const SPEED_RANGE: &str = "0.01 to 100 m/s (slower laps take days to simulate; no F1tenth car reaches 100 m/s)";
+
+/// `value` within `[lo, hi]`, or [`TrajectoryError::OutOfRange`] naming `field` and `range`.
+pub(crate) fn check_range(
+    field: &'static str,
+    value: f64,
+    (lo, hi): (f64, f64),
+    range: &'static str,
+) -> Result<(), TrajectoryError> {
+    if (lo..=hi).contains(&value) { Ok(()) } else { Err(TrajectoryError::OutOfRange { field, value, range }) }
+}
+
 impl Default for FeasibleSettings {
     fn default() -> Self {
         let p = kfc_bicycle::Params::default();
@@ -116,6 +131,7 @@ impl Profile {
         if !(speed_mps.is_finite() && speed_mps > 0.0) {
             return Err(TrajectoryError::NotPositive("speed_mps"));
         }
+        check_range("speed_mps", speed_mps, SPEED_RANGE_MPS, SPEED_RANGE)?;
         let n = d.len();
         Ok(Self::from_speeds(d, vec![speed_mps; n + 1], vec![0.0; n]))
     }
@@ -141,6 +157,15 @@ impl Profile {
         }
         if settings.kappa_max_radpm.is_nan() || settings.kappa_max_radpm <= 0.0 {
             return Err(TrajectoryError::NotPositive("kappa_max_radpm"));
+        }
+        check_range("v_max_mps", settings.v_max_mps, SPEED_RANGE_MPS, SPEED_RANGE)?;
+        check_range("a_max_mps2", settings.a_max_mps2, (1e-3, 100.0), "1e-3 to 100 m/s² (10 g)")?;
+        if settings.u_min_mps > settings.v_max_mps {
+            return Err(TrajectoryError::OutOfRange {
+                field: "u_min_mps",
+                value: settings.u_min_mps,
+                range: "at most v_max_mps (the lowest speed cannot be above the top speed)",
+            });
         }
         let n = d.len();
         // Largest |κ| on each segment, from 9 samples including both ends.

@@ -173,6 +173,12 @@ impl Trajectory {
         if !(speed_scale.is_finite() && speed_scale > 0.0) {
             return Err(TrajectoryError::NotPositive("speed_scale"));
         }
+        crate::profile::check_range(
+            "speed_scale",
+            speed_scale,
+            (1e-3, 10.0),
+            "1e-3 to 10 (a factor on the race line's speeds)",
+        )?;
         let Some(speeds) = &line.speeds_mps else {
             return Err(TrajectoryError::BadSamples("a race line needs its speeds (`vx_mps`)".into()));
         };
