@@ -150,16 +150,31 @@ pub fn run<'py>(
     let speed = speed_arg(&kind, speed, given.is_some())?;
     let args =
         CellArgs { kind: &kind, speed, speed_scale, controller, plant, runs, seed, start, amax, umin, nmpc_n, nmpc_dt };
-    let mut cell = args.cell(name)?;
-    if given.is_none() {
-        cell.resolve_reference(dir.as_deref())?;
-    }
-    let prepared = match given {
-        Some(traj) => experiment::CellRun::with_reference(&cell, &track, &config, traj),
-        None => experiment::CellRun::new(&cell, &track, &config)?,
-    };
+    let cell = resolved(args.cell(name)?, dir.as_deref(), given.is_some())?;
+    let prepared = prepare(&cell, &track, &config, given)?;
     let (summary, _, _) = py.detach(|| prepared.run_all(false))?;
     convert::to_py(py, &summary)
+}
+
+/// The cell's run: with the reference `given` (a `kfc.Trajectory`), or the one the cell describes.
+fn prepare<'a>(
+    cell: &'a Cell,
+    track: &'a kfc_trajectory::Track,
+    config: &SimConfig,
+    given: Option<kfc_trajectory::Trajectory>,
+) -> Result<experiment::CellRun<'a>, Error> {
+    Ok(match given {
+        Some(traj) => experiment::CellRun::with_reference(cell, track, config, traj),
+        None => experiment::CellRun::new(cell, track, config)?,
+    })
+}
+
+/// `cell` with its race line found in `dir`, unless its reference is `given`.
+fn resolved(mut cell: Cell, dir: Option<&std::path::Path>, given: bool) -> Result<Cell, Error> {
+    if !given {
+        cell.resolve_reference(dir)?;
+    }
+    Ok(cell)
 }
 
 /// `kind` as `run` takes it: a kind's name, or a `kfc.Trajectory` to follow as it is.
@@ -236,14 +251,8 @@ pub fn run_trace<'py>(
         nmpc_n,
         nmpc_dt,
     };
-    let mut cell = args.cell(name)?;
-    if given.is_none() {
-        cell.resolve_reference(dir.as_deref())?;
-    }
-    let prepared = match given {
-        Some(traj) => experiment::CellRun::with_reference(&cell, &track, &config, traj),
-        None => experiment::CellRun::new(&cell, &track, &config)?,
-    };
+    let cell = resolved(args.cell(name)?, dir.as_deref(), given.is_some())?;
+    let prepared = prepare(&cell, &track, &config, given)?;
     let result = match instance {
         Some(c) => {
             let mut c = c.borrow_mut();
