@@ -191,8 +191,10 @@ pub struct PathSettings {
     /// Lead of the speed command while speeding up, s (default 0.21): the time constant of the
     /// car's own speed loop, whose speed lags the set point by `V̇ τ`. The f1tenth_gym's loop
     /// (and the simulator's) is `a = k (v_cmd − v)` with `k = 10 a_max / v_max` when speeding up
-    /// (`τ = v_max / (10 a_max)` = 20 / 95.1 s); 0 disables (the simulator's kinematic plant,
-    /// which takes the commanded speed at once, runs with 0).
+    /// (`τ = v_max / (10 a_max)` = 20 / 95.1 s); 0 disables. The simulator's kinematic plant,
+    /// which has no tyres and takes the commanded speed at once, runs `kfc-path` with this, the
+    /// speed lead down, `rear_slip_radpmps2` and `understeer_radpmps2` at 0 and `delay_s` the
+    /// run's own delay.
     pub speed_lead_up_s: f64,
     /// Lead of the speed command while slowing down, s (default 0.053: `k = 10 a_max / |v_min|`
     /// of the f1tenth_gym's loop when braking, `v_min` −5 m/s).

@@ -362,13 +362,21 @@ impl Cell {
         Ok(())
     }
 
-    /// The configuration this cell runs with: `config` with the cell's NMPC overrides.
+    /// The configuration this cell runs with: `config` with the cell's NMPC overrides, and on the
+    /// kinematic plant `kfc-path` without the terms of its car model that the plant does not
+    /// have (rear slip, understeer, speed-loop lead; delay compensation of the run's delay only).
     pub fn config(&self, config: &SimConfig) -> SimConfig {
         let mut c = config.clone();
         if self.plant == PlantKind::Kinematic {
-            // The kinematic plant takes the commanded speed at once: no speed loop to lead.
+            // kfc-path's car model describes a car with tyres and its own speed and steering
+            // loops. The kinematic plant has neither: no slip, no understeer, the commanded speed
+            // at once, and no latency but the run's actuator delay.
+            let run = c.run_settings(PlantKind::Kinematic);
+            c.kfc_path.rear_slip_radpmps2 = 0.0;
+            c.kfc_path.understeer_radpmps2 = 0.0;
             c.kfc_path.speed_lead_up_s = 0.0;
             c.kfc_path.speed_lead_down_s = 0.0;
+            c.kfc_path.delay_s = f64::from(run.delay_steps) / run.rate_hz;
         }
         if let Some(n) = self.nmpc_horizon {
             c.nmpc.horizon = n;

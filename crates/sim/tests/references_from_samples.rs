@@ -105,3 +105,14 @@ fn a_run_along_an_open_reference_ends_at_its_end() {
     assert!(runs.iter().all(|m| m.rmse_p_m < 0.05));
     assert!(length < 0.7 * full.length_m());
 }
+
+#[test]
+fn on_the_kinematic_plant_kfc_path_drops_the_terms_of_a_car_with_tyres() {
+    // No slip, no understeer, no speed loop, no delay: kfc-path holds the path within mm
+    // (measured: rmse_t 0.035 m, rmse_p 0.003 m; with the f1tenth_gym car's tyre terms rmse_p
+    // was 0.145 m on Table I).
+    let c = Cell { plant: PlantKind::Kinematic, runs: 1, ..cell("Monza", Kind::Feasible, 10.0, 5.0) };
+    let (s, _, _) = CellRun::new(&c, &common::track("Monza"), &SimConfig::default()).unwrap().run_all(false).unwrap();
+    assert_eq!(s.completed_runs, 1);
+    assert!(s.rmse_t_m_mean < 0.05 && s.rmse_p_m_mean < 0.01, "rmse_t {} rmse_p {}", s.rmse_t_m_mean, s.rmse_p_m_mean);
+}
