@@ -17,12 +17,18 @@ pub struct Scenario {
 impl Scenario {
     /// A config for `name` on the built-in loop at 2 m/s from rest, with `extra` TOML appended.
     pub fn new(name: &str, extra: &str) -> Self {
+        Self::with_trajectory(name, "track = \"loop\"\nkind = \"infeasible\"\nspeed_mps = 2.0\n", extra)
+    }
+
+    /// A config for `name` with `trajectory` as the `[trajectory]` section (from rest), with
+    /// `extra` TOML appended.
+    pub fn with_trajectory(name: &str, trajectory: &str, extra: &str) -> Self {
         let dir = tempfile::tempdir().unwrap();
         let prefix = format!("kfc-test-{name}-{}", std::process::id());
         let log = dir.path().join("run.mcap");
         let config = dir.path().join("car.toml");
         let text = format!(
-            "[trajectory]\ntrack = \"loop\"\nkind = \"infeasible\"\nspeed_mps = 2.0\nstart = \"rest\"\n\n\
+            "[trajectory]\n{trajectory}start = \"rest\"\n\n\
              [transport]\nprefix = \"{prefix}\"\n\n[log]\npath = \"{}\"\n{extra}",
             log.display()
         );
