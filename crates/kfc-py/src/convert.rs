@@ -20,6 +20,18 @@ pub fn from_py<T: DeserializeOwned + Default>(what: &str, obj: Option<&Bound<'_,
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok(T::default());
     };
+    if !obj.is_instance_of::<pyo3::types::PyDict>() {
+        let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+        return Err(Error::Settings(format!("{what} must be a dict of the core's fields, got a {kind}")));
+    }
+    from_py_value(what, obj)
+}
+
+/// Any JSON-like Python value (a list of cell dicts, say) as the core type `T`, through `json`.
+///
+/// # Errors
+/// [`Error::Settings`] naming the bad field; a Python error when `json.dumps` fails.
+pub fn from_py_value<T: DeserializeOwned>(what: &str, obj: &Bound<'_, PyAny>) -> Result<T, Error> {
     let text: String = obj.py().import("json")?.call_method1("dumps", (obj,))?.extract()?;
     parse(what, &text)
 }

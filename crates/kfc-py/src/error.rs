@@ -74,6 +74,12 @@ impl From<kfc_trajectory::TrajectoryError> for Error {
     }
 }
 
+impl From<kfc_sim::plant::PlantStepError> for Error {
+    fn from(e: kfc_sim::plant::PlantStepError) -> Self {
+        Self::Settings(e.to_string())
+    }
+}
+
 impl From<kfc_core::SettingsError> for Error {
     fn from(e: kfc_core::SettingsError) -> Self {
         Self::Settings(e.to_string())

@@ -43,20 +43,20 @@ impl Plant {
 
     /// Put the car at the rear-axle state (`x_m`, `y_m` m, `theta_rad` rad, `v_mps` m/s),
     /// wheels straight, no slip.
-    fn reset(&mut self, x_m: f64, y_m: f64, theta_rad: f64, v_mps: f64) {
-        self.plant().reset(&State { x_m, y_m, theta_rad, v_mps });
+    ///
+    /// Raises `kfc.SettingsError` for a value that is not finite.
+    fn reset(&mut self, x_m: f64, y_m: f64, theta_rad: f64, v_mps: f64) -> Result<(), Error> {
+        Ok(kfc_sim::plant::reset_checked(self.plant(), &State { x_m, y_m, theta_rad, v_mps })?)
     }
 
     /// Drive towards the commanded `speed_mps` (m/s) and `steer_rad` (rad) for `substeps`
-    /// integration steps of `dt_s` (s) each. `mode`: `"drive"`, `"brake"` or `"idle"`.
+    /// integration steps of `dt_s` (s) each. `mode`: `"drive"`, `"brake"` or `"idle"`. Raises
+    /// `kfc.SettingsError` for `dt_s` outside (0, 1] s or `substeps` outside 1 to 100000.
     #[pyo3(signature = (speed_mps, steer_rad, dt_s, mode = "drive", substeps = 1))]
-    fn advance(&mut self, speed_mps: f64, steer_rad: f64, dt_s: f64, mode: &str, substeps: u32) -> Result<(), Error> {
+    fn advance(&mut self, speed_mps: f64, steer_rad: f64, dt_s: f64, mode: &str, substeps: u64) -> Result<(), Error> {
         let mode: DriveMode = convert::parse("mode", &serde_json::Value::from(mode).to_string())?;
         let command = Command { speed_mps, steer_rad, accel_mps2: 0.0, mode };
-        for _ in 0..substeps {
-            self.plant().advance(&command, dt_s);
-        }
-        Ok(())
+        Ok(kfc_sim::plant::advance_checked(self.plant(), &command, dt_s, substeps)?)
     }
 
     /// True rear-axle state `(x_m, y_m, theta_rad, v_mps)`.

@@ -349,7 +349,7 @@ pub fn run_grid<'py>(
     sensing: Option<&str>,
     plant_mu_scale: Option<f64>,
 ) -> Result<Bound<'py, PyAny>, Error> {
-    let cells: Vec<Cell> = convert::from_py("cells", Some(cells))?;
+    let cells: Vec<Cell> = convert::from_py_value("cells", cells)?;
     let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
     let dir = track::tracks_dir(tracks_dir);
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));

@@ -169,7 +169,7 @@ impl Trajectory {
     fn sample<'py>(&self, py: Python<'py>, t_s: &Bound<'py, PyAny>) -> Result<Bound<'py, PyDict>, Error> {
         let out = PyDict::new(py);
         if let Ok(t) = t_s.extract::<f64>() {
-            for (k, v) in SAMPLE_KEYS.iter().zip(values(&self.inner.sample(t))) {
+            for (k, v) in SAMPLE_KEYS.iter().zip(values(&self.inner.sample_checked(t)?)) {
                 out.set_item(k, v)?;
             }
             return Ok(out);
@@ -179,6 +179,7 @@ impl Trajectory {
         let mut cols: Vec<Vec<f64>> = (0..SAMPLE_KEYS.len()).map(|_| Vec::with_capacity(times.len())).collect();
         let mut cursor = self.inner.cursor();
         for &t in times.iter() {
+            self.inner.sample_checked(t)?;
             for (col, v) in cols.iter_mut().zip(values(&self.inner.sample_with(&mut cursor, t))) {
                 col.push(v);
             }

@@ -88,3 +88,31 @@ def test_out_of_range_inputs_raise_kfc_errors_not_panics():
         kfc.run("loop", "infeasible", 2.0, config={"run": {"timeout_laps": 1e300}})
     with pytest.raises(kfc.KfcError, match="delay_steps"):
         kfc.run("loop", "infeasible", 2.0, delay_steps=4_000_000_000)
+
+
+def test_plants_reject_non_finite_states_and_non_physical_steps():
+    car = kfc.Plant("dynamic")
+    with pytest.raises(kfc.SettingsError, match="finite"):
+        car.reset(float("nan"), 0.0, 0.0, 1.0)
+    car.reset(0.0, 0.0, 0.0, 1.0)
+    for dt in (1e300, -0.01, 0.0, float("nan")):
+        with pytest.raises(kfc.SettingsError, match="dt_s"):
+            car.advance(1.0, 0.0, dt)
+    with pytest.raises(kfc.SettingsError, match="substeps"):
+        car.advance(1.0, 0.0, 0.001, substeps=0)
+    car.advance(1.0, 0.0, 0.001, substeps=10)
+    assert all(np.isfinite(car.state()))
+
+
+def test_sampling_a_non_finite_time_raises():
+    ref = kfc.Trajectory.infeasible(kfc.Track.resolve("loop"), 2.0)
+    for t in (float("nan"), float("inf")):
+        with pytest.raises(kfc.TrajectoryError, match="t_s"):
+            ref.sample(t)
+    with pytest.raises(kfc.TrajectoryError, match="t_s"):
+        ref.sample(np.array([0.0, np.nan]))
+
+
+def test_settings_that_are_not_a_dict_are_refused():
+    with pytest.raises(kfc.SettingsError, match="must be a dict"):
+        kfc.Kfc(settings=[1, 2])

@@ -82,6 +82,14 @@ pub enum LogError {
     /// The log has no `/track` message, so the metrics cannot be computed.
     #[error("{0}: no /track message (not a kfc-car log?)")]
     NoTrack(PathBuf),
+    /// The `/track` message does not describe a track.
+    #[error("{path}: /track message: {reason}")]
+    BadTrack {
+        /// The log file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The logger thread panicked.
     #[error("the logger thread of {0} stopped abnormally")]
     Thread(PathBuf),
@@ -686,7 +694,15 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
         }
         let data: &[u8] = &m.data;
         match topic {
-            "/track" => track = Some(serde_json::from_slice(data).map_err(|e| json_err(topic, e))?),
+            "/track" => {
+                if track.is_some() {
+                    return Err(LogError::BadTrack {
+                        path: path.to_path_buf(),
+                        reason: "more than one /track message".into(),
+                    });
+                }
+                track = Some(serde_json::from_slice(data).map_err(|e| json_err(topic, e))?)
+            }
             "/car/state" => {
                 let s: json::State = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
                 ticks.entry(s.tick).or_default().state = Some(s.state);
@@ -731,6 +747,7 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
     out.truncated = truncated || out.ticks_dropped.is_none();
     out.controller = out.run.get("controller").cloned();
     let track = track.ok_or_else(|| LogError::NoTrack(path.to_path_buf()))?;
+    check_track(&track).map_err(|reason| LogError::BadTrack { path: path.to_path_buf(), reason })?;
     out.track = track.name.clone();
     let laps = track.laps;
     let reference = match (&track.reference_x_m, &track.reference_y_m) {
@@ -757,6 +774,44 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
         prev_seq = Some(s.seq);
     }
     Ok(out)
+}
+
+/// A `/track` message that describes a track: at least 4 points, finite coordinates, widths as
+/// many as points and not negative, no two consecutive points equal; the same of the reference
+/// path it may carry.
+fn check_track(t: &json::Track) -> Result<(), String> {
+    let n = t.x_m.len();
+    if t.y_m.len() != n || t.w_right_m.len() != n || t.w_left_m.len() != n {
+        return Err(format!(
+            "x_m, y_m, w_right_m and w_left_m have different lengths ({n}, {}, {}, {})",
+            t.y_m.len(),
+            t.w_right_m.len(),
+            t.w_left_m.len()
+        ));
+    }
+    let points = |x: &[f64], y: &[f64], what: &str| -> Result<(), String> {
+        if x.len() != y.len() {
+            return Err(format!("{what}: x and y have different lengths ({}, {})", x.len(), y.len()));
+        }
+        if x.len() < 4 {
+            return Err(format!("{what}: {} point(s), a track needs at least 4", x.len()));
+        }
+        if let Some(i) = (0..x.len()).find(|&i| !(x[i].is_finite() && y[i].is_finite())) {
+            return Err(format!("{what}: point {i} is not finite"));
+        }
+        if let Some(i) = (1..x.len()).find(|&i| x[i] == x[i - 1] && y[i] == y[i - 1]) {
+            return Err(format!("{what}: point {i} repeats the point before it"));
+        }
+        Ok(())
+    };
+    points(&t.x_m, &t.y_m, "centre line")?;
+    if let Some(i) = (0..n).find(|&i| !(t.w_right_m[i] >= 0.0 && t.w_left_m[i] >= 0.0)) {
+        return Err(format!("centre line: the width at point {i} is negative or not a number"));
+    }
+    if let (Some(x), Some(y)) = (&t.reference_x_m, &t.reference_y_m) {
+        points(x, y, "reference path")?;
+    }
+    Ok(())
 }
 
 /// Metrics over the joined ticks; `laps` of 0 means open-ended (no lap time).
@@ -907,5 +962,37 @@ mod tests {
         assert!(s.truncated);
         assert_eq!(s.messages["/track"], 1);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn malformed_track_messages_are_named_errors() {
+        let track = |n: usize| json::Track {
+            name: "t".into(),
+            laps: 1,
+            x_m: (0..n).map(|i| i as f64).collect(),
+            y_m: (0..n).map(|i| (i * i) as f64).collect(),
+            w_right_m: vec![1.0; n],
+            w_left_m: vec![1.0; n],
+            reference_x_m: None,
+            reference_y_m: None,
+            reference_closed: None,
+        };
+        assert!(check_track(&track(5)).is_ok());
+        assert!(check_track(&track(0)).unwrap_err().contains("0 point(s)"));
+        assert!(check_track(&track(1)).unwrap_err().contains("1 point(s)"));
+        let mut t = track(5);
+        t.y_m.pop();
+        assert!(check_track(&t).unwrap_err().contains("different lengths"));
+        let mut t = track(5);
+        t.w_left_m[2] = -1.0;
+        assert!(check_track(&t).unwrap_err().contains("width at point 2"));
+        let mut t = track(5);
+        t.x_m = vec![1.0; 5];
+        t.y_m = vec![1.0; 5];
+        assert!(check_track(&t).unwrap_err().contains("repeats"));
+        let mut t = track(5);
+        t.reference_x_m = Some(vec![0.0, 1.0]);
+        t.reference_y_m = Some(vec![0.0, 1.0]);
+        assert!(check_track(&t).unwrap_err().contains("reference path: 2 point(s)"));
     }
 }

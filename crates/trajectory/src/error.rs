@@ -177,6 +177,14 @@ pub enum TrajectoryError {
         /// The range and its reason.
         range: &'static str,
     },
+    /// A value that must be finite is NaN or infinite.
+    #[error("`{field}` must be finite, got {value}")]
+    NotFinite {
+        /// The argument.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// Samples of a reference that do not make a time law.
     #[error("reference samples: {0}")]
     BadSamples(String),

@@ -231,6 +231,19 @@ impl Trajectory {
         Cursor::default()
     }
 
+    /// [`Trajectory::sample`] of a finite time only: the entry point for callers outside the
+    /// control path (a notebook asking for `sample(nan)` gets an error, not the lap start).
+    ///
+    /// # Errors
+    /// [`TrajectoryError::NotFinite`] for a NaN or infinite time.
+    pub fn sample_checked(&self, t_s: f64) -> Result<FlatSample, TrajectoryError> {
+        if t_s.is_finite() {
+            Ok(self.sample(t_s))
+        } else {
+            Err(TrajectoryError::NotFinite { field: "t_s", value: t_s })
+        }
+    }
+
     /// Flat sample at time `t_s` (wrapping laps), O(log n).
     ///
     /// # Allocation
