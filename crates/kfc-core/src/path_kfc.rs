@@ -2,7 +2,7 @@
 //!
 //! The faithful [`Kfc`](crate::Kfc) stays exactly as SPEC section 4. This controller keeps what
 //! makes it attractive (a closed-form law through the same flatness inverse
-//! [`flatness::inverse`], about a microsecond of CPU (`kfc_path_step`: 1.01 µs mean, 0.56 µs median, 1.95 µs p99),
+//! [`flatness::inverse`], about a microsecond of CPU (`kfc_path_step`: 0.99 µs mean, 0.58 µs median, 2.1 µs p99),
 //! no allocation, no solver) and adds what the measurements on the dynamic single-track plant
 //! showed missing at 8-12 m/s:
 //!
