@@ -227,8 +227,12 @@ impl CarConfig {
         if !(positive(c.rate_hz) && c.rate_hz <= 1000.0) {
             return Err(self.err(format!("[controller] rate_hz = {}: must be in (0, 1000]", c.rate_hz)));
         }
-        if !positive(c.stale_after_s) {
-            return Err(self.err(format!("[controller] stale_after_s = {}: must be finite and > 0", c.stale_after_s)));
+        if !(0.005..=0.5).contains(&c.stale_after_s) {
+            return Err(self.err(format!(
+                "[controller] stale_after_s = {}: must be in [0.005, 0.5] s (half a period at 100 Hz to 50 periods: \
+                 beyond it braking on stale state is as good as off)",
+                c.stale_after_s
+            )));
         }
         let t = &self.trajectory;
         for (name, v) in [
@@ -250,10 +254,14 @@ impl CarConfig {
                 tr.prefix
             )));
         }
-        for (name, v) in [("command_timeout_s", tr.command_timeout_s), ("state_rate_hz", tr.state_rate_hz)] {
-            if !positive(v) {
-                return Err(self.err(format!("[transport] {name} = {v}: must be finite and > 0")));
-            }
+        if !(0.005..=0.5).contains(&tr.command_timeout_s) {
+            return Err(self.err(format!(
+                "[transport] command_timeout_s = {}: must be in [0.005, 0.5] s (the bridge brakes when commands stop this long)",
+                tr.command_timeout_s
+            )));
+        }
+        if !(positive(tr.state_rate_hz) && tr.state_rate_hz <= 10_000.0) {
+            return Err(self.err(format!("[transport] state_rate_hz = {}: must be in (0, 10000] Hz", tr.state_rate_hz)));
         }
         let r = &self.log.recorder;
         if r.queue == 0 || !positive(r.flush_every_s) {

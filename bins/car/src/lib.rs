@@ -11,5 +11,6 @@
 
 pub mod clock;
 pub mod config;
+pub mod prefix_lock;
 pub mod transport;
 pub mod wire;

@@ -205,6 +205,8 @@ fn run(args: &RunArgs) -> Res<()> {
     let sim = config.sim_config()?;
     let kind = config.controller.kind;
     let mut controller: Box<dyn Controller + Send> = sim.controller(kind)?;
+    // Held until the loop exits: a second loop on this prefix refuses to start.
+    let _prefix_lock = kfc_car::prefix_lock::PrefixLock::acquire(&config.transport.prefix)?;
     let services = Services::open(&config.transport.prefix, "kfc-car")?;
     let stale_after_s = config.controller.stale_after_s;
     let use_sender_stamp = config.transport.use_sender_stamp;
