@@ -1,5 +1,5 @@
 //! kfc-car follows a reference given as timed samples (`[trajectory] reference = "FILE.csv"`),
-//! and the log judges the lap against that reference's own path.
+//! and the log (zstd-compressed here) judges the lap against that reference's own path.
 
 mod common;
 
@@ -26,7 +26,8 @@ fn a_lap_of_timed_samples_over_shared_memory_completes_on_its_own_path() {
     let s = common::Scenario::with_trajectory(
         "samples",
         &format!("track = \"loop\"\nreference = \"{}\"\n", csv.display()),
-        "",
+        // Appended to [log]: a zstd-compressed log, which the reader reads like a plain one.
+        "compression = \"zstd\"\n",
     );
     let _bridge = s.bridge("bridge");
     let mut car = s.car("car", &[]);

@@ -82,6 +82,14 @@ pub enum LogError {
     /// The log has no `/track` message, so the metrics cannot be computed.
     #[error("{0}: no /track message (not a kfc-car log?)")]
     NoTrack(PathBuf),
+    /// The file is MCAP but cannot be read before its `/track` message.
+    #[error("{path}: corrupted: {reason} before its /track message")]
+    Corrupt {
+        /// The log file.
+        path: PathBuf,
+        /// What the MCAP reader said.
+        reason: String,
+    },
     /// The `/track` message does not describe a track.
     #[error("{path}: /track message: {reason}")]
     BadTrack {
@@ -174,11 +182,27 @@ pub struct RecorderSettings {
     pub queue: usize,
     /// Flush the open chunk this often, s (default 1).
     pub flush_every_s: f64,
+    /// Chunk compression (default none; zstd makes the log several times smaller, and every
+    /// MCAP reader, Foxglove and `kfc log summary` included, reads all three).
+    pub compression: LogCompression,
+}
+
+/// Chunk compression of an MCAP log.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LogCompression {
+    /// Uncompressed chunks.
+    #[default]
+    None,
+    /// Zstandard.
+    Zstd,
+    /// LZ4 frames.
+    Lz4,
 }
 
 impl Default for RecorderSettings {
     fn default() -> Self {
-        Self { queue: 4096, flush_every_s: 1.0 }
+        Self { queue: 4096, flush_every_s: 1.0, compression: LogCompression::None }
     }
 }
 
@@ -460,8 +484,13 @@ impl Recorder {
         let io = |source| LogError::Io { path: path.to_path_buf(), source };
         let mcap_err = |source| LogError::Mcap { path: path.to_path_buf(), source };
         let file = File::create(path).map_err(io)?;
+        let compression = match settings.compression {
+            LogCompression::None => None,
+            LogCompression::Zstd => Some(mcap::Compression::Zstd),
+            LogCompression::Lz4 => Some(mcap::Compression::Lz4),
+        };
         let mut writer = mcap::WriteOptions::new()
-            .compression(None)
+            .compression(compression)
             .profile("")
             .library(concat!("kfc-sim ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -680,9 +709,15 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
     let mut last_time: BTreeMap<String, u64> = BTreeMap::new();
     let mut truncated = false;
     for message in stream {
-        let Ok(m) = message else {
-            truncated = true;
-            break;
+        let m = match message {
+            Ok(m) => m,
+            Err(e) if track.is_none() => {
+                return Err(LogError::Corrupt { path: path.to_path_buf(), reason: e.to_string() });
+            }
+            Err(_) => {
+                truncated = true;
+                break;
+            }
         };
         let topic = m.channel.topic.as_str();
         *out.messages.entry(topic.to_string()).or_insert(0) += 1;
@@ -936,7 +971,9 @@ mod tests {
         let path = dir.join("q.mcap");
         let track = kfc_trajectory::builtin::by_name("loop").unwrap();
         let header = LogHeader { track: &track, reference_path: None, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
-        let rec = Recorder::create(&path, &header, &RecorderSettings { queue: 1, flush_every_s: 1.0 }).unwrap();
+        let rec =
+            Recorder::create(&path, &header, &RecorderSettings { queue: 1, flush_every_s: 1.0, ..Default::default() })
+                .unwrap();
         let accepted = (0..10_000).filter(|&k| rec.record(&record(k, 0.0))).count() as u64;
         let stats = rec.finish().unwrap();
         assert_eq!(stats.ticks_written, accepted);
@@ -994,5 +1031,41 @@ mod tests {
         t.reference_x_m = Some(vec![0.0, 1.0]);
         t.reference_y_m = Some(vec![0.0, 1.0]);
         assert!(check_track(&t).unwrap_err().contains("reference path: 2 point(s)"));
+    }
+
+    #[test]
+    fn compressed_logs_read_back_like_plain_ones_and_a_corrupted_one_says_so() {
+        let dir = std::env::temp_dir().join(format!("kfc-log-test-c-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let track = kfc_trajectory::builtin::by_name("loop").unwrap();
+        let mut counts = Vec::new();
+        for compression in [LogCompression::None, LogCompression::Zstd, LogCompression::Lz4] {
+            let path = dir.join(format!("{compression:?}.mcap"));
+            let header =
+                LogHeader { track: &track, reference_path: None, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
+            let rec =
+                Recorder::create(&path, &header, &RecorderSettings { compression, ..Default::default() }).unwrap();
+            for k in 0..300 {
+                rec.record(&record(k, 0.01 * k as f64));
+            }
+            rec.finish().unwrap();
+            let s = summarize(&path).unwrap();
+            assert!(!s.truncated, "{compression:?}");
+            counts.push((s.messages.clone(), s.metrics.steps, std::fs::metadata(&path).unwrap().len()));
+        }
+        assert_eq!(counts[0].0, counts[1].0);
+        assert_eq!(counts[0].0, counts[2].0);
+        assert_eq!(counts[0].1, counts[1].1);
+        assert!(counts[1].2 < counts[0].2, "zstd {} bytes against {} plain", counts[1].2, counts[0].2);
+        // Garbage after the magic: corrupted, not "no /track".
+        let bad = dir.join("bad.mcap");
+        let mut bytes = std::fs::read(dir.join("None.mcap")).unwrap();
+        for b in bytes.iter_mut().skip(8).take(200) {
+            *b = 0x00;
+        }
+        std::fs::write(&bad, &bytes).unwrap();
+        let e = summarize(&bad).unwrap_err();
+        assert!(e.to_string().contains("corrupted"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
