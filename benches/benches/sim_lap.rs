@@ -2,7 +2,6 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
-use kfc_sim::runner::Start;
 use kfc_trajectory::{Kind, builtin};
 
 fn sim_lap(c: &mut Criterion) {
@@ -11,23 +10,8 @@ fn sim_lap(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim_lap");
     g.sample_size(10);
     for controller in ControllerKind::ALL {
-        let cell = Cell {
-            table: None,
-            track: "figure8".into(),
-            kind: Kind::Infeasible,
-            speed_mps: 3.0,
-            a_max_mps2: 0.5,
-            u_min_mps: 0.5,
-            controller,
-            plant: PlantKind::Dynamic,
-            runs: 1,
-            seed: 1,
-            start: Start::Flying,
-            nmpc_horizon: None,
-            nmpc_dt_s: None,
-            speed_scale: 1.0,
-            reference: None,
-        };
+        let cell =
+            Cell { a_max_mps2: 0.5, ..Cell::new("figure8", Kind::Infeasible, 3.0, controller, PlantKind::Dynamic) };
         g.bench_function(format!("figure8_3mps_dynamic/{controller}"), |b| {
             b.iter(|| run_cell(&cell, &track, &config).expect("lap"))
         });

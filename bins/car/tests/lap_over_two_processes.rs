@@ -11,12 +11,7 @@ use kfc_sim::{NoiseSettings, RunSettings};
 #[test]
 fn a_lap_over_shared_memory_matches_the_in_process_run() {
     let s = common::Scenario::new("lap", "");
-    let _bridge = s.bridge("bridge");
-    let mut car = s.car("car", &[]);
-    let status = car.wait(90.0);
-    let text = car.text();
-    assert!(status.success(), "{text}");
-    assert!(text.contains("lap(s) done"), "{text}");
+    s.drive_one_lap();
 
     let log = kfc_sim::log::summarize(&s.log).unwrap();
     assert!(!log.truncated);

@@ -29,12 +29,7 @@ fn a_lap_of_timed_samples_over_shared_memory_completes_on_its_own_path() {
         // Appended to [log]: a zstd-compressed log, which the reader reads like a plain one.
         "compression = \"zstd\"\n",
     );
-    let _bridge = s.bridge("bridge");
-    let mut car = s.car("car", &[]);
-    let status = car.wait(90.0);
-    let text = car.text();
-    assert!(status.success(), "{text}");
-    assert!(text.contains("lap(s) done"), "{text}");
+    s.drive_one_lap();
     let log = kfc_sim::log::summarize(&s.log).unwrap();
     assert!(log.metrics.completed, "{log:?}");
     assert_eq!(log.run.get("kind").map(String::as_str), Some("samples"));

@@ -123,7 +123,6 @@ pub struct RunArgs {
 /// Run `kfc run`.
 pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
     let config = args.sim.config()?;
-    args.reference.validate()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
     let mut cell = Cell {
         table: None,

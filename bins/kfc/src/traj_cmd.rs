@@ -57,18 +57,6 @@ impl RefArgs {
             (None, None) => Kind::Feasible,
         }
     }
-
-    /// Check `--speed-scale`.
-    ///
-    /// # Errors
-    /// A message naming the flag, the value and the range.
-    pub fn validate(&self) -> Result<(), String> {
-        let f = self.speed_scale;
-        if !(f.is_finite() && f > 0.0 && f <= 2.0) {
-            return Err(format!("--speed-scale must be in (0, 2] (a factor on the race line's speeds), got {f}"));
-        }
-        Ok(())
-    }
 }
 
 /// Curvature speed limit of feasible trajectories.
@@ -141,7 +129,6 @@ pub struct TrajSummary {
 /// # Errors
 /// Track and trajectory errors, and argument values out of range.
 pub fn build(ctx: &Ctx, args: &TrajArgs) -> Result<Trajectory, Box<dyn std::error::Error>> {
-    args.reference.validate()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
     let traj = match (args.reference.kind(), args.speed, args.lap_time) {
         (Kind::Samples, ..) => {

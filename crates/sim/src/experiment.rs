@@ -102,6 +102,23 @@ impl PlantKind {
         }
     }
 
+    /// `kfc-path`'s car model for this plant. The dynamic plant is the car its defaults describe
+    /// (tyres, a speed and a steering loop); the kinematic plant has neither: no slip, no
+    /// understeer, the commanded speed at once, and no latency but the run's actuator delay.
+    pub fn kfc_path_model(&self, settings: kfc_core::PathSettings, run: &RunSettings) -> kfc_core::PathSettings {
+        match self {
+            Self::Dynamic => settings,
+            Self::Kinematic => kfc_core::PathSettings {
+                rear_slip_radpmps2: 0.0,
+                understeer_radpmps2: 0.0,
+                speed_lead_up_s: 0.0,
+                speed_lead_down_s: 0.0,
+                delay_s: f64::from(run.delay_steps) / run.rate_hz,
+                ..settings
+            },
+        }
+    }
+
     /// Default actuator delay in control periods under `sensing`. [`Sensing::Default`]: none on
     /// the ideal plant, one period (10 ms at 100 Hz, a ROS-style pipeline) on the "real car".
     /// [`Sensing::Realistic`]: three periods (30 ms: a lidar scan at 40 Hz, the particle
@@ -350,6 +367,30 @@ fn one() -> f64 {
 }
 
 impl Cell {
+    /// One run of `controller` on `plant` along `track` (`kind` at `speed_mps`), the rest as
+    /// `kfc run` defaults them: a_max 2 m/s², u_min 0.5 m/s, seed 1, a flying start, the
+    /// configuration's NMPC horizon and step, speed scale 1, the reference planned.
+    pub fn new(track: &str, kind: Kind, speed_mps: f64, controller: ControllerKind, plant: PlantKind) -> Self {
+        let f = FeasibleSettings::default();
+        Self {
+            table: None,
+            track: track.into(),
+            kind,
+            speed_mps,
+            a_max_mps2: f.a_max_mps2,
+            u_min_mps: f.u_min_mps,
+            controller,
+            plant,
+            runs: 1,
+            seed: 1,
+            start: Start::Flying,
+            nmpc_horizon: None,
+            nmpc_dt_s: None,
+            speed_scale: 1.0,
+            reference: None,
+        }
+    }
+
     /// Find the race line of a raceline cell by its track name in `tracks_dir` (like the centre
     /// line, [`kfc_trajectory::find_file`]), unless the cell names its file already.
     ///
@@ -367,17 +408,7 @@ impl Cell {
     /// have (rear slip, understeer, speed-loop lead; delay compensation of the run's delay only).
     pub fn config(&self, config: &SimConfig) -> SimConfig {
         let mut c = config.clone();
-        if self.plant == PlantKind::Kinematic {
-            // kfc-path's car model describes a car with tyres and its own speed and steering
-            // loops. The kinematic plant has neither: no slip, no understeer, the commanded speed
-            // at once, and no latency but the run's actuator delay.
-            let run = c.run_settings(PlantKind::Kinematic);
-            c.kfc_path.rear_slip_radpmps2 = 0.0;
-            c.kfc_path.understeer_radpmps2 = 0.0;
-            c.kfc_path.speed_lead_up_s = 0.0;
-            c.kfc_path.speed_lead_down_s = 0.0;
-            c.kfc_path.delay_s = f64::from(run.delay_steps) / run.rate_hz;
-        }
+        c.kfc_path = self.plant.kfc_path_model(c.kfc_path, &c.run_settings(self.plant));
         if let Some(n) = self.nmpc_horizon {
             c.nmpc.horizon = n;
         }
@@ -724,21 +755,8 @@ mod tests {
         assert_eq!(nominal.params(), slippery.params());
         let track = Track::resolve("figure8", None).unwrap();
         let cell = Cell {
-            table: None,
-            track: "figure8".into(),
-            kind: Kind::Feasible,
-            speed_mps: 5.0,
             a_max_mps2: 0.5,
-            u_min_mps: FeasibleSettings::default().u_min_mps,
-            controller: ControllerKind::KfcPath,
-            plant: PlantKind::Dynamic,
-            runs: 1,
-            seed: 1,
-            start: Start::Flying,
-            nmpc_horizon: None,
-            nmpc_dt_s: None,
-            speed_scale: 1.0,
-            reference: None,
+            ..Cell::new("figure8", Kind::Feasible, 5.0, ControllerKind::KfcPath, PlantKind::Dynamic)
         };
         let (a, b) = (reference(&cell, &track, &nominal).unwrap(), reference(&cell, &track, &slippery).unwrap());
         assert_eq!(a.lap_time_s(), b.lap_time_s());

@@ -868,11 +868,7 @@ fn metrics_of(
     // The reference path is the centre line unless the log names its own (a race line).
     let mut on_path = PathProgress::new(&path, start);
     let mut on_centre = PathProgress::new(&centre, start);
-    let goal = match (laps, path.is_closed()) {
-        (_, false) => path.period() - crate::runner::OPEN_END_TOLERANCE_M,
-        (0, true) => f64::INFINITY,
-        (laps, true) => f64::from(laps) * path.period(),
-    };
+    let goal = metrics::goal_m(&path, laps);
     let (mut sq_t, mut sq_p, mut step_ns) = (Vec::new(), Vec::new(), Vec::new());
     let mut t0 = None;
     let (mut prev_t, mut prev_travelled) = (0.0, 0.0);

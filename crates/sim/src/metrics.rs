@@ -89,6 +89,17 @@ impl<'a> PathProgress<'a> {
     }
 }
 
+/// Distance along `path` at which a run of `laps` laps is done, m: `laps` times the loop's length
+/// (infinite for `laps` 0, an open-ended run), or, on an open path, its length less
+/// [`crate::runner::OPEN_END_TOLERANCE_M`] (an open path is driven once).
+pub fn goal_m(path: &PeriodicSpline, laps: u32) -> f64 {
+    match (laps, path.is_closed()) {
+        (_, false) => path.period() - crate::runner::OPEN_END_TOLERANCE_M,
+        (0, true) => f64::INFINITY,
+        (laps, true) => f64::from(laps) * path.period(),
+    }
+}
+
 /// Root mean square; 0 for an empty slice.
 pub fn rms(values: &[f64]) -> f64 {
     if values.is_empty() {

@@ -261,12 +261,7 @@ pub fn run(
     let mut cursor = reference.cursor();
     let mut on_path = PathProgress::new(reference.path(), [start.x_m, start.y_m]);
     let mut on_centre = PathProgress::new(&centre, [start.x_m, start.y_m]);
-    // An open reference is driven once, to within `OPEN_END_TOLERANCE_M` of its end.
-    let goal = if reference.is_closed() {
-        f64::from(settings.laps) * reference.path().period()
-    } else {
-        reference.path().period() - OPEN_END_TOLERANCE_M
-    };
+    let goal = metrics::goal_m(reference.path(), settings.laps);
     let laps = if reference.is_closed() { f64::from(settings.laps) } else { 1.0 };
     let timeout_s = settings.timeout_laps * reference.lap_time_s() * laps + 5.0;
     let steps = (timeout_s * settings.rate_hz).ceil();

@@ -7,7 +7,8 @@ use kfc_sim::{CalibrationSettings, DynamicParams, calibrate, default_calibration
 use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, Track, Trajectory, builtin};
 
 fn tracks_dir() -> PathBuf {
-    std::env::var_os("KFC_TRACKS_DIR").map_or_else(|| PathBuf::from("/work/shared/tracks"), PathBuf::from)
+    std::env::var_os("KFC_TRACKS_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/tracks"), PathBuf::from)
 }
 
 #[test]

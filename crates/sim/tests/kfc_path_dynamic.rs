@@ -6,27 +6,10 @@
 mod common;
 
 use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
-use kfc_sim::runner::Start;
 use kfc_trajectory::Kind;
 
 fn cell(track: &str, kind: Kind, speed_mps: f64) -> Cell {
-    Cell {
-        table: None,
-        track: track.into(),
-        kind,
-        speed_mps,
-        a_max_mps2: 2.0,
-        u_min_mps: 0.5,
-        controller: ControllerKind::KfcPath,
-        plant: PlantKind::Dynamic,
-        runs: 2,
-        seed: 1,
-        start: Start::Flying,
-        nmpc_horizon: None,
-        nmpc_dt_s: None,
-        speed_scale: 1.0,
-        reference: None,
-    }
+    Cell { runs: 2, ..Cell::new(track, kind, speed_mps, ControllerKind::KfcPath, PlantKind::Dynamic) }
 }
 
 fn assert_holds_the_line(cell: &Cell, config: &SimConfig, rmse_p_max_m: f64) {

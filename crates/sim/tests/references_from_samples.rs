@@ -5,27 +5,10 @@
 mod common;
 
 use kfc_sim::experiment::{Cell, CellRun, ControllerKind, PlantKind, SimConfig};
-use kfc_sim::runner::Start;
 use kfc_trajectory::{Kind, Samples, Trajectory};
 
 fn cell(track: &str, kind: Kind, speed_mps: f64, a_max_mps2: f64) -> Cell {
-    Cell {
-        table: None,
-        track: track.into(),
-        kind,
-        speed_mps,
-        a_max_mps2,
-        u_min_mps: 0.5,
-        controller: ControllerKind::KfcPath,
-        plant: PlantKind::Dynamic,
-        runs: 2,
-        seed: 1,
-        start: Start::Flying,
-        nmpc_horizon: None,
-        nmpc_dt_s: None,
-        speed_scale: 1.0,
-        reference: None,
-    }
+    Cell { a_max_mps2, runs: 2, ..Cell::new(track, kind, speed_mps, ControllerKind::KfcPath, PlantKind::Dynamic) }
 }
 
 /// `traj` sampled every 10 ms over one lap, with the closing sample at the lap time.

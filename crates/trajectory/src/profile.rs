@@ -74,6 +74,12 @@ pub struct FeasibleSettings {
     pub friction_ellipse: bool,
 }
 
+/// The constant tangential acceleration `a_i = (u_{i+1}² − u_i²) / (2 D_i)` between waypoint
+/// speeds `u` over segments of length `d` (module doc).
+fn constant_accels(d: &[f64], u: &[f64]) -> Vec<f64> {
+    (0..d.len()).map(|i| (u[i + 1] * u[i + 1] - u[i] * u[i]) / (2.0 * d[i])).collect()
+}
+
 /// Speeds a reference may have, m/s: a lap slower than 1 cm/s takes days to simulate, and no
 /// F1tenth-scale car reaches 100 m/s.
 pub(crate) const SPEED_RANGE_MPS: (f64, f64) = (0.01, 100.0);
@@ -176,10 +182,13 @@ impl Profile {
             })
             .collect();
         let mut bound = Vec::with_capacity(n);
+        // Speed² of the lateral limit at each waypoint: the friction ellipse's lateral axis.
+        let mut lateral_bound = Vec::with_capacity(n);
         let mut floored = Vec::new();
         for i in 0..n {
             let kappa = seg_kappa[i].max(seg_kappa[(i + n - 1) % n]);
             let lim = limit.u_max(kappa);
+            lateral_bound.push(if settings.friction_ellipse && lim.is_finite() { lim * lim } else { f64::INFINITY });
             if lim.is_nan() || lim < 0.0 {
                 return Err(TrajectoryError::BadLimit { waypoint: i, limit_mps: lim });
             }
@@ -202,14 +211,7 @@ impl Profile {
         }
         let two_a = 2.0 * settings.a_max_mps2;
         let mut w: Vec<f64> = bound.iter().map(|b| b * b).collect();
-        // The tangential acceleration left at waypoint i with speed² w (the friction ellipse).
-        let lateral_bound: Vec<f64> = (0..n)
-            .map(|i| {
-                let kappa = seg_kappa[i].max(seg_kappa[(i + n - 1) % n]);
-                let lim = limit.u_max(kappa);
-                if settings.friction_ellipse && lim.is_finite() { lim * lim } else { f64::INFINITY }
-            })
-            .collect();
+        // Twice the tangential acceleration left at waypoint i with speed² w (the friction ellipse).
         let accel = |i: usize, w: f64| {
             let r = w / lateral_bound[i];
             two_a * (1.0 - r * r).max(0.0).sqrt()
@@ -227,7 +229,7 @@ impl Profile {
         }
         let mut u: Vec<f64> = w.iter().map(|w| w.sqrt()).collect();
         u.push(u[0]);
-        let a = (0..n).map(|i| (u[i + 1] * u[i + 1] - u[i] * u[i]) / (2.0 * d[i])).collect();
+        let a = constant_accels(&d, &u);
         let mut p = Self::from_speeds(d, u, a);
         p.bound = bound;
         p.floored = floored;
@@ -259,7 +261,7 @@ impl Profile {
         if let Some(i) = u.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
             return Err(TrajectoryError::BadSamples(format!("speed {} at sample {} is not finite and > 0", u[i], i)));
         }
-        let a = (0..n).map(|i| (u[i + 1] * u[i + 1] - u[i] * u[i]) / (2.0 * d[i])).collect();
+        let a = constant_accels(&d, &u);
         Ok(Self::from_speeds(d, u, a))
     }
 

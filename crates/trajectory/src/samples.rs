@@ -127,12 +127,7 @@ impl Samples {
     /// # Errors
     /// A [`TrackError`] with the file, the line and the problem.
     pub fn load_csv(path: &Path) -> Result<Self, TrackError> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrackError {
-            file: path.to_path_buf(),
-            line: 0,
-            kind: TrackErrorKind::Io(e.to_string()),
-        })?;
-        Self::parse_csv(path, &text)
+        Self::parse_csv(path, &crate::track::read(path)?)
     }
 
     /// Samples of a race line: points and speeds, timed by `t = ∫ ds / v` along the polygon

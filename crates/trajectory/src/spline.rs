@@ -83,8 +83,7 @@ impl PeriodicSpline {
             let rhs: Vec<f64> = (0..n).map(|i| 6.0 * (slope[i] - slope[(i + n - 1) % n])).collect();
             let m = solve_cyclic_tridiagonal(&sub, &diag, &sup, &rhs);
             for i in 0..n {
-                let (m0, m1, hi) = (m[i], m[(i + 1) % n], h[i]);
-                coeffs[i][dim] = [y[i], slope[i] - hi * (2.0 * m0 + m1) / 6.0, 0.5 * m0, (m1 - m0) / (6.0 * hi)];
+                coeffs[i][dim] = segment_coeffs(y[i], slope[i], m[i], m[(i + 1) % n], h[i]);
             }
         }
         Self { knots, coeffs, closed: true }
@@ -119,8 +118,7 @@ impl PeriodicSpline {
                 m[1..n].copy_from_slice(&inner);
             }
             for i in 0..n {
-                let (m0, m1, hi) = (m[i], m[i + 1], h[i]);
-                coeffs[i][dim] = [y[i], slope[i] - hi * (2.0 * m0 + m1) / 6.0, 0.5 * m0, (m1 - m0) / (6.0 * hi)];
+                coeffs[i][dim] = segment_coeffs(y[i], slope[i], m[i], m[i + 1], h[i]);
             }
         }
         Self { knots, coeffs, closed: false }
@@ -279,6 +277,13 @@ impl PeriodicSpline {
         }
         best
     }
+}
+
+/// The cubic `[c0, c1, c2, c3]` of one segment (module doc) from its start value `y0`, chord
+/// slope, end second derivatives `m0`, `m1` and length `h`.
+#[inline]
+fn segment_coeffs(y0: f64, slope: f64, m0: f64, m1: f64, h: f64) -> [f64; 4] {
+    [y0, slope - h * (2.0 * m0 + m1) / 6.0, 0.5 * m0, (m1 - m0) / (6.0 * h)]
 }
 
 /// Solve a cyclic tridiagonal system `sub_i x_{i−1} + diag_i x_i + sup_i x_{i+1} = rhs_i`

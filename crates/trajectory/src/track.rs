@@ -245,7 +245,8 @@ fn normalize(name: &str) -> String {
     name.chars().filter(|c| !matches!(c, ' ' | '_' | '-')).flat_map(char::to_lowercase).collect()
 }
 
-fn read(path: &Path) -> Result<String, TrackError> {
+/// The text of `path`, or a [`TrackError`] with the OS's reason.
+pub(crate) fn read(path: &Path) -> Result<String, TrackError> {
     std::fs::read_to_string(path).map_err(|e| TrackError {
         file: path.to_path_buf(),
         line: 0,

@@ -146,7 +146,7 @@ impl Trajectory {
     /// from then on, and [`Trajectory::is_closed`] is false.
     ///
     /// # Errors
-    /// [`TrajectoryError::BadSamples`] for samples that do not make a closed lap.
+    /// [`TrajectoryError::BadSamples`] for samples whose times and speeds make no time law.
     pub fn from_samples(name: &str, samples: &Samples) -> Result<Self, TrajectoryError> {
         let path = if samples.closed {
             PeriodicSpline::through(&samples.points)

@@ -251,11 +251,7 @@ fn run(args: &RunArgs) -> Res<()> {
     );
 
     let path = traj.path();
-    let goal = match (config.trajectory.laps, path.is_closed()) {
-        (_, false) => path.period() - kfc_sim::runner::OPEN_END_TOLERANCE_M,
-        (0, true) => f64::INFINITY,
-        (laps, true) => f64::from(laps) * path.period(),
-    };
+    let goal = metrics::goal_m(path, config.trajectory.laps);
     let mut sampler = traj.sampler();
     let mut pacer = Pacer::new(period_ns);
     let started_wait = Instant::now();

@@ -57,6 +57,18 @@ impl Scenario {
         Proc { child, stderr: path }
     }
 
+    /// The bridge and the loop, one lap: waits for the loop to exit, checks that it succeeded
+    /// with its lap done, and returns its stderr.
+    pub fn drive_one_lap(&self) -> String {
+        let _bridge = self.bridge("bridge");
+        let mut car = self.car("car", &[]);
+        let status = car.wait(90.0);
+        let text = car.text();
+        assert!(status.success(), "{text}");
+        assert!(text.contains("lap(s) done"), "{text}");
+        text
+    }
+
     /// Start `kfc-car run` with `args`; its stderr goes to `<name>.err`.
     pub fn car(&self, name: &str, args: &[&str]) -> Proc {
         let (path, f) = self.stderr_file(&format!("{name}.err"));
