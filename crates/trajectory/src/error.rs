@@ -58,6 +58,49 @@ pub enum TrackErrorKind {
         /// Line of the previous, identical point.
         previous_line: usize,
     },
+    /// Every point of the file is the same point.
+    #[error("all {count} points are the same point ({}, {}): a track needs a centre line", point[0], point[1])]
+    AllPointsEqual {
+        /// Number of points.
+        count: usize,
+        /// The point, m.
+        point: [f64; 2],
+    },
+    /// A segment shorter than [`MIN_SEGMENT_M`](crate::geometry::MIN_SEGMENT_M): a repeated
+    /// point written with rounding.
+    #[error(
+        "the segment from line {previous_line} is {length_m:.3e} m long, below {} m (a repeated point?)",
+        crate::geometry::MIN_SEGMENT_M
+    )]
+    ShortSegment {
+        /// Line of the previous point.
+        previous_line: usize,
+        /// Length of the segment, m.
+        length_m: f64,
+    },
+    /// The polygon turns back on itself at this point (see
+    /// [`MAX_TURN_DEG`](crate::geometry::MAX_TURN_DEG)).
+    #[error(
+        "the track turns by {turn_deg:.1}° at this point, more than {}° between consecutive segments: it folds back on itself",
+        crate::geometry::MAX_TURN_DEG
+    )]
+    FoldBack {
+        /// Angle between the segment into the point and the segment out of it, degrees.
+        turn_deg: f64,
+    },
+    /// A coordinate beyond [`MAX_COORDINATE_M`](crate::geometry::MAX_COORDINATE_M).
+    #[error(
+        "field {field} (`{column}`) = {value:e} m is beyond ±{:e} m, where f64 loses the precision a track needs (shift the track to a local origin)",
+        crate::geometry::MAX_COORDINATE_M
+    )]
+    CoordinateOutOfRange {
+        /// 1-based field index of the file's format (1 for x, 2 for y of arrays).
+        field: usize,
+        /// Column name.
+        column: &'static str,
+        /// The value read, m.
+        value: f64,
+    },
     /// A sample's time is not after the previous sample's.
     #[error("time {t_s} s does not increase (line {previous_line}: {previous_t_s} s)")]
     TimeNotIncreasing {

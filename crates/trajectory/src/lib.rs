@@ -3,6 +3,7 @@
 
 pub mod builtin;
 mod error;
+pub mod geometry;
 pub mod limit;
 mod profile;
 mod samples;

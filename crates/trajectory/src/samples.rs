@@ -19,7 +19,9 @@ pub const CLOSE_TOLERANCE_M: f64 = 0.01;
 
 /// Timed samples of a reference, checked: at least 4 distinct points, times increasing, every
 /// value finite, no two consecutive points equal, no implied speed above
-/// [`MAX_SAMPLE_SPEED_MPS`].
+/// [`MAX_SAMPLE_SPEED_MPS`], and the polygon a track
+/// ([`check_polyline`](crate::geometry::check_polyline): coordinates within
+/// ±[`MAX_COORDINATE_M`](crate::geometry::MAX_COORDINATE_M), no fold-back).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Samples {
     /// Time of each point, s (increasing; for a closed lap one more than `points`: the last is
@@ -115,6 +117,9 @@ impl Samples {
                         TrackErrorKind::NotFinite { field: c + 1, column, text: text.to_string() },
                     ));
                 }
+                if k > 0 && value.abs() > crate::geometry::MAX_COORDINATE_M {
+                    return Err(err(line_no, TrackErrorKind::CoordinateOutOfRange { field: c + 1, column, value }));
+                }
                 v[k] = value;
             }
             rows.push(Row { line: line_no, t_s: v[0], p: [v[1], v[2]], v_mps: None });
@@ -165,6 +170,9 @@ impl Samples {
         if rows.is_empty() {
             return Err(err(0, TrackErrorKind::Empty));
         }
+        if rows.len() > 1 && rows.iter().all(|r| r.p == rows[0].p) {
+            return Err(err(0, TrackErrorKind::AllPointsEqual { count: rows.len(), point: rows[0].p }));
+        }
         for w in rows.windows(2) {
             let (a, b) = (w[0], w[1]);
             let dt = b.t_s - a.t_s;
@@ -187,13 +195,13 @@ impl Samples {
         if kept.len() < 4 {
             return Err(err(0, TrackErrorKind::TooFewPoints(kept.len())));
         }
+        let points: Vec<[f64; 2]> = kept.iter().map(|r| r.p).collect();
+        if let Err(problem) = crate::geometry::check_polyline(&points, closed) {
+            let lines: Vec<usize> = kept.iter().map(|r| r.line).collect();
+            return Err(crate::track::polyline_error(file, &lines, problem));
+        }
         let speeds_mps = if first.v_mps.is_some() { Some(rows.iter().filter_map(|r| r.v_mps).collect()) } else { None };
-        Ok(Self {
-            t_s: rows.iter().map(|r| r.t_s).collect(),
-            points: kept.iter().map(|r| r.p).collect(),
-            speeds_mps,
-            closed,
-        })
+        Ok(Self { t_s: rows.iter().map(|r| r.t_s).collect(), points, speeds_mps, closed })
     }
 
     /// Duration from the first sample to the last, s.
@@ -259,6 +267,22 @@ mod tests {
     }
 
     #[test]
+    fn degenerate_samples_are_rejected_with_the_reason() {
+        let e = parse("t_s,x_m,y_m\n0,1,1\n1,1,1\n2,1,1\n").unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::AllPointsEqual { count: 3, .. }), "{e}");
+        // Out and back: the open path turns by 180° at line 5.
+        let e = parse("t_s,x_m,y_m\n0,0,0\n1,1,0\n2,2,0\n3,3,0\n4,2,0.001\n5,1,0.001\n").unwrap_err();
+        assert_eq!(e.line, 5, "{e}");
+        assert!(matches!(e.kind, TrackErrorKind::FoldBack { turn_deg } if turn_deg > 179.0), "{e}");
+        let e = parse("t_s,x_m,y_m\n0,0,0\n1,1e12,0\n").unwrap_err();
+        assert!(e.to_string().starts_with("ref.csv:3: field 2 (`x_m`) = 1e12 m is beyond"), "{e}");
+        let big: Vec<f64> = (0..8).map(|i| 2e7 + f64::from(i)).collect();
+        let t: Vec<f64> = (0..8).map(f64::from).collect();
+        let e = Samples::from_arrays("a", &t, &big, &t).unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::CoordinateOutOfRange { .. }), "{e}");
+    }
+
+    #[test]
     fn arrays_are_checked_like_files() {
         let e = Samples::from_arrays("samples", &[0.0, 1.0], &[0.0], &[0.0, 1.0]).unwrap_err();
         assert!(matches!(e.kind, TrackErrorKind::LengthMismatch { t: 2, x: 1, y: 2 }));
@@ -267,6 +291,22 @@ mod tests {
     }
 
     proptest::proptest! {
+        #[test]
+        #[test]
+        fn mutated_sample_files_never_crash_the_parser(
+            edits in proptest::collection::vec((0usize..2000, proptest::num::u8::ANY), 0..8),
+        ) {
+            let mut bytes = circle(40, true).into_bytes();
+            for (at, b) in edits {
+                let i = at % bytes.len();
+                bytes[i] = b;
+            }
+            if let Ok(s) = parse(&String::from_utf8_lossy(&bytes)) {
+                proptest::prop_assert!(s.points.len() >= 4 && s.duration_s() > 0.0);
+                let _ = crate::Trajectory::from_samples("m", &s);
+            }
+        }
+
         #[test]
         fn random_text_never_crashes_the_sample_parser(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..300)) {
             let text = format!("t_s,x_m,y_m\n{}", String::from_utf8_lossy(&bytes));

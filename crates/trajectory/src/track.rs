@@ -107,8 +107,11 @@ impl Track {
 
     /// Parse track text. `file` is only used in error messages.
     ///
-    /// A last point equal to the first (an explicitly closed loop) is dropped; any other point
-    /// equal to its predecessor is an error.
+    /// A last point equal to the first (an explicitly closed loop) is dropped. The polygon must
+    /// make a track ([`check_polyline`](crate::geometry::check_polyline)): coordinates within
+    /// ±[`MAX_COORDINATE_M`](crate::geometry::MAX_COORDINATE_M), not all points equal, no point
+    /// equal (or within [`MIN_SEGMENT_M`](crate::geometry::MIN_SEGMENT_M)) to its predecessor,
+    /// no turn above [`MAX_TURN_DEG`](crate::geometry::MAX_TURN_DEG) at a point (a fold-back).
     ///
     /// # Errors
     /// A [`TrackError`] with the file, the line and the problem.
@@ -122,11 +125,6 @@ impl Track {
                 TrackFormat::CenterLine => ([values[0], values[1]], values[2], values[3]),
                 TrackFormat::RaceLine => ([values[1], values[2]], RACELINE_HALF_WIDTH_M, RACELINE_HALF_WIDTH_M),
             };
-            if let Some(last) = points.last()
-                && *last == p
-            {
-                return Err(err(line_no, TrackErrorKind::RepeatedPoint { previous_line: lines[lines.len() - 1] }));
-            }
             points.push(p);
             w_right_m.push(wr);
             w_left_m.push(wl);
@@ -135,11 +133,22 @@ impl Track {
         if points.is_empty() {
             return Err(err(0, TrackErrorKind::Empty));
         }
+        if points.len() > 1 && points.iter().all(|p| *p == points[0]) {
+            return Err(err(0, TrackErrorKind::AllPointsEqual { count: points.len(), point: points[0] }));
+        }
         if points.len() > 1 && points[0] == points[points.len() - 1] {
             points.pop();
             w_right_m.pop();
             w_left_m.pop();
             lines.pop();
+        }
+        // A repeated point is named even in a file too short for a track; a turn is only one
+        // when there are enough points to make a track.
+        match crate::geometry::check_polyline(&points, true) {
+            Err(problem) if points.len() >= 4 || !matches!(problem.1, TrackErrorKind::FoldBack { .. }) => {
+                return Err(polyline_error(file, &lines, problem));
+            }
+            _ => {}
         }
         if points.len() < 4 {
             return Err(err(0, TrackErrorKind::TooFewPoints(points.len())));
@@ -245,6 +254,23 @@ fn normalize(name: &str) -> String {
     name.chars().filter(|c| !matches!(c, ' ' | '_' | '-')).flat_map(char::to_lowercase).collect()
 }
 
+/// The [`TrackError`] of a problem [`check_polyline`](crate::geometry::check_polyline) found:
+/// point indices mapped to the 1-based `lines` of the points.
+pub(crate) fn polyline_error(file: &Path, lines: &[usize], (i, kind): (usize, TrackErrorKind)) -> TrackError {
+    let line_of = |i: usize| lines.get(i).copied().unwrap_or(0);
+    let kind = match kind {
+        TrackErrorKind::RepeatedPoint { previous_line } => {
+            TrackErrorKind::RepeatedPoint { previous_line: line_of(previous_line) }
+        }
+        TrackErrorKind::ShortSegment { previous_line, length_m } => {
+            TrackErrorKind::ShortSegment { previous_line: line_of(previous_line), length_m }
+        }
+        other => other,
+    };
+    let line = if matches!(kind, TrackErrorKind::AllPointsEqual { .. }) { 0 } else { line_of(i) };
+    TrackError { file: file.to_path_buf(), line, kind }
+}
+
 /// The text of `path`, or a [`TrackError`] with the OS's reason.
 pub(crate) fn read(path: &Path) -> Result<String, TrackError> {
     std::fs::read_to_string(path).map_err(|e| TrackError {
@@ -291,6 +317,16 @@ fn read_rows(file: &Path, text: &str) -> Result<(TrackFormat, Vec<Row>), TrackEr
                 ));
             }
             values[k] = v;
+        }
+        let xy = match fmt {
+            TrackFormat::CenterLine => [0, 1],
+            TrackFormat::RaceLine => [1, 2],
+        };
+        for k in xy {
+            if values[k].abs() > crate::geometry::MAX_COORDINATE_M {
+                let kind = TrackErrorKind::CoordinateOutOfRange { field: k + 1, column: columns[k], value: values[k] };
+                return Err(err(line_no, kind));
+            }
         }
         if fmt == TrackFormat::CenterLine {
             for k in [2, 3] {
@@ -357,6 +393,43 @@ mod tests {
         assert_eq!(e.to_string(), "t.csv:3: point repeats the point of line 2");
         let e = parse("0,0,1,-1\n").unwrap_err();
         assert!(matches!(e.kind, TrackErrorKind::NegativeWidth { field: 4, .. }));
+    }
+
+    #[test]
+    fn degenerate_tracks_are_rejected_with_the_reason() {
+        let e = parse("0,0,1,1\n0,0,1,1\n0,0,1,1\n0,0,1,1\n").unwrap_err();
+        assert_eq!(e.to_string(), "t.csv: all 4 points are the same point (0, 0): a track needs a centre line");
+        // Out along the x axis and back 0.1 mm beside it: a heading flip of π at the far end.
+        let e = parse("0,0,1,1\n10,0,1,1\n20,0,1,1\n30,0,1,1\n20,0.0001,1,1\n10,0.0001,1,1\n").unwrap_err();
+        // Closed, it folds at both ends; the first is the seam at line 1.
+        assert_eq!(e.line, 1, "{e}");
+        assert!(e.to_string().starts_with("t.csv:1: the track turns by 180.0° at this point, more than 120°"), "{e}");
+        let e = parse("# c\n0,0,1,1\n1,0,1,1\n1.0000000001,0,1,1\n1,1,1,1\n0,1,1,1\n").unwrap_err();
+        assert_eq!(e.line, 4, "{e}");
+        assert!(e.to_string().contains("the segment from line 3 is 1.000e-10 m long"), "{e}");
+        // An explicit closing point that repeats its predecessor: a zero-length seam.
+        let e = parse(&format!("{SQUARE}0,1,1,1\n")).unwrap_err();
+        assert_eq!(e.to_string(), "t.csv:6: point repeats the point of line 5");
+    }
+
+    #[test]
+    fn coordinates_beyond_the_precision_bound_are_rejected() {
+        let e = parse("1e12,0,1,1\n1,0,1,1\n1,1,1,1\n0,1,1,1\n").unwrap_err();
+        assert_eq!(e.line, 1);
+        assert!(e.to_string().starts_with("t.csv:1: field 1 (`x_m`) = 1e12 m is beyond ±1e7 m"), "{e}");
+        let e = parse("0;0;-2e7;0;0;1;0\n").unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::CoordinateOutOfRange { field: 3, column: "y_m", .. }), "{e}");
+        // UTM-sized coordinates load.
+        parse("5000000.5,9000000,1,1\n5000001.5,9000000,1,1\n5000001.5,9000001,1,1\n5000000.5,9000001,1,1\n").unwrap();
+    }
+
+    #[test]
+    fn every_builtin_track_passes_the_geometry_checks() {
+        for t in builtin::all() {
+            assert_eq!(crate::geometry::check_polyline(&t.points, true), Ok(()), "{}", t.name);
+            let again = Track::parse(&t.name, Path::new("x.csv"), &t.to_centerline_csv()).unwrap();
+            assert_eq!(again.points.len(), t.points.len());
+        }
     }
 
     #[test]

@@ -28,3 +28,23 @@ fn race_line_files_load_as_closed_tracks() {
     assert!(t.points.len() > 1000);
     assert!((t.polyline_length_m() - 440.0).abs() < 40.0, "{}", t.polyline_length_m());
 }
+
+#[test]
+fn every_track_file_passes_the_geometry_checks() {
+    let project = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tracks");
+    let mut loaded = 0;
+    for dir in [common::tracks_dir(), project] {
+        let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).collect();
+        files.sort();
+        for f in files.iter().filter(|f| f.extension().is_some_and(|e| e == "csv")) {
+            let t = kfc_trajectory::Track::load(f).unwrap_or_else(|e| panic!("{e}"));
+            assert!(t.points.len() >= 100, "{}", f.display());
+            if f.to_string_lossy().ends_with("_raceline.csv") {
+                let s = kfc_trajectory::Track::resolve_raceline(f.to_str().unwrap(), None).unwrap();
+                kfc_trajectory::Trajectory::from_samples("raceline", &s).unwrap();
+            }
+            loaded += 1;
+        }
+    }
+    assert!(loaded >= 11, "{loaded} track files");
+}
