@@ -9,6 +9,10 @@
 //!     [--form condensed|sparse] [--qp-tol TOL] [--no-screening] [--steps K] [--passes P] [--export FILE.json]
 //! ```
 //!
+//! It also prints a least-squares fit of step time against the QP's interior-point iterations:
+//! the `[fallback] modelled_base_s` and `modelled_qp_iteration_s` that make the simulator's
+//! `nmpc-fallback` judge its budget as this machine would.
+//!
 //! Each pass replays the whole lap from a reset; the last pass is the one timed (the earlier
 //! ones warm caches and the branch predictor, as in the bench).
 
@@ -40,6 +44,18 @@ fn timed_step(nmpc: &mut Nmpc, t_s: f64, x: &State, r: &mut dyn kfc_bicycle::Ref
     nmpc.step(t_s, x, r).expect("step")
 }
 
+/// Least-squares line `y = a + b x` through the points with `y <= y_cut` (the slowest 1 % are
+/// the machine's stalls, not the solver's work).
+fn fit_line(x: &[f64], y: &[f64], y_cut: f64) -> (f64, f64) {
+    let pts: Vec<(f64, f64)> = x.iter().zip(y).filter(|p| *p.1 <= y_cut).map(|(&a, &b)| (a, b)).collect();
+    let n = pts.len().max(1) as f64;
+    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let b = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    (my - b * mx, b)
+}
+
 fn main() {
     let mut settings = Settings::default();
     let (mut passes, mut export, mut max_steps) = (2usize, None::<String>, usize::MAX);
@@ -65,7 +81,7 @@ fn main() {
         }
     }
     let tracks = std::env::var("KFC_TRACKS_DIR")
-        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/tracks").to_string());
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/tracks").to_string());
     let track = Track::resolve("IMS", Some(tracks.as_ref())).expect("IMS track (set KFC_TRACKS_DIR)");
     let fs = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, ..FeasibleSettings::default() };
     let traj = Trajectory::feasible(&track, &fs, &FrictionLimit::default()).expect("trajectory");
@@ -75,6 +91,7 @@ fn main() {
     let mut nmpc = Nmpc::new(params, settings).expect("nmpc");
     let mut r = traj.sampler();
     let mut times_us = Vec::with_capacity(states.len());
+    let mut work = Vec::with_capacity(states.len());
     let mut steps = Vec::new();
     let (mut failures, mut sqp_iters, mut qp_iters, mut active, mut full) = (0u64, 0u64, 0u64, 0u64, 0u64);
     for pass in 0..passes.max(1) {
@@ -89,6 +106,7 @@ fn main() {
                 continue;
             }
             times_us.push(us);
+            work.push(f64::from(out.status.qp_iterations));
             active += u64::from(inner_active(nmpc.plan(), &params, &settings));
             failures += u64::from(out.status.solver_failed);
             sqp_iters += u64::from(nmpc.info().sqp_iterations);
@@ -128,6 +146,12 @@ fn main() {
         q(1.0),
         sqp_iters as f64 / sorted.len() as f64,
         qp_iters as f64 / sorted.len() as f64,
+    );
+    let (base_us, per_iteration_us) = fit_line(&work, &times_us, q(0.99));
+    println!(
+        "nmpc-fallback's modelled time on this machine ([fallback] in a config): modelled_base_s = {:.1e}, modelled_qp_iteration_s = {:.1e}",
+        base_us * 1e-6,
+        per_iteration_us * 1e-6
     );
     if let Some(path) = export {
         let doc = json!({

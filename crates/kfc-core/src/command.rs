@@ -57,6 +57,10 @@ pub struct Status {
     pub fallback_active: bool,
     /// NMPC: SQP iterations done in this step.
     pub iterations: u16,
+    /// NMPC: interior-point iterations of the QP solver in this step, summed over its QPs (the
+    /// work [`ModelledTime`](crate::ModelledTime) turns into a deterministic step time).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub qp_iterations: u32,
 }
 
 /// A command with the status of the step that produced it.

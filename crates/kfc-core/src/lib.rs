@@ -15,7 +15,7 @@ mod traits;
 pub use command::{Command, DriveMode, Output, Status};
 pub use controller::Kfc;
 pub use error::{SettingsError, StepError};
-pub use fallback::{Fallback, FallbackSettings};
+pub use fallback::{Fallback, FallbackSettings, ModelledTime, StepTimer, WallTime};
 pub use path_kfc::{PathKfc, PathSettings};
 pub use settings::Settings;
 pub use tick::{BrakeReason, TickOutcome, TickSettings, tick};

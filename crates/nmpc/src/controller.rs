@@ -264,6 +264,7 @@ impl Controller for Nmpc {
                 solver_failed: failed,
                 fallback_active: false,
                 iterations: out.iterations,
+                qp_iterations: out.qp_iterations,
             },
         })
     }

@@ -277,11 +277,30 @@ impl SimConfig {
         self.vehicle.controller_params()
     }
 
-    /// A fresh controller of `kind`.
+    /// A fresh controller of `kind`, for the simulator: `nmpc-fallback` judges its NMPC's
+    /// steps on [`ModelledTime`](kfc_core::ModelledTime) (from the solver's iterations), so a
+    /// run does not depend on the machine's load.
     ///
     /// # Errors
     /// [`SimError::Controller`] or [`SimError::Nmpc`] for invalid settings.
     pub fn controller(&self, kind: ControllerKind) -> Result<Box<dyn Controller + Send>, SimError> {
+        self.controller_timed(kind, self.fallback.modelled_time())
+    }
+
+    /// A fresh controller of `kind`, for a real-time loop: `nmpc-fallback` judges its NMPC's
+    /// steps on the monotonic clock (what `kfc-car` runs).
+    ///
+    /// # Errors
+    /// As [`SimConfig::controller`].
+    pub fn controller_on_clock(&self, kind: ControllerKind) -> Result<Box<dyn Controller + Send>, SimError> {
+        self.controller_timed(kind, kfc_core::WallTime::new(crate::clock::MonotonicClock::new()))
+    }
+
+    fn controller_timed<T: kfc_core::StepTimer + Send + 'static>(
+        &self,
+        kind: ControllerKind,
+        timer: T,
+    ) -> Result<Box<dyn Controller + Send>, SimError> {
         Ok(match kind {
             ControllerKind::Kfc => Box::new(Kfc::new(self.params(), self.kfc)?),
             ControllerKind::Nmpc => Box::new(kfc_nmpc::Nmpc::new(self.params(), self.nmpc)?),
@@ -289,7 +308,7 @@ impl SimConfig {
             ControllerKind::NmpcFallback => Box::new(kfc_core::Fallback::new(
                 kfc_nmpc::Nmpc::new(self.params(), self.nmpc)?,
                 kfc_core::PathKfc::new(self.params(), self.kfc_path)?,
-                crate::clock::MonotonicClock::new(),
+                timer,
                 self.fallback,
             )?),
         })

@@ -35,9 +35,10 @@ fn without_timing(mut m: kfc_sim::RunMetrics) -> kfc_sim::RunMetrics {
 fn same_seed_gives_identical_metrics_on_the_noisy_dynamic_plant() {
     let track = common::track("uloop");
     let config = SimConfig::default();
-    // The faithful KFC and kfc-path (its projection, governor and yaw-rate filter carry state
-    // from step to step, all of it reset with the run).
-    for controller in [ControllerKind::Kfc, ControllerKind::KfcPath] {
+    // Every controller: kfc-path's projection, governor and yaw-rate filter and the NMPC's plan
+    // carry state from step to step, all of it reset with the run; nmpc-fallback's budget is
+    // judged on the modelled time, never the machine's clock.
+    for controller in ControllerKind::ALL {
         let cell = |seed| Cell { controller, ..cell(seed, Start::Flying) };
         let (a, runs_a) = run_cell(&cell(7), &track, &config).unwrap();
         let (b, runs_b) = run_cell(&cell(7), &track, &config).unwrap();
@@ -48,6 +49,22 @@ fn same_seed_gives_identical_metrics_on_the_noisy_dynamic_plant() {
         let (_, runs_c) = run_cell(&cell(8), &track, &config).unwrap();
         assert_ne!(strip(runs_a), strip(runs_c), "{controller}");
     }
+}
+
+#[test]
+fn nmpc_fallback_judges_its_budget_on_the_modelled_time_so_runs_repeat() {
+    let track = common::track("uloop");
+    let mut config = SimConfig::default();
+    // A budget between the modelled times of a step with 4 and with 5 QP iterations: some steps
+    // fall back, others do not, and which ones depends on the solver's work only.
+    let f = config.fallback;
+    config.fallback.budget_s = f.modelled_base_s + 4.5 * f.modelled_qp_iteration_s;
+    let cell = Cell { controller: ControllerKind::NmpcFallback, runs: 1, ..cell(7, Start::Flying) };
+    let (_, a) = run_cell(&cell, &track, &config).unwrap();
+    let (_, b) = run_cell(&cell, &track, &config).unwrap();
+    let (a, b) = (without_timing(a[0].clone()), without_timing(b[0].clone()));
+    assert_eq!(a, b);
+    assert!(a.fallback_steps > 0 && a.fallback_steps < a.steps, "{} of {} steps fell back", a.fallback_steps, a.steps);
 }
 
 #[test]

@@ -204,7 +204,7 @@ fn run(args: &RunArgs) -> Res<()> {
     let (track, traj) = config.trajectory()?;
     let sim = config.sim_config()?;
     let kind = config.controller.kind;
-    let mut controller: Box<dyn Controller + Send> = sim.controller(kind)?;
+    let mut controller: Box<dyn Controller + Send> = sim.controller_on_clock(kind)?;
     // Held until the loop exits: a second loop on this prefix refuses to start.
     let _prefix_lock = kfc_car::prefix_lock::PrefixLock::acquire(&config.transport.prefix)?;
     let services = Services::open(&config.transport.prefix, "kfc-car")?;
