@@ -452,17 +452,33 @@ pub fn print_table(rows: &[Summary]) {
     }
 }
 
-/// `kfc calibrate` arguments.
+/// `kfc calibrate` arguments: the car only. The calibration drives steady full-lock arcs on the
+/// noise-free dynamic plant, so the noise and delay options of the other commands
+/// (`--no-noise`, `--delay-steps`, `--sensing`) have no meaning here and are usage errors.
 #[derive(Args)]
 pub struct CalibrateArgs {
-    #[command(flatten)]
-    pub sim: SimOpts,
+    /// TOML file whose `[vehicle]` section is the car to calibrate (the other sections are
+    /// checked and not used).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Multiplies the calibrated car's friction μ, in (0, 2]: the arcs of a car on a more or
+    /// less slippery floor (default: the configuration's, 1).
+    #[arg(long, value_name = "F", value_parser = parse_plant_mu_scale)]
+    pub plant_mu_scale: Option<f64>,
 }
 
 /// Run `kfc calibrate`.
 pub fn calibrate(ctx: &Ctx, args: CalibrateArgs) -> CmdResult {
-    let config = args.sim.config()?;
-    let result = kfc_sim::calibrate::calibrate(&config.vehicle, &kfc_sim::calibrate::CalibrationSettings::default())?;
+    let opts = SimOpts {
+        config: args.config,
+        no_noise: false,
+        delay_steps: None,
+        sensing: None,
+        plant_mu_scale: args.plant_mu_scale,
+    };
+    let config = opts.config()?;
+    let vehicle = kfc_sim::DynamicParams { mu: config.vehicle.mu * config.plant_mu_scale, ..config.vehicle };
+    let result = kfc_sim::calibrate::calibrate(&vehicle, &kfc_sim::calibrate::CalibrationSettings::default())?;
     if ctx.json {
         output::print_json(&result)?;
     } else {

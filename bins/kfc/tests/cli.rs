@@ -79,8 +79,15 @@ fn infeasible_lap_time_sets_the_mean_speed() {
 
 #[test]
 fn malformed_track_files_fail_with_file_and_line() {
-    let cases: [(&str, &str, &str); 5] = [
+    let cases: [(&str, &str, &str); 8] = [
         ("empty.csv", "", "empty.csv: no points"),
+        ("same.csv", "1,1,1,1\n1,1,1,1\n1,1,1,1\n1,1,1,1\n", "same.csv: all 4 points are the same point"),
+        (
+            "fold.csv",
+            "0,0,1,1\n10,0,1,1\n20,0,1,1\n30,0,1,1\n20,0.0001,1,1\n10,0.0001,1,1\n",
+            "fold.csv:1: the track turns by 180.0° at this point",
+        ),
+        ("far.csv", "1e12,0,1,1\n", "far.csv:1: field 1 (`x_m`) = 1e12 m is beyond ±1e7 m"),
         ("one.csv", "0,0,1,1\n", "needs at least 4"),
         ("text.csv", "# x\n0,0,1,1\nhello,1,1,1\n", "text.csv:3: field 1 (`x_m`) is not a number"),
         ("nan.csv", "0,0,1,1\n1,NaN,1,1\n", "nan.csv:2: field 2 (`y_m`) is not finite"),
@@ -89,11 +96,13 @@ fn malformed_track_files_fail_with_file_and_line() {
     for (name, body, expect) in cases {
         let path = tmp(name);
         std::fs::write(&path, body).unwrap();
-        let out = kfc(&["track", "info", path.to_str().unwrap()]);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
-        assert!(err.contains(expect), "{name}: {err}");
-        assert!(!err.contains("panicked"), "{name}: {err}");
+        for command in [&["track", "info"][..], &["traj", "--kind", "infeasible", "--speed", "2"]] {
+            let out = kfc(&[command, &[path.to_str().unwrap()]].concat());
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+            assert!(err.contains(expect), "{name}: {err}");
+            assert!(!err.contains("panicked"), "{name}: {err}");
+        }
     }
 }
 
@@ -385,4 +394,43 @@ fn a_closed_stdout_ends_the_command_quietly() {
     drop(child.stdout.take());
     let out = child.wait_with_output().unwrap();
     assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[cfg(unix)]
+#[test]
+fn traj_onto_a_symlink_writes_the_target_and_keeps_the_link() {
+    let (target, link) = (tmp("traj-target.csv"), tmp("traj-link.csv"));
+    std::fs::write(&target, "old").unwrap();
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let out = kfc(&["traj", "loop", "--kind", "infeasible", "--speed", "2", "-o", link.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    assert!(std::fs::read_to_string(&target).unwrap().starts_with("t_s,x_m,y_m"));
+}
+
+#[test]
+fn calibrate_refuses_the_noise_and_delay_options_it_cannot_use() {
+    for args in [
+        &["calibrate", "--no-noise"][..],
+        &["calibrate", "--delay-steps", "3"],
+        &["calibrate", "--sensing", "realistic"],
+    ] {
+        let out = kfc(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("unexpected argument"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn calibrate_honours_the_plant_mu_scale() {
+    let fit = |extra: &[&str]| {
+        let mut args = vec!["--json", "calibrate"];
+        args.extend_from_slice(extra);
+        json(&kfc(&args))["fit"]["c"].as_f64().unwrap()
+    };
+    // The hyperbola's c scales the speed of every bend: a slippery car has a smaller one.
+    let (nominal, slippery) = (fit(&[]), fit(&["--plant-mu-scale", "0.8"]));
+    assert!(slippery < nominal - 1e-3, "{slippery} vs {nominal}");
 }
