@@ -12,7 +12,7 @@
 //! [kfc]                # kfc_core::Settings
 //! k1 = 3.0
 //!
-//! [nmpc]               # the NMPC's settings, handed to kfc_sim::SimConfig unchanged
+//! [nmpc]               # kfc_nmpc::Settings (horizon, dt_s, weights, ...)
 //! [kfc_path]           # kfc_core::PathSettings
 //! [fallback]           # kfc_core::FallbackSettings (nmpc-fallback)
 //!
@@ -36,16 +36,27 @@
 //! path = "run.mcap"    # no path: no log
 //! queue = 4096
 //! flush_every_s = 1.0
+//! compression = "none" # or "zstd", "lz4"
+//! # max_bytes = 50_000_000  # rotate: run.mcap, run.1.mcap, run.2.mcap, ... (each complete)
+//! # max_s = 600.0           # rotate after this much log time per file
+//!
+//! [realtime]           # the loop thread's scheduling (default: none of it)
+//! # priority = 50     # SCHED_FIFO priority 1..=99
+//! # lock_memory = true # mlockall(MCL_CURRENT | MCL_FUTURE)
+//! # cpu = 1            # pin the loop thread to this CPU
+//! required = false     # true: a setting the OS refuses is an error (exit 1), not a warning
 //! ```
 //!
-//! Every section and field is optional; unknown ones are errors that name the file, the line
-//! and the field.
+//! Every section and field is optional. Every error names the file, the line and the field
+//! (`car.toml:12: [log] queue = 0: must be > 0`), whether TOML rejected it (unknown field, wrong
+//! type) or a range check did.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use kfc_core::TickSettings;
 use kfc_sim::experiment::{self, Cell, ControllerKind, PlantKind, SimConfig};
-use kfc_sim::log::RecorderSettings;
+use kfc_sim::log::{LogCompression, RecorderSettings};
 use kfc_sim::runner::Start;
 use kfc_sim::{DynamicParams, DynamicPlant};
 use kfc_trajectory::{FeasibleSettings, Kind, Track, Trajectory};
@@ -53,12 +64,72 @@ use serde::{Deserialize, Serialize};
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
-#[error("{file}: {message}")]
+#[error("{file}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
 pub struct ConfigError {
     /// The file (or `<defaults>`).
     pub file: String,
+    /// The line of the field (or of its section) in the file, 1-based, when it is in the file.
+    pub line: Option<usize>,
     /// What is wrong, naming the section and field.
     pub message: String,
+}
+
+/// Lines of the sections and fields of a TOML text: `"log"` → line of `[log]`, `"log.queue"`
+/// → line of `queue = ...` in it; and the byte spans of the values, to place a TOML error.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Lines {
+    lines: BTreeMap<String, usize>,
+    spans: Vec<(std::ops::Range<usize>, String)>,
+}
+
+impl Lines {
+    /// Index `text`; an unparsable text gives an empty index.
+    pub fn of(text: &str) -> Self {
+        let mut out = Self::default();
+        let Ok(doc) = toml::de::DeTable::parse(text) else { return out };
+        let line = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
+        for (section, value) in doc.get_ref().iter() {
+            let name = section.get_ref().to_string();
+            out.lines.insert(name.clone(), line(section.span().start));
+            out.spans.push((value.span(), name.clone()));
+            if let toml::de::DeValue::Table(table) = value.get_ref() {
+                for (key, v) in table.iter() {
+                    let field = format!("{name}.{}", key.get_ref());
+                    out.lines.insert(field.clone(), line(key.span().start));
+                    out.spans.push((key.span().start..v.span().end.max(key.span().end), field));
+                }
+            }
+        }
+        out
+    }
+
+    /// The line of `section.field`, else of `section`.
+    pub fn line(&self, section: &str, field: Option<&str>) -> Option<usize> {
+        field.and_then(|f| self.lines.get(&format!("{section}.{f}"))).or_else(|| self.lines.get(section)).copied()
+    }
+
+    /// The innermost `section` or `section.field` whose span contains `offset`.
+    fn at(&self, offset: usize) -> Option<&str> {
+        self.spans.iter().filter(|(r, _)| r.contains(&offset)).min_by_key(|(r, _)| r.len()).map(|(_, n)| n.as_str())
+    }
+
+    /// The field of `section` that `message` names (the longest, as a whole word), if any.
+    fn field_named_in(&self, section: &str, message: &str) -> Option<String> {
+        let prefix = format!("{section}.");
+        let word = |c: char| c.is_ascii_alphanumeric() || c == '_';
+        self.lines
+            .keys()
+            .filter_map(|k| k.strip_prefix(&prefix))
+            .filter(|f| {
+                message.match_indices(*f).any(|(i, _)| {
+                    let before = message[..i].chars().next_back().is_none_or(|c| !word(c));
+                    let after = message[i + f.len()..].chars().next().is_none_or(|c| !word(c));
+                    before && after
+                })
+            })
+            .max_by_key(|f| f.len())
+            .map(str::to_string)
+    }
 }
 
 /// `[controller]`.
@@ -145,16 +216,72 @@ impl Default for TransportSection {
     }
 }
 
-/// `[log]`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// `[log]`: the file and the fields of [`RecorderSettings`] (spelled out rather than
+/// `#[serde(flatten)]`ed, because a flattened table loses the TOML line numbers of its errors).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LogSection {
     /// MCAP file to write (default none: no log).
     pub path: Option<PathBuf>,
-    /// Queue and flush settings.
-    #[serde(flatten)]
-    pub recorder: RecorderSettings,
+    /// [`RecorderSettings::queue`]: records queued before new ones are dropped (default 4096).
+    pub queue: usize,
+    /// [`RecorderSettings::flush_every_s`], s (default 1).
+    pub flush_every_s: f64,
+    /// [`RecorderSettings::compression`] (default none).
+    pub compression: LogCompression,
+    /// [`RecorderSettings::max_bytes`]: rotate to `run.1.mcap`, ... at this size, bytes,
+    /// at least 4096 (default none).
+    pub max_bytes: Option<u64>,
+    /// [`RecorderSettings::max_s`]: rotate after this much log time per file, s (default none).
+    pub max_s: Option<f64>,
 }
+
+impl Default for LogSection {
+    fn default() -> Self {
+        let r = RecorderSettings::default();
+        Self {
+            path: None,
+            queue: r.queue,
+            flush_every_s: r.flush_every_s,
+            compression: r.compression,
+            max_bytes: r.max_bytes,
+            max_s: r.max_s,
+        }
+    }
+}
+
+impl LogSection {
+    /// The recorder's settings.
+    pub fn recorder(&self) -> RecorderSettings {
+        RecorderSettings {
+            queue: self.queue,
+            flush_every_s: self.flush_every_s,
+            compression: self.compression,
+            max_bytes: self.max_bytes,
+            max_s: self.max_s,
+        }
+    }
+}
+
+/// `[realtime]`: scheduling of the loop thread (see `kfc_car::realtime`). Nothing is applied by
+/// default.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RealtimeSection {
+    /// `SCHED_FIFO` priority of the loop thread, 1..=99 (default none: the normal scheduler).
+    pub priority: Option<i64>,
+    /// Lock the process's memory (`mlockall(MCL_CURRENT | MCL_FUTURE)`) so no page fault stalls a
+    /// tick (default false).
+    pub lock_memory: bool,
+    /// Pin the loop thread to this CPU, `0..1024` (default none).
+    pub cpu: Option<i64>,
+    /// A setting the OS refuses is an error, exit 1 (true), or a warning and the loop runs without
+    /// it (false, default).
+    pub required: bool,
+}
+
+/// Highest CPU number `[realtime] cpu` accepts (the size of a Linux `cpu_set_t`).
+pub const MAX_CPU: i64 = 1023;
 
 /// The whole file.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -170,17 +297,22 @@ pub struct CarConfig {
     pub kfc_path: kfc_core::PathSettings,
     /// When `nmpc-fallback` hands over to `kfc-path`.
     pub fallback: kfc_core::FallbackSettings,
-    /// NMPC tuning, passed to [`SimConfig`] as is.
-    pub nmpc: Option<toml::Table>,
+    /// NMPC tuning (the NMPC's own settings type, so its errors carry their line).
+    pub nmpc: kfc_nmpc::Settings,
     /// The reference.
     pub trajectory: TrajectorySection,
     /// Service names and timeouts.
     pub transport: TransportSection,
     /// The MCAP log.
     pub log: LogSection,
+    /// Scheduling of the loop thread.
+    pub realtime: RealtimeSection,
     /// The file it came from (not a TOML field).
     #[serde(skip)]
     pub file: String,
+    /// Where its sections and fields are in the file (not a TOML field).
+    #[serde(skip)]
+    pub lines: Lines,
 }
 
 impl CarConfig {
@@ -195,8 +327,11 @@ impl CarConfig {
             return Ok(c);
         };
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError { file: file.clone(), message: format!("cannot read: {e}") })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: file.clone(),
+            line: None,
+            message: format!("cannot read: {e}"),
+        })?;
         Self::parse(&text, &file)
     }
 
@@ -205,15 +340,37 @@ impl CarConfig {
     /// # Errors
     /// [`ConfigError`] naming the file and the field.
     pub fn parse(text: &str, file: &str) -> Result<Self, ConfigError> {
-        let mut c: Self = toml::from_str(text)
-            .map_err(|e| ConfigError { file: file.into(), message: e.to_string().trim_end().to_string() })?;
+        let lines = Lines::of(text);
+        let mut c: Self = toml::from_str(text).map_err(|e| {
+            let offset = e.span().map(|r| r.start);
+            let line = offset.map(|o| text[..o.min(text.len())].matches('\n').count() + 1);
+            let place = offset.and_then(|o| lines.at(o)).map(|name| match name.split_once('.') {
+                Some((section, field)) => format!("[{section}] {field}: "),
+                None => format!("[{name}]: "),
+            });
+            ConfigError {
+                file: file.into(),
+                line,
+                message: format!("{}{}", place.unwrap_or_default(), e.message().trim_end()),
+            }
+        })?;
         c.file = file.into();
+        c.lines = lines;
         c.validate()?;
         Ok(c)
     }
 
-    fn err(&self, message: impl Into<String>) -> ConfigError {
-        ConfigError { file: self.file.clone(), message: message.into() }
+    /// An error about `[section] field`, at its line (or its section's) when it is in the file.
+    fn err_at(&self, section: &str, field: &str, message: impl Into<String>) -> ConfigError {
+        ConfigError { file: self.file.clone(), line: self.lines.line(section, Some(field)), message: message.into() }
+    }
+
+    /// An error of a settings type's own `validate` in `[section]`: at the line of the field its
+    /// message names.
+    fn err_in(&self, section: &str, e: impl std::fmt::Display) -> ConfigError {
+        let message = format!("[{section}] {e}");
+        let field = self.lines.field_named_in(section, &message);
+        ConfigError { file: self.file.clone(), line: self.lines.line(section, field.as_deref()), message }
     }
 
     /// Check the fields no type can: ranges, names, and that the simulator accepts the vehicle
@@ -225,14 +382,22 @@ impl CarConfig {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         let c = &self.controller;
         if !(positive(c.rate_hz) && c.rate_hz <= 1000.0) {
-            return Err(self.err(format!("[controller] rate_hz = {}: must be in (0, 1000]", c.rate_hz)));
+            return Err(self.err_at(
+                "controller",
+                "rate_hz",
+                format!("[controller] rate_hz = {}: must be in (0, 1000]", c.rate_hz),
+            ));
         }
         if !(0.005..=0.5).contains(&c.stale_after_s) {
-            return Err(self.err(format!(
-                "[controller] stale_after_s = {}: must be in [0.005, 0.5] s (half a period at 100 Hz to 50 periods: \
-                 beyond it braking on stale state is as good as off)",
-                c.stale_after_s
-            )));
+            return Err(self.err_at(
+                "controller",
+                "stale_after_s",
+                format!(
+                    "[controller] stale_after_s = {}: must be in [0.005, 0.5] s (half a period at 100 Hz to 50 \
+                     periods: beyond it braking on stale state is as good as off)",
+                    c.stale_after_s
+                ),
+            ));
         }
         let t = &self.trajectory;
         for (name, v) in [
@@ -242,64 +407,121 @@ impl CarConfig {
             ("u_min_mps", t.u_min_mps),
         ] {
             if !positive(v) {
-                return Err(self.err(format!("[trajectory] {name} = {v}: must be finite and > 0")));
+                return Err(self.err_at(
+                    "trajectory",
+                    name,
+                    format!("[trajectory] {name} = {v}: must be finite and > 0"),
+                ));
             }
         }
         let tr = &self.transport;
         let name_ok = !tr.prefix.is_empty()
             && tr.prefix.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '-' | '_' | '/' | '.'));
         if !name_ok {
-            return Err(self.err(format!(
-                "[transport] prefix = {:?}: must be non-empty ASCII letters, digits, - _ / .",
-                tr.prefix
-            )));
+            return Err(self.err_at(
+                "transport",
+                "prefix",
+                format!("[transport] prefix = {:?}: must be non-empty ASCII letters, digits, - _ / .", tr.prefix),
+            ));
         }
         if !(0.005..=0.5).contains(&tr.command_timeout_s) {
-            return Err(self.err(format!(
-                "[transport] command_timeout_s = {}: must be in [0.005, 0.5] s (the bridge brakes when commands stop this long)",
-                tr.command_timeout_s
-            )));
+            return Err(self.err_at(
+                "transport",
+                "command_timeout_s",
+                format!(
+                    "[transport] command_timeout_s = {}: must be in [0.005, 0.5] s (the bridge brakes when commands \
+                     stop this long)",
+                    tr.command_timeout_s
+                ),
+            ));
         }
         if !(positive(tr.state_rate_hz) && tr.state_rate_hz <= 10_000.0) {
-            return Err(self.err(format!("[transport] state_rate_hz = {}: must be in (0, 10000] Hz", tr.state_rate_hz)));
+            return Err(self.err_at(
+                "transport",
+                "state_rate_hz",
+                format!("[transport] state_rate_hz = {}: must be in (0, 10000] Hz", tr.state_rate_hz),
+            ));
         }
-        let r = &self.log.recorder;
-        if r.queue == 0 || !positive(r.flush_every_s) {
-            return Err(self.err("[log] queue must be > 0 and flush_every_s finite and > 0"));
-        }
-        DynamicPlant::new(self.vehicle).map_err(|e| self.err(format!("[vehicle] {e}")))?;
+        self.validate_log()?;
+        self.validate_realtime()?;
+        self.vehicle.validate().map_err(|e| self.err_in("vehicle", e))?;
+        DynamicPlant::new(self.vehicle).map_err(|e| self.err_in("vehicle", e))?;
+        self.kfc.validate().map_err(|e| self.err_in("kfc", e))?;
+        self.kfc_path.validate().map_err(|e| self.err_in("kfc_path", e))?;
+        self.fallback.validate().map_err(|e| self.err_in("fallback", e))?;
+        self.nmpc.validate().map_err(|e| self.err_in("nmpc", e))?;
         let sim = self.sim_config()?;
-        sim.controller(c.kind).map_err(|e| self.err(format!("[kfc]/[nmpc] for controller {}: {e}", c.kind)))?;
+        sim.controller(c.kind).map_err(|e| {
+            let section = match c.kind {
+                ControllerKind::Nmpc | ControllerKind::NmpcFallback => "nmpc",
+                _ => "kfc",
+            };
+            self.err_in(section, format!("for controller {}: {e}", c.kind))
+        })?;
         Ok(())
     }
 
-    /// The simulator's configuration: vehicle, KFC and NMPC settings. The `[nmpc]` table goes
-    /// through [`SimConfig`]'s own deserializer, so its fields are whatever kfc-sim defines.
+    fn validate_log(&self) -> Result<(), ConfigError> {
+        let l = &self.log;
+        if l.queue == 0 {
+            return Err(self.err_at("log", "queue", "[log] queue = 0: must be > 0 (records)"));
+        }
+        if !(l.flush_every_s.is_finite() && (0.01..=3600.0).contains(&l.flush_every_s)) {
+            return Err(self.err_at(
+                "log",
+                "flush_every_s",
+                format!("[log] flush_every_s = {}: must be in [0.01, 3600] s", l.flush_every_s),
+            ));
+        }
+        if let Some(b) = l.max_bytes
+            && b < 4096
+        {
+            return Err(self.err_at("log", "max_bytes", format!("[log] max_bytes = {b}: must be >= 4096 (bytes)")));
+        }
+        if let Some(m) = l.max_s
+            && !(m.is_finite() && m >= 1.0)
+        {
+            return Err(self.err_at("log", "max_s", format!("[log] max_s = {m}: must be finite and >= 1 s")));
+        }
+        Ok(())
+    }
+
+    fn validate_realtime(&self) -> Result<(), ConfigError> {
+        let r = &self.realtime;
+        if let Some(p) = r.priority
+            && !(1..=99).contains(&p)
+        {
+            return Err(self.err_at(
+                "realtime",
+                "priority",
+                format!("[realtime] priority = {p}: must be in 1..=99 (SCHED_FIFO priorities)"),
+            ));
+        }
+        if let Some(cpu) = r.cpu
+            && !(0..=MAX_CPU).contains(&cpu)
+        {
+            return Err(self.err_at(
+                "realtime",
+                "cpu",
+                format!("[realtime] cpu = {cpu}: must be in 0..={MAX_CPU} (a CPU number)"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The simulator's configuration: vehicle, KFC, NMPC and fallback settings.
     ///
     /// # Errors
-    /// [`ConfigError`] when `[nmpc]` does not fit.
+    /// None today; kept for settings that may need checking against each other.
     pub fn sim_config(&self) -> Result<SimConfig, ConfigError> {
-        let mut sim = SimConfig {
+        Ok(SimConfig {
             vehicle: self.vehicle,
             kfc: self.kfc,
+            nmpc: self.nmpc,
             kfc_path: self.kfc_path,
             fallback: self.fallback,
             ..SimConfig::default()
-        };
-        if let Some(nmpc) = &self.nmpc {
-            let mut table = toml::Table::new();
-            table.insert("nmpc".into(), toml::Value::Table(nmpc.clone()));
-            let parsed: SimConfig =
-                toml::Value::Table(table).try_into().map_err(|e| self.err(format!("[nmpc] {e}")))?;
-            sim = SimConfig {
-                vehicle: self.vehicle,
-                kfc: self.kfc,
-                kfc_path: self.kfc_path,
-                fallback: self.fallback,
-                ..parsed
-            };
-        }
-        Ok(sim)
+        })
     }
 
     /// The track and the reference trajectory, built as the simulator builds them (feasible
@@ -310,8 +532,8 @@ impl CarConfig {
     pub fn trajectory(&self) -> Result<(Track, Trajectory), ConfigError> {
         let t = &self.trajectory;
         let dir = t.tracks_dir.clone().or_else(|| std::env::var_os("KFC_TRACKS_DIR").map(PathBuf::from));
-        let track =
-            Track::resolve(&t.track, dir.as_deref()).map_err(|e| self.err(format!("[trajectory] track: {e}")))?;
+        let track = Track::resolve(&t.track, dir.as_deref())
+            .map_err(|e| self.err_at("trajectory", "track", format!("[trajectory] track: {e}")))?;
         // Built through serde so that fields kfc-sim adds to `Cell` later take their defaults.
         let kind = if t.reference.is_some() { Kind::Samples } else { t.kind };
         let mut cell: Cell = serde_json::from_value(serde_json::json!({
@@ -329,10 +551,10 @@ impl CarConfig {
             "seed": 0,
             "start": t.start,
         }))
-        .map_err(|e| self.err(format!("[trajectory] {e}")))?;
-        cell.resolve_reference(dir.as_deref()).map_err(|e| self.err(format!("[trajectory] {e}")))?;
+        .map_err(|e| self.err_in("trajectory", e))?;
+        cell.resolve_reference(dir.as_deref()).map_err(|e| self.err_in("trajectory", e))?;
         let sim = self.sim_config()?;
-        let traj = experiment::reference(&cell, &track, &sim).map_err(|e| self.err(format!("[trajectory] {e}")))?;
+        let traj = experiment::reference(&cell, &track, &sim).map_err(|e| self.err_in("trajectory", e))?;
         Ok((track, traj))
     }
 }

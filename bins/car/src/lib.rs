@@ -4,6 +4,8 @@
 //! - [`transport`]: iceoryx2 services; the loop's [`kfc_core::Plant`] and the bridge's link.
 //! - [`config`]: the TOML file both binaries read.
 //! - [`clock`]: `CLOCK_MONOTONIC`, absolute deadlines, deadline misses.
+//! - [`reference`]: the reference time nearest the car (start and resume).
+//! - [`realtime`]: `[realtime]` scheduling of the loop thread (SCHED_FIFO, mlockall, pinning).
 //!
 //! The binaries: `kfc-car` (the loop; `kfc-car bench-cpu` measures Table V) and
 //! `kfc-bridge-sim` (the dynamic plant of kfc-sim behind the same messages, in real time).
@@ -12,5 +14,7 @@
 pub mod clock;
 pub mod config;
 pub mod prefix_lock;
+pub mod realtime;
+pub mod reference;
 pub mod transport;
 pub mod wire;

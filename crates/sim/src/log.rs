@@ -185,6 +185,13 @@ pub struct RecorderSettings {
     /// Chunk compression (default none; zstd makes the log several times smaller, and every
     /// MCAP reader, Foxglove and `kfc log summary` included, reads all three).
     pub compression: LogCompression,
+    /// Start a new file when the current one reaches this many bytes (default none: one
+    /// file). The files are `run.mcap`, `run.1.mcap`, `run.2.mcap`, ... (see [`part_path`]),
+    /// each a complete MCAP with its own header messages; a file ends within one chunk (a
+    /// quarter of `max_bytes`, at most 768 KiB) past the limit. At least 4096.
+    pub max_bytes: Option<u64>,
+    /// Start a new file after this many seconds of log time in the current one (default none).
+    pub max_s: Option<f64>,
 }
 
 /// Chunk compression of an MCAP log.
@@ -202,17 +209,37 @@ pub enum LogCompression {
 
 impl Default for RecorderSettings {
     fn default() -> Self {
-        Self { queue: 4096, flush_every_s: 1.0, compression: LogCompression::None }
+        Self { queue: 4096, flush_every_s: 1.0, compression: LogCompression::None, max_bytes: None, max_s: None }
     }
 }
 
 /// Counts of a finished log.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct LogStats {
-    /// Ticks written.
+    /// Ticks written (over all files).
     pub ticks_written: u64,
-    /// Ticks dropped because the queue was full.
+    /// Ticks dropped: the queue was full, or the log had stopped after a write error.
     pub ticks_dropped: u64,
+    /// Write errors met (the first stops the log; see [`Recorder`]).
+    pub write_errors: u64,
+    /// The first write error: the file and the OS's reason.
+    pub first_error: Option<String>,
+    /// The files written, in order (the first is the path given to [`Recorder::create`]).
+    pub files: Vec<PathBuf>,
+}
+
+/// Part `k` of a rotated log at `path`: part 0 is `path` itself, part `k` inserts `.k` before
+/// the extension (`run.mcap`, `run.1.mcap`, `run.2.mcap`, ...; `run` gives `run.1`).
+pub fn part_path(path: &Path, k: u32) -> PathBuf {
+    if k == 0 {
+        return path.to_path_buf();
+    }
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}.{k}.{}", ext.to_string_lossy()),
+        None => format!("{stem}.{k}"),
+    };
+    path.with_file_name(name)
 }
 
 const TOPICS: [(&str, &str); 9] = [
@@ -387,17 +414,161 @@ mod json {
     }
 }
 
-/// The open MCAP file and its channel ids (owned by the logger thread after the header).
+/// A file writer that counts the bytes that reached the file (so rotation knows its size).
+struct CountingFile {
+    inner: BufWriter<File>,
+    pos: u64,
+    end: Arc<AtomicU64>,
+}
+
+impl std::io::Write for CountingFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.pos += n as u64;
+        self.end.fetch_max(self.pos, Ordering::Relaxed);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+impl std::io::Seek for CountingFile {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.pos = self.inner.seek(to)?;
+        Ok(self.pos)
+    }
+}
+
+/// The header records every file of a log starts with, encoded once.
+struct Header {
+    metadata: BTreeMap<String, String>,
+    track: Vec<u8>,
+    reference_path: Vec<u8>,
+    start_ns: u64,
+}
+
+impl Header {
+    fn encode(path: &Path, h: &LogHeader<'_>) -> Result<Self, LogError> {
+        let json_err = |topic: &str| {
+            let topic = topic.to_string();
+            move |source| LogError::Json { path: path.to_path_buf(), topic, source }
+        };
+        let track = h.track;
+        let track_msg = json::Track {
+            name: track.name.clone(),
+            laps: h.laps,
+            x_m: track.points.iter().map(|p| p[0]).collect(),
+            y_m: track.points.iter().map(|p| p[1]).collect(),
+            w_right_m: track.w_right_m.clone(),
+            w_left_m: track.w_left_m.clone(),
+            reference_x_m: h.reference_path.map(|(p, _)| p.iter().map(|p| p[0]).collect()),
+            reference_y_m: h.reference_path.map(|(p, _)| p.iter().map(|p| p[1]).collect()),
+            reference_closed: h.reference_path.map(|(_, closed)| closed),
+        };
+        let (points, closed) = h.reference_path.unwrap_or((&track.points, true));
+        let n = points.len();
+        let poses = (0..n)
+            .map(|i| {
+                let (p, q) =
+                    if i + 1 < n || closed { (points[i], points[(i + 1) % n]) } else { (points[i - 1], points[i]) };
+                json::Pose::planar(points[i][0], points[i][1], (q[1] - p[1]).atan2(q[0] - p[0]))
+            })
+            .collect();
+        let t = h.start_ns;
+        let path_msg = json::PosesInFrame { timestamp: json::Time::from_ns(t), frame_id: "map", poses };
+        let mut metadata = h.metadata.clone();
+        metadata.insert("clock".into(), "CLOCK_MONOTONIC".into());
+        metadata.insert("start_ns".into(), t.to_string());
+        if let Ok(wall) = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH) {
+            metadata.insert("wall_start_unix_ns".into(), wall.as_nanos().to_string());
+        }
+        Ok(Self {
+            metadata,
+            track: serde_json::to_vec(&track_msg).map_err(json_err(TOPICS[0].0))?,
+            reference_path: serde_json::to_vec(&path_msg).map_err(json_err(TOPICS[1].0))?,
+            start_ns: t,
+        })
+    }
+}
+
+/// The open MCAP file and its channel ids (owned by the logger thread).
 struct Sink {
     path: PathBuf,
-    writer: mcap::Writer<BufWriter<File>>,
+    writer: mcap::Writer<CountingFile>,
     channels: [u16; TOPICS.len()],
     sequence: u32,
+    bytes: Arc<AtomicU64>,
+    /// Ticks written to this file.
+    ticks: u64,
+    /// Log time of this file's first record, ns.
+    start_ns: u64,
 }
 
 impl Sink {
+    /// Write the header records of part `part` (schemas, channels, `kfc.run` metadata, `/track`,
+    /// `/reference/path`, at log time `t`) to `file`, and flush them.
+    fn open(
+        path: &Path,
+        file: File,
+        header: &Header,
+        settings: &RecorderSettings,
+        part: u32,
+        t: u64,
+    ) -> Result<Self, LogError> {
+        let mcap_err = |source| LogError::Mcap { path: path.to_path_buf(), source };
+        let compression = match settings.compression {
+            LogCompression::None => None,
+            LogCompression::Zstd => Some(mcap::Compression::Zstd),
+            LogCompression::Lz4 => Some(mcap::Compression::Lz4),
+        };
+        let mut options = mcap::WriteOptions::new()
+            .compression(compression)
+            .profile("")
+            .library(concat!("kfc-sim ", env!("CARGO_PKG_VERSION")));
+        if let Some(max) = settings.max_bytes {
+            options = options.chunk_size(Some((max / 4).clamp(1024, mcap::WriteOptions::DEFAULT_CHUNK_SIZE)));
+        }
+        let bytes = Arc::new(AtomicU64::new(0));
+        let out = CountingFile { inner: BufWriter::new(file), pos: 0, end: Arc::clone(&bytes) };
+        let mut writer = options.create(out).map_err(mcap_err)?;
+        let mut channels = [0u16; TOPICS.len()];
+        let mut schemas: BTreeMap<&str, u16> = BTreeMap::new();
+        for (i, (topic, schema)) in TOPICS.iter().enumerate() {
+            let id = match schemas.get(schema) {
+                Some(&id) => id,
+                None => {
+                    let id = writer.add_schema(schema, "jsonschema", schema_of(schema).as_bytes()).map_err(mcap_err)?;
+                    schemas.insert(schema, id);
+                    id
+                }
+            };
+            channels[i] = writer.add_channel(id, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
+        }
+        let mut metadata = header.metadata.clone();
+        metadata.insert("part".into(), part.to_string());
+        writer.write_metadata(&mcap::records::Metadata { name: "kfc.run".into(), metadata }).map_err(mcap_err)?;
+        let mut sink = Sink { path: path.to_path_buf(), writer, channels, sequence: 0, bytes, ticks: 0, start_ns: t };
+        sink.write_raw(0, t, &header.track)?;
+        sink.write_raw(1, t, &header.reference_path)?;
+        sink.writer.flush().map_err(mcap_err)?;
+        Ok(sink)
+    }
+
     fn mcap_err(&self, source: mcap::McapError) -> LogError {
         LogError::Mcap { path: self.path.clone(), source }
+    }
+
+    fn write_raw(&mut self, topic: usize, log_time: u64, data: &[u8]) -> Result<(), LogError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: self.channels[topic],
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        self.writer.write_to_known_channel(&header, data).map_err(|e| self.mcap_err(e))
     }
 
     fn write<T: Serialize>(&mut self, topic: usize, log_time: u64, value: &T) -> Result<(), LogError> {
@@ -406,14 +577,7 @@ impl Sink {
             topic: TOPICS[topic].0.to_string(),
             source,
         })?;
-        self.sequence = self.sequence.wrapping_add(1);
-        let header = mcap::records::MessageHeader {
-            channel_id: self.channels[topic],
-            sequence: self.sequence,
-            log_time,
-            publish_time: log_time,
-        };
-        self.writer.write_to_known_channel(&header, &data).map_err(|e| self.mcap_err(e))
+        self.write_raw(topic, log_time, &data)
     }
 
     fn write_tick(&mut self, r: &TickRecord) -> Result<(), LogError> {
@@ -459,98 +623,118 @@ impl Sink {
         self.write(6, t, &command)?;
         let status = json::ControllerStatus { tick, status: r.output.status, brake: r.brake.map(|b| b.to_string()) };
         self.write(7, t, &status)?;
-        self.write(8, t, &json::TickTiming { tick, timing: r.timing })
+        self.write(8, t, &json::TickTiming { tick, timing: r.timing })?;
+        self.ticks += 1;
+        Ok(())
+    }
+
+    /// Write the `kfc.log` metadata (this file's counts) and the summary: a complete file.
+    fn finish(mut self, dropped: u64, end_ns: u64) -> Result<(), LogError> {
+        let mut metadata = BTreeMap::new();
+        metadata.insert("ticks_written".into(), self.ticks.to_string());
+        metadata.insert("ticks_dropped".into(), dropped.to_string());
+        metadata.insert("end_ns".into(), end_ns.to_string());
+        self.writer
+            .write_metadata(&mcap::records::Metadata { name: "kfc.log".into(), metadata })
+            .map_err(|e| self.mcap_err(e))?;
+        self.writer.finish().map_err(|e| self.mcap_err(e))?;
+        Ok(())
+    }
+
+    /// Give up on a file after a write error, without the writer's own `finish` on drop
+    /// (which would write into the failed file again).
+    fn abandon(self) {
+        drop(self.writer.into_inner());
     }
 }
 
-/// Writes [`TickRecord`]s to an MCAP file from a logger thread.
+/// The file and the OS's reason of a log error, e.g. `run.mcap: No space left on device (os
+/// error 28)` (the MCAP library's own message says only "I/O error").
+pub fn error_reason(e: &LogError) -> String {
+    match e {
+        LogError::Mcap { path, source: mcap::McapError::Io(io) } | LogError::Io { path, source: io } => {
+            format!("{}: {io}", path.display())
+        }
+        other => other.to_string(),
+    }
+}
+
+/// State shared between the recorder and its logger thread.
+#[derive(Default)]
+struct Shared {
+    dropped: AtomicU64,
+    errors: AtomicU64,
+    first_error: std::sync::Mutex<Option<String>>,
+}
+
+impl Shared {
+    fn fault(&self, e: &LogError) {
+        if let Ok(mut first) = self.first_error.lock()
+            && first.is_none()
+        {
+            *first = Some(error_reason(e));
+        }
+        // After the message, so a reader that sees the count also sees the message.
+        self.errors.fetch_add(1, Ordering::Release);
+    }
+}
+
+/// Writes [`TickRecord`]s to MCAP files from a logger thread.
+///
+/// # Faults
+///
+/// Only creating the first file is an error of [`Recorder::create`]. A write error after that
+/// (a full disk) stops the log: the recorder counts it ([`Recorder::write_errors`]), keeps the
+/// first with its file and OS reason ([`Recorder::first_error`]) for the caller to report at
+/// once, and drops (and counts) the records that follow; [`Recorder::record`] never fails for
+/// it, so the loop goes on. The files finished before the error are complete; the one that
+/// failed is readable up to its last flush.
 ///
 /// # Allocation
 /// [`Recorder::record`] never allocates and never blocks.
 pub struct Recorder {
     path: PathBuf,
     tx: Option<SyncSender<TickRecord>>,
-    dropped: Arc<AtomicU64>,
-    thread: Option<JoinHandle<Result<u64, LogError>>>,
+    shared: Arc<Shared>,
+    thread: Option<JoinHandle<(u64, Vec<PathBuf>)>>,
 }
 
 impl Recorder {
-    /// Create the file at `path`, write the header records (schemas, channels, `/track`,
-    /// `/reference/path`, `kfc.run` metadata) and start the logger thread.
+    /// Create the file at `path` and start the logger thread, which writes the header records
+    /// (schemas, channels, `/track`, `/reference/path`, `kfc.run` metadata) and then the ticks.
     ///
     /// # Errors
-    /// [`LogError`] when the file cannot be created or written.
+    /// [`LogError`] when the file cannot be created or the thread cannot start. Errors writing
+    /// it are faults (see [`Recorder`]).
     pub fn create(path: &Path, header: &LogHeader<'_>, settings: &RecorderSettings) -> Result<Self, LogError> {
         let io = |source| LogError::Io { path: path.to_path_buf(), source };
-        let mcap_err = |source| LogError::Mcap { path: path.to_path_buf(), source };
         let file = File::create(path).map_err(io)?;
-        let compression = match settings.compression {
-            LogCompression::None => None,
-            LogCompression::Zstd => Some(mcap::Compression::Zstd),
-            LogCompression::Lz4 => Some(mcap::Compression::Lz4),
-        };
-        let mut writer = mcap::WriteOptions::new()
-            .compression(compression)
-            .profile("")
-            .library(concat!("kfc-sim ", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
-            .map_err(mcap_err)?;
-        let mut channels = [0u16; TOPICS.len()];
-        let mut schemas: BTreeMap<&str, u16> = BTreeMap::new();
-        for (i, (topic, schema)) in TOPICS.iter().enumerate() {
-            let id = match schemas.get(schema) {
-                Some(&id) => id,
-                None => {
-                    let id = writer.add_schema(schema, "jsonschema", schema_of(schema).as_bytes()).map_err(mcap_err)?;
-                    schemas.insert(schema, id);
-                    id
-                }
-            };
-            channels[i] = writer.add_channel(id, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
-        }
-        let mut metadata = header.metadata.clone();
-        metadata.insert("clock".into(), "CLOCK_MONOTONIC".into());
-        metadata.insert("start_ns".into(), header.start_ns.to_string());
-        if let Ok(wall) = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH) {
-            metadata.insert("wall_start_unix_ns".into(), wall.as_nanos().to_string());
-        }
-        writer.write_metadata(&mcap::records::Metadata { name: "kfc.run".into(), metadata }).map_err(mcap_err)?;
-        let mut sink = Sink { path: path.to_path_buf(), writer, channels, sequence: 0 };
-        let t = header.start_ns;
-        let track = header.track;
-        let track_msg = json::Track {
-            name: track.name.clone(),
-            laps: header.laps,
-            x_m: track.points.iter().map(|p| p[0]).collect(),
-            y_m: track.points.iter().map(|p| p[1]).collect(),
-            w_right_m: track.w_right_m.clone(),
-            w_left_m: track.w_left_m.clone(),
-            reference_x_m: header.reference_path.map(|(p, _)| p.iter().map(|p| p[0]).collect()),
-            reference_y_m: header.reference_path.map(|(p, _)| p.iter().map(|p| p[1]).collect()),
-            reference_closed: header.reference_path.map(|(_, closed)| closed),
-        };
-        sink.write(0, t, &track_msg)?;
-        let (points, closed) = header.reference_path.unwrap_or((&track.points, true));
-        let n = points.len();
-        let poses = (0..n)
-            .map(|i| {
-                let (p, q) =
-                    if i + 1 < n || closed { (points[i], points[(i + 1) % n]) } else { (points[i - 1], points[i]) };
-                json::Pose::planar(points[i][0], points[i][1], (q[1] - p[1]).atan2(q[0] - p[0]))
-            })
-            .collect();
-        sink.write(1, t, &json::PosesInFrame { timestamp: json::Time::from_ns(t), frame_id: "map", poses })?;
-        sink.writer.flush().map_err(mcap_err)?;
-
+        let header = Header::encode(path, header)?;
         let (tx, rx) = sync_channel(settings.queue.max(1));
-        let dropped = Arc::new(AtomicU64::new(0));
-        let flush_every = Duration::from_secs_f64(settings.flush_every_s.clamp(0.01, 3600.0));
-        let thread_dropped = Arc::clone(&dropped);
+        let shared = Arc::new(Shared::default());
+        let mut logger = Logger {
+            base: path.to_path_buf(),
+            header,
+            settings: *settings,
+            flush_every: Duration::from_secs_f64(settings.flush_every_s.clamp(0.01, 3600.0)),
+            sink: None,
+            part: 0,
+            files: vec![path.to_path_buf()],
+            written: 0,
+            last_t: 0,
+            shared: Arc::clone(&shared),
+        };
         let thread = std::thread::Builder::new()
             .name("kfc-logger".into())
-            .spawn(move || logger(sink, &rx, flush_every, &thread_dropped))
+            .spawn(move || {
+                let t = logger.header.start_ns;
+                logger.sink = Sink::open(&logger.base, file, &logger.header, &logger.settings, 0, t)
+                    .map_err(|e| logger.shared.fault(&e))
+                    .ok();
+                logger.run(&rx)
+            })
             .map_err(io)?;
-        Ok(Self { path: path.to_path_buf(), tx: Some(tx), dropped, thread: Some(thread) })
+        Ok(Self { path: path.to_path_buf(), tx: Some(tx), shared, thread: Some(thread) })
     }
 
     /// Queue one tick for the log. Returns false (and counts it) when the queue is full.
@@ -562,21 +746,31 @@ impl Recorder {
         match tx.try_send(*record) {
             Ok(()) => true,
             Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
-                self.dropped.fetch_add(1, Ordering::Relaxed);
+                self.shared.dropped.fetch_add(1, Ordering::Relaxed);
                 false
             }
         }
     }
 
-    /// Records dropped so far because the queue was full (or the logger failed).
+    /// Records dropped so far because the queue was full (or the log stopped on an error).
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.shared.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Write errors so far (one atomic load: cheap enough to poll every tick).
+    pub fn write_errors(&self) -> u64 {
+        self.shared.errors.load(Ordering::Acquire)
+    }
+
+    /// The first write error, its file and the OS's reason (`None` while there is none).
+    pub fn first_error(&self) -> Option<String> {
+        self.shared.first_error.lock().ok().and_then(|e| e.clone())
     }
 
     /// Drain the queue, write the `kfc.log` metadata and the summary, close the file.
     ///
     /// # Errors
-    /// The first [`LogError`] of the logger thread.
+    /// [`LogError::Thread`] when the logger thread panicked; write errors are in the stats.
     pub fn finish(mut self) -> Result<LogStats, LogError> {
         self.close()
     }
@@ -584,8 +778,14 @@ impl Recorder {
     fn close(&mut self) -> Result<LogStats, LogError> {
         drop(self.tx.take());
         let Some(thread) = self.thread.take() else { return Ok(LogStats::default()) };
-        let written = thread.join().map_err(|_| LogError::Thread(self.path.clone()))??;
-        Ok(LogStats { ticks_written: written, ticks_dropped: self.dropped() })
+        let (written, files) = thread.join().map_err(|_| LogError::Thread(self.path.clone()))?;
+        Ok(LogStats {
+            ticks_written: written,
+            ticks_dropped: self.dropped(),
+            write_errors: self.write_errors(),
+            first_error: self.first_error(),
+            files,
+        })
     }
 }
 
@@ -596,51 +796,103 @@ impl Drop for Recorder {
     }
 }
 
-fn logger(
-    mut sink: Sink,
-    rx: &Receiver<TickRecord>,
+/// The logger thread's state: the open file, rotation, counts.
+struct Logger {
+    base: PathBuf,
+    header: Header,
+    settings: RecorderSettings,
     flush_every: Duration,
-    dropped: &AtomicU64,
-) -> Result<u64, LogError> {
-    let mut written = 0u64;
-    let mut last_flush = Instant::now();
-    let mut first_error = None;
-    let mut last_t = 0;
-    loop {
-        match rx.recv_timeout(flush_every) {
-            Ok(r) => {
-                last_t = r.timing.deadline_ns;
-                if first_error.is_none() {
-                    match sink.write_tick(&r) {
-                        Ok(()) => written += 1,
-                        Err(e) => first_error = Some(e),
-                    }
-                } else {
-                    dropped.fetch_add(1, Ordering::Relaxed);
+    sink: Option<Sink>,
+    part: u32,
+    files: Vec<PathBuf>,
+    written: u64,
+    last_t: u64,
+    shared: Arc<Shared>,
+}
+
+impl Logger {
+    /// Write records until the recorder closes the queue; returns the ticks written and the
+    /// files.
+    fn run(mut self, rx: &Receiver<TickRecord>) -> (u64, Vec<PathBuf>) {
+        let mut last_flush = Instant::now();
+        loop {
+            match rx.recv_timeout(self.flush_every) {
+                Ok(r) => self.write(&r),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+            if last_flush.elapsed() >= self.flush_every {
+                if let Some(sink) = self.sink.as_mut()
+                    && let Err(e) = sink.writer.flush()
+                {
+                    let e = sink.mcap_err(e);
+                    self.fail(&e);
                 }
+                last_flush = Instant::now();
             }
-            Err(RecvTimeoutError::Timeout) => {}
-            Err(RecvTimeoutError::Disconnected) => break,
         }
-        if first_error.is_none() && last_flush.elapsed() >= flush_every {
-            if let Err(e) = sink.writer.flush() {
-                first_error = Some(sink.mcap_err(e));
+        if let Some(sink) = self.sink.take() {
+            let dropped = self.shared.dropped.load(Ordering::Relaxed);
+            if let Err(e) = sink.finish(dropped, self.last_t) {
+                self.shared.fault(&e);
             }
-            last_flush = Instant::now();
+        }
+        (self.written, self.files)
+    }
+
+    fn fail(&mut self, e: &LogError) {
+        self.shared.fault(e);
+        if let Some(sink) = self.sink.take() {
+            sink.abandon();
         }
     }
-    if let Some(e) = first_error {
-        return Err(e);
+
+    fn write(&mut self, r: &TickRecord) {
+        let t = r.timing.deadline_ns;
+        self.last_t = t;
+        self.rotate_if_due(t);
+        let Some(sink) = self.sink.as_mut() else {
+            self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
+        match sink.write_tick(r) {
+            Ok(()) => self.written += 1,
+            Err(e) => {
+                self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+                self.fail(&e);
+            }
+        }
     }
-    let mut metadata = BTreeMap::new();
-    metadata.insert("ticks_written".into(), written.to_string());
-    metadata.insert("ticks_dropped".into(), dropped.load(Ordering::Relaxed).to_string());
-    metadata.insert("end_ns".into(), last_t.to_string());
-    sink.writer
-        .write_metadata(&mcap::records::Metadata { name: "kfc.log".into(), metadata })
-        .map_err(|e| sink.mcap_err(e))?;
-    sink.writer.finish().map_err(|e| sink.mcap_err(e))?;
-    Ok(written)
+
+    /// Finish the current file and open the next part when it reached `max_bytes` or `max_s`.
+    fn rotate_if_due(&mut self, t: u64) {
+        let Some(sink) = self.sink.as_ref() else { return };
+        let full = self.settings.max_bytes.is_some_and(|m| sink.bytes.load(Ordering::Relaxed) >= m);
+        let old = self.settings.max_s.is_some_and(|s| t.saturating_sub(sink.start_ns) as f64 * 1e-9 >= s);
+        if !(full || old) || sink.ticks == 0 {
+            return;
+        }
+        let Some(sink) = self.sink.take() else { return };
+        let dropped = self.shared.dropped.load(Ordering::Relaxed);
+        if let Err(e) = sink.finish(dropped, t) {
+            self.shared.fault(&e);
+            return;
+        }
+        self.part += 1;
+        let path = part_path(&self.base, self.part);
+        let file = match File::create(&path) {
+            Ok(f) => f,
+            Err(source) => {
+                self.shared.fault(&LogError::Io { path, source });
+                return;
+            }
+        };
+        self.files.push(path.clone());
+        match Sink::open(&path, file, &self.header, &self.settings, self.part, t) {
+            Ok(s) => self.sink = Some(s),
+            Err(e) => self.fail(&e),
+        }
+    }
 }
 
 /// The paper's metrics and the loop's health, computed from a log.
@@ -946,7 +1198,8 @@ mod tests {
             assert!(rec.record(&record(k, 0.01 * k as f64)));
         }
         let stats = rec.finish().unwrap();
-        assert_eq!(stats, LogStats { ticks_written: 100, ticks_dropped: 0 });
+        assert_eq!((stats.ticks_written, stats.ticks_dropped, stats.write_errors), (100, 0, 0));
+        assert_eq!(stats.files, vec![path.clone()]);
         let s = summarize(&path).unwrap();
         assert!(!s.truncated);
         assert!(s.times_increasing);
@@ -1063,5 +1316,57 @@ mod tests {
         let e = summarize(&bad).unwrap_err();
         assert!(e.to_string().contains("corrupted"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_rotated_log_is_a_sequence_of_complete_files() {
+        let dir = std::env::temp_dir().join(format!("kfc-log-test-r-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        let track = kfc_trajectory::builtin::by_name("loop").unwrap();
+        let header = LogHeader { track: &track, reference_path: None, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
+        let settings = RecorderSettings { max_bytes: Some(64 * 1024), ..Default::default() };
+        let rec = Recorder::create(&path, &header, &settings).unwrap();
+        for k in 0..3000 {
+            assert!(rec.record(&record(k, 0.001 * k as f64)));
+            if k % 500 == 0 {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        let stats = rec.finish().unwrap();
+        assert_eq!((stats.ticks_written, stats.write_errors), (3000, 0));
+        assert!(stats.files.len() >= 3, "{:?}", stats.files);
+        assert_eq!(stats.files[1], dir.join("run.1.mcap"));
+        let mut ticks = 0;
+        for f in &stats.files {
+            let s = summarize(f).unwrap();
+            assert!(!s.truncated, "{}", f.display());
+            assert_eq!(s.messages["/track"], 1);
+            ticks += s.ticks;
+            assert!(std::fs::metadata(f).unwrap().len() < 64 * 1024 + 64 * 1024, "{}", f.display());
+        }
+        assert_eq!(ticks, 3000);
+        assert_eq!(part_path(Path::new("/x/log"), 2), Path::new("/x/log.2"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_write_error_is_reported_with_the_os_reason_and_records_are_still_accepted() {
+        let track = kfc_trajectory::builtin::by_name("loop").unwrap();
+        let header = LogHeader { track: &track, reference_path: None, laps: 1, metadata: BTreeMap::new(), start_ns: 0 };
+        let rec = Recorder::create(Path::new("/dev/full"), &header, &RecorderSettings::default()).unwrap();
+        let end = Instant::now() + Duration::from_secs(5);
+        while rec.write_errors() == 0 && Instant::now() < end {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let reason = rec.first_error().unwrap();
+        assert!(reason.contains("/dev/full") && reason.contains("os error 28"), "{reason}");
+        for k in 0..10 {
+            rec.record(&record(k, 0.0));
+        }
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats.ticks_written, 0);
+        assert_eq!(stats.ticks_dropped, 10);
+        assert!(stats.write_errors >= 1);
     }
 }

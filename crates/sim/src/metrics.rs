@@ -138,6 +138,100 @@ pub fn step_stats_us(step_ns: &[u64]) -> (f64, f64, f64) {
     (quantile_sorted(&us, 0.5), quantile_sorted(&us, 0.99), us.last().copied().unwrap_or(0.0))
 }
 
+/// Sub-buckets per power of two in a [`LatencyHistogram`] (bucket width 1/16 of its lower
+/// bound: a reported quantile is within 3.2 % of the true value).
+const SUB_BUCKETS: usize = 16;
+/// Powers of two a [`LatencyHistogram`] covers above its exact range: up to 2^40 ns (18 min).
+const OCTAVES: usize = 37;
+const BUCKETS: usize = SUB_BUCKETS + OCTAVES * SUB_BUCKETS;
+
+/// Durations in ns counted in log-spaced buckets, in constant memory (4.9 KiB, no heap): exact
+/// below 16 ns, then 16 buckets per power of two up to 2^40 ns (about 18 minutes), so 1 µs to
+/// 1 s and beyond at 6.25 % bucket width; the maximum is kept exactly. For a loop that runs
+/// for a day, where a `Vec` of every step time would grow without bound.
+///
+/// # Allocation
+/// Never allocates; [`LatencyHistogram::record`] is a few integer operations.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LatencyHistogram {
+    counts: [u64; BUCKETS],
+    count: u64,
+    max_ns: u64,
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LatencyHistogram {
+    /// An empty histogram.
+    pub const fn new() -> Self {
+        Self { counts: [0; BUCKETS], count: 0, max_ns: 0 }
+    }
+
+    fn bucket(ns: u64) -> usize {
+        if ns < SUB_BUCKETS as u64 {
+            return ns as usize;
+        }
+        let octave = 63 - ns.leading_zeros() as usize; // >= 4
+        let sub = ((ns >> (octave - 4)) as usize) & (SUB_BUCKETS - 1);
+        (SUB_BUCKETS + (octave - 4) * SUB_BUCKETS + sub).min(BUCKETS - 1)
+    }
+
+    /// Lower bound and width of bucket `i`, ns.
+    fn bounds(i: usize) -> (u64, u64) {
+        if i < SUB_BUCKETS {
+            return (i as u64, 1);
+        }
+        let shift = (i - SUB_BUCKETS) / SUB_BUCKETS;
+        let sub = ((i - SUB_BUCKETS) % SUB_BUCKETS) as u64;
+        ((SUB_BUCKETS as u64 + sub) << shift, 1 << shift)
+    }
+
+    /// Count one duration.
+    pub fn record(&mut self, ns: u64) {
+        self.counts[Self::bucket(ns)] += 1;
+        self.count += 1;
+        self.max_ns = self.max_ns.max(ns);
+    }
+
+    /// Durations counted.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// The largest duration counted (exact), ns; 0 when empty.
+    pub fn max_ns(&self) -> u64 {
+        self.max_ns
+    }
+
+    /// The `p`-quantile (0..=1) by nearest rank, ns: the middle of its bucket, never above the
+    /// maximum; 0 when empty.
+    pub fn quantile_ns(&self, p: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let rank = ((p.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).clamp(1, self.count);
+        let mut seen = 0;
+        for (i, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= rank {
+                let (low, width) = Self::bounds(i);
+                let mid = if width == 1 { low as f64 } else { low as f64 + 0.5 * width as f64 };
+                return mid.min(self.max_ns as f64);
+            }
+        }
+        self.max_ns as f64
+    }
+
+    /// Median, 99th percentile and maximum, µs (as [`step_stats_us`]).
+    pub fn stats_us(&self) -> (f64, f64, f64) {
+        (self.quantile_ns(0.5) * 1e-3, self.quantile_ns(0.99) * 1e-3, self.max_ns as f64 * 1e-3)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -151,5 +245,28 @@ mod tests {
         assert_eq!(quantile_sorted(&sorted, 0.5), 50.0);
         assert_eq!(quantile_sorted(&sorted, 0.99), 99.0);
         assert_eq!(step_stats_us(&[1000, 3000, 2000]), (2.0, 3.0, 3.0));
+    }
+
+    #[test]
+    fn the_histogram_gives_quantiles_within_its_bucket_width_in_constant_memory() {
+        let mut h = LatencyHistogram::new();
+        assert_eq!(h.stats_us(), (0.0, 0.0, 0.0));
+        // 1..=100 000 µs: median 50 ms, p99 99 ms, max 100 ms.
+        for us in 1..=100_000u64 {
+            h.record(us * 1000);
+        }
+        let (m, p99, max) = h.stats_us();
+        assert!((m / 50_000.0 - 1.0).abs() < 0.035, "median {m}");
+        assert!((p99 / 99_000.0 - 1.0).abs() < 0.035, "p99 {p99}");
+        assert_eq!(max, 100_000.0);
+        assert_eq!(h.count(), 100_000);
+        let mut small = LatencyHistogram::new();
+        for ns in [3, 5, 7] {
+            small.record(ns);
+        }
+        assert_eq!(small.quantile_ns(0.5), 5.0);
+        small.record(u64::MAX);
+        assert_eq!(small.max_ns(), u64::MAX);
+        assert!(std::mem::size_of::<LatencyHistogram>() < 5 * 1024);
     }
 }

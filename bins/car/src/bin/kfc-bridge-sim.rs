@@ -31,6 +31,10 @@ struct Args {
     /// Exit after this many seconds.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// Place the car where the reference is at this time, s (default 0: the lap's start), on
+    /// the reference's heading, at rest or at its speed (`[trajectory] start`).
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    start_t: f64,
 }
 
 const STEP_NS: u64 = 1_000_000;
@@ -52,7 +56,10 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     config.validate()?;
     let (_, traj) = config.trajectory()?;
-    let first = traj.sample(0.0);
+    if !args.start_t.is_finite() {
+        return Err(format!("--start-t {}: must be finite", args.start_t).into());
+    }
+    let first = traj.sample(args.start_t);
     let v0 = match config.trajectory.start {
         Start::Flying => first.speed_mps(),
         Start::Rest => 0.0,

@@ -4,7 +4,19 @@
 //! deadlines: each tick reads the newest state from the bridge, checks its age, steps the
 //! controller (the shared `kfc_core::tick`) and publishes the command. Stale or non-finite state
 //! brakes (and says so on stderr); fresh state resumes, with the reference re-synchronised to
-//! where the car is. SIGINT/SIGTERM: brake, finish the log, print the report, exit 0.
+//! where the car is. The first state starts the reference at the point nearest the car, so a
+//! restarted loop picks the lap up where the car stands. SIGINT/SIGTERM: brake, finish the log,
+//! print the report, exit 0.
+//!
+//! The loop is a [`Loop`]: [`Loop::new`] (open the log and the link, apply `[realtime]`),
+//! [`Loop::tick`] once per deadline, [`Loop::finish`] (brake for a few periods, logged, close
+//! the log, the report). Its statistics live in constant memory (histograms, a capped list of
+//! brake episodes), so a day-long run stays the size it started at.
+//!
+//! A log write error (a full disk) is reported on stderr at once with the file and the OS's
+//! reason; the log stops, the loop goes on, the report says so (`log_write_errors`,
+//! `log_error`) and is written as always. The exit code stays 0 for a log error: it is the
+//! run's outcome that decides it.
 //!
 //! `kfc-car bench-cpu --config car.toml --seconds 20` runs the loop against `kfc-bridge-sim`
 //! for each controller and prints process CPU (% of one core) and peak RSS side by side.
@@ -16,15 +28,16 @@ use std::process::{Command as Proc, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
-use kfc_car::clock::{Pacer, monotonic_ns, process_cpu_ns};
+use kfc_car::clock::{Pacer, Wake, monotonic_ns, process_cpu_ns};
 use kfc_car::config::CarConfig;
-use kfc_car::transport::{LinkStats, Services};
-use kfc_core::{BrakeReason, Command, Controller, Plant, TickSettings, tick};
+use kfc_car::realtime::{self, RealtimeReport};
+use kfc_car::reference;
+use kfc_car::transport::{CarLink, LinkStats, Services};
+use kfc_core::{BrakeReason, Command, Controller, Output, Plant, Status, TickOutcome, TickSettings, tick};
 use kfc_sim::experiment::ControllerKind;
 use kfc_sim::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
-use kfc_sim::metrics;
-use kfc_sim::metrics::PathProgress;
-use kfc_trajectory::{Kind, Trajectory};
+use kfc_sim::metrics::{self, LatencyHistogram, PathProgress};
+use kfc_trajectory::{Kind, Sampler, Track, Trajectory};
 use serde::{Deserialize, Serialize};
 
 /// The KFC control loop over iceoryx2 shared memory.
@@ -105,6 +118,13 @@ struct Episode {
     duration_ms: Option<f64>,
 }
 
+/// Brake episodes the report lists; later ones are only counted (`episodes_dropped`).
+const MAX_EPISODES: usize = 100;
+
+/// Brake commands sent after the loop ends (one per period), so the bridge sees one even if a
+/// few are lost; each is logged.
+const STOP_BRAKE_TICKS: u64 = 5;
+
 /// What `kfc-car run` prints at the end.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct Report {
@@ -114,6 +134,12 @@ struct Report {
     ticks: u64,
     deadline_misses: u64,
     wake_late_us_max: f64,
+    /// Median wake-up lateness after the deadline, µs.
+    #[serde(default)]
+    wake_late_us_median: f64,
+    /// 99th percentile of the wake-up lateness, µs.
+    #[serde(default)]
+    wake_late_us_p99: f64,
     step_us_median: f64,
     step_us_p99: f64,
     step_us_max: f64,
@@ -124,10 +150,31 @@ struct Report {
     lap_time_s: Option<f64>,
     brake_ticks: u64,
     episodes: Vec<Episode>,
+    /// Brake episodes beyond the first [`MAX_EPISODES`], counted only.
+    #[serde(default)]
+    episodes_dropped: u64,
     states_received: u64,
     state_seq_gaps: u64,
     log_ticks_written: Option<u64>,
     log_ticks_dropped: Option<u64>,
+    /// Log write errors (the first stops the log; the loop goes on).
+    #[serde(default)]
+    log_write_errors: u64,
+    /// The first log write error: file and OS reason.
+    #[serde(default)]
+    log_error: Option<String>,
+    /// The log files written, in order (more than one with `[log] max_bytes` / `max_s`).
+    #[serde(default)]
+    log_files: Vec<PathBuf>,
+    /// Brake ticks sent (and logged) after the loop ended.
+    #[serde(default)]
+    stop_brake_ticks: u64,
+    /// Reference time the run started at: that of the reference point nearest the car, s.
+    #[serde(default)]
+    start_t_ref_s: f64,
+    /// `[realtime]`: what was asked, applied, and refused.
+    #[serde(default)]
+    realtime: RealtimeReport,
     stopped_by_signal: bool,
 }
 
@@ -181,275 +228,417 @@ fn peak_rss_kib() -> u64 {
         .unwrap_or(0)
 }
 
-/// The reference time nearest in space to `p`, within the lap that contains `t_near`.
-fn resync(traj: &Trajectory, p: [f64; 2], t_near: f64) -> f64 {
-    let lap = traj.lap_time_s();
-    let n = ((lap / 0.02).ceil() as usize).max(1);
-    let mut best = (f64::INFINITY, 0.0);
-    for i in 0..n {
-        let t = lap * i as f64 / n as f64;
-        let s = traj.sample(t);
-        let d = (s.x_m - p[0]).hypot(s.y_m - p[1]);
-        if d < best.0 {
-            best = (d, t);
-        }
-    }
-    // Keep the lap count: the candidate t + k·lap nearest to t_near.
-    let k = ((t_near - best.1) / lap).round();
-    best.1 + k * lap
-}
-
 fn run(args: &RunArgs) -> Res<()> {
     let config = load(args)?;
     let (track, traj) = config.trajectory()?;
-    let sim = config.sim_config()?;
-    let kind = config.controller.kind;
-    let mut controller: Box<dyn Controller + Send> = sim.controller_on_clock(kind)?;
     // Held until the loop exits: a second loop on this prefix refuses to start.
     let _prefix_lock = kfc_car::prefix_lock::PrefixLock::acquire(&config.transport.prefix)?;
-    let services = Services::open(&config.transport.prefix, "kfc-car")?;
-    let stale_after_s = config.controller.stale_after_s;
-    let use_sender_stamp = config.transport.use_sender_stamp;
-    let mut link = services.car_link(stale_after_s, use_sender_stamp)?;
-    let period_ns = (1e9 / config.controller.rate_hz).round() as u64;
-    let dt = period_ns as f64 * 1e-9;
-    let tick_settings = TickSettings { stale_after_s };
-
-    // A race line or timed samples: the log carries the reference's own path for its metrics.
-    let reference_points =
-        matches!(traj.kind(), Kind::Raceline | Kind::Samples).then(|| (traj.path().waypoints(), traj.is_closed()));
-    let mut recorder = match &config.log.path {
-        Some(path) => {
-            let mut md = BTreeMap::new();
-            md.insert("controller".to_string(), kind.as_str().to_string());
-            md.insert("track".to_string(), track.name.clone());
-            md.insert("kind".to_string(), traj.kind().as_str().to_string());
-            md.insert("speed_mps".to_string(), config.trajectory.speed_mps.to_string());
-            md.insert("rate_hz".to_string(), config.controller.rate_hz.to_string());
-            md.insert("config".to_string(), toml::to_string(&config).unwrap_or_default());
-            let header = LogHeader {
-                track: &track,
-                reference_path: reference_points.as_ref().map(|(p, closed)| (&p[..], *closed)),
-                laps: config.trajectory.laps,
-                metadata: md,
-                start_ns: monotonic_ns(),
-            };
-            Some(Recorder::create(path, &header, &config.log.recorder)?)
-        }
-        None => None,
-    };
-    eprintln!(
-        "kfc-car: {} on {} ({} {} m/s, lap {:.2} s), {} Hz, services {}/state and {}/command; waiting for state",
-        kind,
-        track.name,
-        config.trajectory.kind,
-        config.trajectory.speed_mps,
-        traj.lap_time_s(),
-        config.controller.rate_hz,
-        config.transport.prefix,
-        config.transport.prefix
-    );
-
-    let path = traj.path();
-    let goal = metrics::goal_m(path, config.trajectory.laps);
-    let mut sampler = traj.sampler();
-    let mut pacer = Pacer::new(period_ns);
-    let started_wait = Instant::now();
-    let mut report = Report {
-        controller: kind.as_str().into(),
-        track: track.name.clone(),
-        rate_hz: config.controller.rate_hz,
-        ..Report::default()
-    };
-    let mut progress: Option<PathProgress<'_>> = None;
-    let mut t_ref = 0.0;
-    let mut tick_no: u64 = 0;
-    let mut last_index: Option<u64> = None;
-    let mut last_steer = 0.0;
-    let mut braking_since: Option<u64> = None;
-    let mut step_ns: Vec<u64> = Vec::with_capacity(1 << 16);
-    let (mut cpu0, mut wall0) = (0, 0);
-    let (mut prev_travelled, mut prev_t) = (0.0, 0.0);
-    let max_ticks = args.duration.map(|d| (d * config.controller.rate_hz).ceil() as u64);
-
+    let mut lp = Loop::new(args, &config, &track, &traj)?;
     loop {
-        let Some(wake) = pacer.wait(|| link.services().termination_requested()) else {
-            report.stopped_by_signal = true;
+        let Some(wake) = lp.pacer.wait(|| lp.link.services().termination_requested()) else {
+            lp.report.stopped_by_signal = true;
             eprintln!("kfc-car: SIGINT/SIGTERM: braking, finishing the log");
             break;
         };
-        let begin = monotonic_ns();
-        let Some(prog) = progress.as_mut() else {
-            // Not started: hold the car until the first fresh state.
-            let fresh = link.read_state().ok().filter(|m| begin as f64 * 1e-9 - m.stamp_s <= stale_after_s);
-            match fresh {
-                Some(m) => {
-                    controller.reset(0.0, &m.state);
-                    progress = Some(PathProgress::new(path, [m.state.x_m, m.state.y_m]));
-                    last_index = Some(wake.index);
-                    cpu0 = process_cpu_ns();
-                    wall0 = begin;
-                    eprintln!("kfc-car: first state (seq {}): running", m.seq);
-                }
-                None => {
-                    let _ = link.write_command(&Command::brake(0.0));
-                    if let Some(limit) = args.wait_first_state
-                        && started_wait.elapsed().as_secs_f64() > limit
-                    {
-                        return Err(format!("no state within {limit} s").into());
-                    }
-                    pacer.end_tick();
-                    continue;
-                }
-            }
-            // Tick 0 (t_ref = 0) is the next deadline.
-            pacer.end_tick();
-            continue;
-        };
-
-        // Reference time advances with the deadlines while driving, freezes while braking.
-        let index = wake.index;
-        let elapsed_periods = last_index.map_or(0, |l| index.saturating_sub(l));
-        last_index = Some(index);
-        if braking_since.is_none() && tick_no > 0 {
-            t_ref += elapsed_periods as f64 * dt;
-        }
-        let now_s = begin as f64 * 1e-9;
-        let outcome = tick(controller.as_mut(), &mut link, &mut sampler, now_s, t_ref, last_steer, &tick_settings);
-        let end = monotonic_ns();
-        last_steer = outcome.output.command.steer_rad;
-        let fresh_state = outcome.measurement.filter(|_| {
-            !matches!(outcome.brake, Some(BrakeReason::Stale | BrakeReason::Disconnected | BrakeReason::Transport))
-        });
-
-        match (outcome.brake, braking_since) {
-            (Some(reason), None) => {
-                braking_since = Some(begin);
-                // Age of the newest state, from its stamp (or its arrival without sender stamps).
-                let newest_ns = if use_sender_stamp {
-                    link.last_message().map(|m| m.stamp_ns)
-                } else {
-                    Some(link.last_rx_ns()).filter(|&t| t > 0)
-                };
-                let detect_ms = newest_ns.map(|t| begin.saturating_sub(t) as f64 * 1e-6);
-                let age = detect_ms.map_or("no state yet".to_string(), |a| format!("newest state {a:.1} ms old"));
-                eprintln!("kfc-car: BRAKE: {reason} ({age})");
-                report.episodes.push(Episode { reason: reason.to_string(), detect_ms, duration_ms: None });
-            }
-            (None, Some(since)) => {
-                braking_since = None;
-                let ms = (begin - since) as f64 * 1e-6;
-                if let Some(e) = report.episodes.last_mut() {
-                    e.duration_ms = Some(ms);
-                }
-                if let Some(m) = outcome.measurement {
-                    let p = [m.state.x_m, m.state.y_m];
-                    t_ref = resync(&traj, p, t_ref);
-                    controller.reset(t_ref, &m.state);
-                }
-                eprintln!("kfc-car: fresh state again after {ms:.0} ms: resuming at t_ref = {t_ref:.2} s");
-            }
-            _ => {}
-        }
-
-        let run_t = (begin - wall0) as f64 * 1e-9;
-        let mut finished = false;
-        if let Some(m) = fresh_state {
-            prog.update([m.state.x_m, m.state.y_m]);
-            if prog.travelled_m >= goal {
-                let span = prog.travelled_m - prev_travelled;
-                let frac = if span > 0.0 { ((goal - prev_travelled) / span).clamp(0.0, 1.0) } else { 1.0 };
-                report.lap_completed = true;
-                report.lap_time_s = Some(prev_t + frac * (run_t - prev_t));
-                finished = true;
-            }
-            prev_travelled = prog.travelled_m;
-            prev_t = run_t;
-        }
-        report.brake_ticks += u64::from(outcome.brake.is_some());
-        step_ns.push(end - begin);
-        report.wake_late_us_max = report.wake_late_us_max.max(wake.late_ns as f64 * 1e-3);
-        if let Some(rec) = recorder.as_ref() {
-            let msg = link.last_message();
-            let state = outcome.measurement.map(|m| StateRecord {
-                seq: m.seq,
-                stamp_ns: msg.map_or(0, |s| s.stamp_ns),
-                x_m: m.state.x_m,
-                y_m: m.state.y_m,
-                theta_rad: m.state.theta_rad,
-                v_mps: m.state.v_mps,
-                yaw_rate_radps: msg.and_then(|s| s.yaw_rate()),
-                steer_rad: msg.and_then(|s| s.steer()),
-            });
-            rec.record(&TickRecord {
-                tick: tick_no,
-                t_ref_s: t_ref,
-                state: fresh_state.and(state),
-                reference: traj.sample(t_ref),
-                output: outcome.output,
-                brake: outcome.brake,
-                timing: TimingRecord {
-                    deadline_ns: wake.deadline_ns,
-                    wake_late_ns: wake.late_ns,
-                    step_ns: end - begin,
-                    deadline_misses: pacer.misses(),
-                },
-            });
-        }
-        tick_no += 1;
-        pacer.end_tick();
-        if finished {
-            eprintln!("kfc-car: lap(s) done in {:.2} s: braking", report.lap_time_s.unwrap_or(0.0));
-            break;
-        }
-        if max_ticks.is_some_and(|m| tick_no >= m) {
+        let flow = if lp.progress.is_some() { lp.tick(wake) } else { lp.wait_first_state(wake)? };
+        lp.pacer.end_tick();
+        if flow == Flow::Stop {
             break;
         }
     }
-
-    // Brake, and keep braking for a few periods so the bridge sees it even if one is lost.
-    for _ in 0..5 {
-        let _ = link.write_command(&Command::brake(last_steer));
-        std::thread::sleep(Duration::from_nanos(period_ns));
-    }
-    let wall = monotonic_ns().saturating_sub(wall0).max(1);
-    if wall0 > 0 {
-        report.run_s = wall as f64 * 1e-9;
-        report.cpu_percent = 100.0 * process_cpu_ns().saturating_sub(cpu0) as f64 / wall as f64;
-    }
-    report.peak_rss_kib = peak_rss_kib();
-    report.ticks = tick_no;
-    report.deadline_misses = pacer.misses();
-    (report.step_us_median, report.step_us_p99, report.step_us_max) = metrics::step_stats_us(&step_ns);
-    let LinkStats { received, seq_gaps, .. } = link.stats;
-    report.states_received = received;
-    report.state_seq_gaps = seq_gaps;
-    if let Some(rec) = recorder.take() {
-        let stats = rec.finish()?;
-        report.log_ticks_written = Some(stats.ticks_written);
-        report.log_ticks_dropped = Some(stats.ticks_dropped);
-    }
+    let report = lp.finish();
     print_report(&report);
     if let Some(path) = &args.report_json {
         let json = serde_json::to_string_pretty(&report)?;
         if path == Path::new("-") {
             println!("{json}");
         } else {
-            std::fs::write(path, json + "\n")?;
+            std::fs::write(path, json + "\n").map_err(|e| format!("--report-json {}: {e}", path.display()))?;
         }
     }
     Ok(())
+}
+
+/// Whether the loop goes on after a tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Flow {
+    Continue,
+    Stop,
+}
+
+/// The control loop: its link, controller, pacing, log and running statistics.
+struct Loop<'a> {
+    args: &'a RunArgs,
+    traj: &'a Trajectory,
+    controller: Box<dyn Controller + Send>,
+    link: CarLink,
+    sampler: Sampler<'a>,
+    pacer: Pacer,
+    recorder: Option<Recorder>,
+    log_fault_reported: bool,
+    tick_settings: TickSettings,
+    use_sender_stamp: bool,
+    dt: f64,
+    goal: f64,
+    max_ticks: Option<u64>,
+    started_wait: Instant,
+    progress: Option<PathProgress<'a>>,
+    t_ref: f64,
+    tick_no: u64,
+    last_index: Option<u64>,
+    last_steer: f64,
+    braking_since: Option<u64>,
+    episode_listed: bool,
+    step_ns: LatencyHistogram,
+    wake_late_ns: LatencyHistogram,
+    cpu0: u64,
+    wall0: u64,
+    prev_travelled: f64,
+    prev_t: f64,
+    report: Report,
+}
+
+impl<'a> Loop<'a> {
+    /// Set up: the controller, the link, the log (its logger thread starts before `[realtime]`
+    /// so it keeps the normal scheduler), then `[realtime]` for this thread.
+    fn new(args: &'a RunArgs, config: &'a CarConfig, track: &'a Track, traj: &'a Trajectory) -> Res<Self> {
+        let sim = config.sim_config()?;
+        let kind = config.controller.kind;
+        let controller: Box<dyn Controller + Send> = sim.controller(kind)?;
+        let services = Services::open(&config.transport.prefix, "kfc-car")?;
+        let stale_after_s = config.controller.stale_after_s;
+        let use_sender_stamp = config.transport.use_sender_stamp;
+        let link = services.car_link(stale_after_s, use_sender_stamp)?;
+        let period_ns = (1e9 / config.controller.rate_hz).round() as u64;
+        let recorder = match &config.log.path {
+            Some(path) => Some(open_log(path, config, track, traj)?),
+            None => None,
+        };
+        let realtime = realtime::apply(&config.realtime)?;
+        report_realtime(&realtime);
+        eprintln!(
+            "kfc-car: {} on {} ({} {} m/s, lap {:.2} s), {} Hz, services {}/state and {}/command; waiting for state",
+            kind,
+            track.name,
+            config.trajectory.kind,
+            config.trajectory.speed_mps,
+            traj.lap_time_s(),
+            config.controller.rate_hz,
+            config.transport.prefix,
+            config.transport.prefix
+        );
+        Ok(Self {
+            args,
+            traj,
+            controller,
+            link,
+            sampler: traj.sampler(),
+            pacer: Pacer::new(period_ns),
+            recorder,
+            log_fault_reported: false,
+            tick_settings: TickSettings { stale_after_s },
+            use_sender_stamp,
+            dt: period_ns as f64 * 1e-9,
+            goal: metrics::goal_m(traj.path(), config.trajectory.laps),
+            max_ticks: args.duration.map(|d| (d * config.controller.rate_hz).ceil() as u64),
+            started_wait: Instant::now(),
+            progress: None,
+            t_ref: 0.0,
+            tick_no: 0,
+            last_index: None,
+            last_steer: 0.0,
+            braking_since: None,
+            episode_listed: false,
+            step_ns: LatencyHistogram::new(),
+            wake_late_ns: LatencyHistogram::new(),
+            cpu0: 0,
+            wall0: 0,
+            prev_travelled: 0.0,
+            prev_t: 0.0,
+            report: Report {
+                controller: kind.as_str().into(),
+                track: track.name.clone(),
+                rate_hz: config.controller.rate_hz,
+                realtime,
+                ..Report::default()
+            },
+        })
+    }
+
+    /// Before the first fresh state: hold the car. The first one starts the run at the
+    /// reference point nearest the car (tick 0 is the next deadline).
+    fn wait_first_state(&mut self, wake: Wake) -> Res<Flow> {
+        let begin = monotonic_ns();
+        let stale_after_s = self.tick_settings.stale_after_s;
+        let fresh = self.link.read_state().ok().filter(|m| begin as f64 * 1e-9 - m.stamp_s <= stale_after_s);
+        let Some(m) = fresh else {
+            let _ = self.link.write_command(&Command::brake(0.0));
+            if let Some(limit) = self.args.wait_first_state
+                && self.started_wait.elapsed().as_secs_f64() > limit
+            {
+                return Err(format!("no state within {limit} s").into());
+            }
+            return Ok(Flow::Continue);
+        };
+        let p = [m.state.x_m, m.state.y_m];
+        self.t_ref = reference::nearest_time(self.traj, p);
+        self.report.start_t_ref_s = self.t_ref;
+        self.controller.reset(self.t_ref, &m.state);
+        self.progress = Some(PathProgress::new(self.traj.path(), p));
+        self.last_index = Some(wake.index);
+        self.cpu0 = process_cpu_ns();
+        self.wall0 = begin;
+        eprintln!(
+            "kfc-car: first state (seq {}): running from t_ref = {:.2} s, the point nearest the car",
+            m.seq, self.t_ref
+        );
+        Ok(Flow::Continue)
+    }
+
+    /// One control tick: advance the reference, read, step, write (the shared `kfc_core::tick`),
+    /// then the bookkeeping: brake episodes, lap progress, statistics, the log.
+    fn tick(&mut self, wake: Wake) -> Flow {
+        let begin = monotonic_ns();
+        // Reference time advances with the deadlines while driving, freezes while braking.
+        let elapsed_periods = self.last_index.map_or(0, |l| wake.index.saturating_sub(l));
+        self.last_index = Some(wake.index);
+        if self.braking_since.is_none() && self.tick_no > 0 {
+            self.t_ref += elapsed_periods as f64 * self.dt;
+        }
+        let now_s = begin as f64 * 1e-9;
+        let outcome = tick(
+            self.controller.as_mut(),
+            &mut self.link,
+            &mut self.sampler,
+            now_s,
+            self.t_ref,
+            self.last_steer,
+            &self.tick_settings,
+        );
+        let end = monotonic_ns();
+        self.last_steer = outcome.output.command.steer_rad;
+        let fresh_state = outcome.measurement.filter(|_| {
+            !matches!(outcome.brake, Some(BrakeReason::Stale | BrakeReason::Disconnected | BrakeReason::Transport))
+        });
+        self.brake_transitions(&outcome, begin);
+        let finished = fresh_state.is_some_and(|m| self.lap_progress([m.state.x_m, m.state.y_m], begin));
+        self.report.brake_ticks += u64::from(outcome.brake.is_some());
+        self.step_ns.record(end - begin);
+        self.wake_late_ns.record(wake.late_ns);
+        self.record(&outcome.output, outcome.brake, fresh_state.is_some(), wake, end - begin);
+        self.tick_no += 1;
+        if finished {
+            eprintln!("kfc-car: lap(s) done in {:.2} s: braking", self.report.lap_time_s.unwrap_or(0.0));
+            return Flow::Stop;
+        }
+        if self.max_ticks.is_some_and(|m| self.tick_no >= m) {
+            return Flow::Stop;
+        }
+        Flow::Continue
+    }
+
+    /// A brake episode starts or ends; on resuming, the reference re-synchronises to the car.
+    fn brake_transitions(&mut self, outcome: &TickOutcome, begin: u64) {
+        match (outcome.brake, self.braking_since) {
+            (Some(reason), None) => {
+                self.braking_since = Some(begin);
+                // Age of the newest state, from its stamp (or its arrival without sender stamps).
+                let newest_ns = if self.use_sender_stamp {
+                    self.link.last_message().map(|m| m.stamp_ns)
+                } else {
+                    Some(self.link.last_rx_ns()).filter(|&t| t > 0)
+                };
+                let detect_ms = newest_ns.map(|t| begin.saturating_sub(t) as f64 * 1e-6);
+                let age = detect_ms.map_or("no state yet".to_string(), |a| format!("newest state {a:.1} ms old"));
+                eprintln!("kfc-car: BRAKE: {reason} ({age})");
+                self.episode_listed = self.report.episodes.len() < MAX_EPISODES;
+                if self.episode_listed {
+                    self.report.episodes.push(Episode { reason: reason.to_string(), detect_ms, duration_ms: None });
+                } else {
+                    self.report.episodes_dropped += 1;
+                }
+            }
+            (None, Some(since)) => {
+                self.braking_since = None;
+                let ms = (begin - since) as f64 * 1e-6;
+                if self.episode_listed
+                    && let Some(e) = self.report.episodes.last_mut()
+                {
+                    e.duration_ms = Some(ms);
+                }
+                if let Some(m) = outcome.measurement {
+                    self.t_ref = reference::resync(self.traj, [m.state.x_m, m.state.y_m], self.t_ref);
+                    self.controller.reset(self.t_ref, &m.state);
+                }
+                eprintln!("kfc-car: fresh state again after {ms:.0} ms: resuming at t_ref = {:.2} s", self.t_ref);
+            }
+            _ => {}
+        }
+    }
+
+    /// Distance along the path from the start; true when the lap(s) are done (the lap time is
+    /// interpolated between the two ticks around the goal).
+    fn lap_progress(&mut self, p: [f64; 2], begin: u64) -> bool {
+        let Some(prog) = self.progress.as_mut() else { return false };
+        let run_t = (begin - self.wall0) as f64 * 1e-9;
+        prog.update(p);
+        let travelled = prog.travelled_m;
+        let mut finished = false;
+        if travelled >= self.goal {
+            let span = travelled - self.prev_travelled;
+            let frac = if span > 0.0 { ((self.goal - self.prev_travelled) / span).clamp(0.0, 1.0) } else { 1.0 };
+            self.report.lap_completed = true;
+            self.report.lap_time_s = Some(self.prev_t + frac * (run_t - self.prev_t));
+            finished = true;
+        }
+        self.prev_travelled = travelled;
+        self.prev_t = run_t;
+        finished
+    }
+
+    /// Hand the tick to the recorder (never blocks), and report a log fault once, at once.
+    fn record(&mut self, output: &Output, brake: Option<BrakeReason>, with_state: bool, wake: Wake, step_ns: u64) {
+        let Some(rec) = self.recorder.as_ref() else { return };
+        let msg = self.link.last_message();
+        let state = self.link.last_message().filter(|_| with_state).map(|s| StateRecord {
+            seq: s.seq,
+            stamp_ns: s.stamp_ns,
+            x_m: s.x_m,
+            y_m: s.y_m,
+            theta_rad: s.theta_rad,
+            v_mps: s.v_mps,
+            yaw_rate_radps: msg.and_then(|s| s.yaw_rate()),
+            steer_rad: msg.and_then(|s| s.steer()),
+        });
+        rec.record(&TickRecord {
+            tick: self.tick_no,
+            t_ref_s: self.t_ref,
+            state,
+            reference: self.traj.sample(self.t_ref),
+            output: *output,
+            brake,
+            timing: TimingRecord {
+                deadline_ns: wake.deadline_ns,
+                wake_late_ns: wake.late_ns,
+                step_ns,
+                deadline_misses: self.pacer.misses(),
+            },
+        });
+        if !self.log_fault_reported && rec.write_errors() > 0 {
+            self.log_fault_reported = true;
+            let reason = rec.first_error().unwrap_or_else(|| "unknown error".into());
+            eprintln!("kfc-car: LOG ERROR: {reason}: logging stopped, the loop goes on");
+        }
+    }
+
+    /// Brake for [`STOP_BRAKE_TICKS`] periods (each on its deadline and logged), close the log,
+    /// and fill in the report.
+    fn finish(mut self) -> Report {
+        let stale_after_s = self.tick_settings.stale_after_s;
+        for _ in 0..STOP_BRAKE_TICKS {
+            let Some(wake) = self.pacer.wait(|| false) else { break };
+            let begin = monotonic_ns();
+            let fresh = self.link.read_state().is_ok_and(|m| begin as f64 * 1e-9 - m.stamp_s <= stale_after_s);
+            let command = Command::brake(self.last_steer);
+            let _ = self.link.write_command(&command);
+            let step = monotonic_ns() - begin;
+            if self.wall0 > 0 {
+                self.record(&Output { command, status: Status::default() }, None, fresh, wake, step);
+                self.tick_no += 1;
+            }
+            self.report.stop_brake_ticks += 1;
+            self.pacer.end_tick();
+        }
+        let mut r = self.report;
+        let wall = monotonic_ns().saturating_sub(self.wall0).max(1);
+        if self.wall0 > 0 {
+            r.run_s = wall as f64 * 1e-9;
+            r.cpu_percent = 100.0 * process_cpu_ns().saturating_sub(self.cpu0) as f64 / wall as f64;
+        }
+        r.peak_rss_kib = peak_rss_kib();
+        r.ticks = self.tick_no.saturating_sub(if self.wall0 > 0 { r.stop_brake_ticks } else { 0 });
+        r.deadline_misses = self.pacer.misses();
+        (r.step_us_median, r.step_us_p99, r.step_us_max) = self.step_ns.stats_us();
+        (r.wake_late_us_median, r.wake_late_us_p99, r.wake_late_us_max) = self.wake_late_ns.stats_us();
+        let LinkStats { received, seq_gaps, .. } = self.link.stats;
+        r.states_received = received;
+        r.state_seq_gaps = seq_gaps;
+        if let Some(rec) = self.recorder.take() {
+            match rec.finish() {
+                Ok(stats) => {
+                    r.log_ticks_written = Some(stats.ticks_written);
+                    r.log_ticks_dropped = Some(stats.ticks_dropped);
+                    r.log_write_errors = stats.write_errors;
+                    r.log_error = stats.first_error;
+                    r.log_files = stats.files;
+                }
+                Err(e) => {
+                    r.log_write_errors += 1;
+                    r.log_error = Some(e.to_string());
+                }
+            }
+            if !self.log_fault_reported
+                && let Some(e) = &r.log_error
+            {
+                eprintln!("kfc-car: LOG ERROR: {e}");
+            }
+        }
+        r
+    }
+}
+
+/// Create the log and its header (metadata of the run, the track, the reference's own path
+/// for a race line or timed samples).
+fn open_log(path: &Path, config: &CarConfig, track: &Track, traj: &Trajectory) -> Res<Recorder> {
+    let reference_points =
+        matches!(traj.kind(), Kind::Raceline | Kind::Samples).then(|| (traj.path().waypoints(), traj.is_closed()));
+    let mut md = BTreeMap::new();
+    md.insert("controller".to_string(), config.controller.kind.as_str().to_string());
+    md.insert("track".to_string(), track.name.clone());
+    md.insert("kind".to_string(), traj.kind().as_str().to_string());
+    md.insert("speed_mps".to_string(), config.trajectory.speed_mps.to_string());
+    md.insert("rate_hz".to_string(), config.controller.rate_hz.to_string());
+    md.insert("config".to_string(), toml::to_string(config).unwrap_or_default());
+    let header = LogHeader {
+        track,
+        reference_path: reference_points.as_ref().map(|(p, closed)| (&p[..], *closed)),
+        laps: config.trajectory.laps,
+        metadata: md,
+        start_ns: monotonic_ns(),
+    };
+    Ok(Recorder::create(path, &header, &config.log.recorder())?)
+}
+
+/// The `[realtime]` outcome on stderr: one line of what was applied, one warning per refusal.
+fn report_realtime(r: &RealtimeReport) {
+    let mut applied = Vec::new();
+    if let (Some(p), true) = (r.priority, r.priority_applied) {
+        applied.push(format!("SCHED_FIFO priority {p}"));
+    }
+    if r.lock_memory_applied {
+        applied.push("memory locked".to_string());
+    }
+    if let (Some(c), true) = (r.cpu, r.cpu_applied) {
+        applied.push(format!("pinned to CPU {c}"));
+    }
+    if !applied.is_empty() {
+        eprintln!("kfc-car: realtime: {}", applied.join(", "));
+    }
+    for w in &r.warnings {
+        eprintln!("kfc-car: WARNING: realtime: {w}: running without it (set [realtime] required = true to refuse)");
+    }
 }
 
 fn print_report(r: &Report) {
     let mut e = std::io::stderr().lock();
     let _ = writeln!(
         e,
-        "kfc-car: {} ticks in {:.1} s at {} Hz: {} deadline misses (late wake-up max {:.0} us), step median {:.1} us, p99 {:.1} us, max {:.1} us",
+        "kfc-car: {} ticks in {:.1} s at {} Hz: {} deadline misses (late wake-up p99 {:.0} us, max {:.0} us), step median {:.1} us, p99 {:.1} us, max {:.1} us",
         r.ticks,
         r.run_s,
         r.rate_hz,
         r.deadline_misses,
+        r.wake_late_us_p99,
         r.wake_late_us_max,
         r.step_us_median,
         r.step_us_p99,
@@ -463,10 +652,12 @@ fn print_report(r: &Report) {
         r.states_received,
         r.state_seq_gaps,
         r.brake_ticks,
-        r.episodes.len()
+        r.episodes.len() as u64 + r.episodes_dropped
     );
     if let (Some(w), Some(d)) = (r.log_ticks_written, r.log_ticks_dropped) {
-        let _ = writeln!(e, "kfc-car: log: {w} ticks written, {d} dropped");
+        let files = r.log_files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ");
+        let _ =
+            writeln!(e, "kfc-car: log: {w} ticks written, {d} dropped, {} write error(s); {files}", r.log_write_errors);
     }
 }
 
