@@ -12,9 +12,7 @@ pub const BUDGET_NS: f64 = 10_000_000.0;
 
 /// `$KFC_TRACKS_DIR`, else `../shared/tracks` beside the checkout.
 pub fn tracks_dir() -> PathBuf {
-    std::env::var("KFC_TRACKS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/tracks"))
+    kfc_testkit::tracks_dir()
 }
 
 /// Print a per-call time against the 100 Hz budget.

@@ -50,7 +50,8 @@ fn bench_controller(c: &mut Criterion, name: &str, controller: &mut dyn Controll
         }
     }
     ns.sort_by(f64::total_cmp);
-    let q = |p: f64| ns[((p * ns.len() as f64) as usize).min(ns.len() - 1)];
+    // The nearest-rank quantile of kfc-sim's metrics, as every p99 of this project.
+    let q = |p: f64| kfc_sim::metrics::quantile_sorted(&ns, p);
     kfc_benches::report_budget(&format!("{name} median"), q(0.5));
     kfc_benches::report_budget(&format!("{name} p99"), q(0.99));
 }

@@ -80,9 +80,7 @@ fn main() {
             _ => panic!("unknown argument {a} (see the doc at the top of examples/replay.rs)"),
         }
     }
-    let tracks = std::env::var("KFC_TRACKS_DIR")
-        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/tracks").to_string());
-    let track = Track::resolve("IMS", Some(tracks.as_ref())).expect("IMS track (set KFC_TRACKS_DIR)");
+    let track = Track::resolve("IMS", Some(&kfc_benches::tracks_dir())).expect("IMS track (set KFC_TRACKS_DIR)");
     let fs = FeasibleSettings { v_max_mps: 8.0, a_max_mps2: 2.0, ..FeasibleSettings::default() };
     let traj = Trajectory::feasible(&track, &fs, &FrictionLimit::default()).expect("trajectory");
     let mut states = kfc_benches::nmpc_lap_states(&traj);
@@ -133,7 +131,8 @@ fn main() {
     }
     let mut sorted = times_us.clone();
     sorted.sort_by(f64::total_cmp);
-    let q = |p: f64| sorted[((sorted.len() - 1) as f64 * p).round() as usize];
+    // The nearest-rank quantile of kfc-sim's metrics, as every p99 of this project.
+    let q = |p: f64| kfc_sim::metrics::quantile_sorted(&sorted, p);
     let over = sorted.iter().filter(|&&t| t > BUDGET_US).count();
     println!(
         "replay N{} {} SQP iterations {:?}: {} steps, median {:.1} us, p99 {:.1} us, max {:.1} us, {over} over 10 ms, SQP it/step {:.2}, QP it/step {:.2}, failures {failures}, steps with a stage j >= 1 constraint active {active}, full QPs solved {full}",

@@ -1,15 +1,10 @@
 //! The calibration experiment on the default car, and feasible trajectories from its fit.
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use kfc_sim::{CalibrationSettings, DynamicParams, calibrate, default_calibration, default_hyperbola};
 use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, Track, Trajectory, builtin};
 
-fn tracks_dir() -> PathBuf {
-    std::env::var_os("KFC_TRACKS_DIR")
-        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/tracks"), PathBuf::from)
-}
 
 #[test]
 fn prints_the_calibration_table() {
@@ -179,7 +174,7 @@ fn feasible_trajectories_build_on_the_small_tracks_and_the_race_tracks() {
     let mut tracks: Vec<Track> = builtin::NAMES.iter().map(|name| builtin::by_name(name).unwrap()).collect();
     assert_eq!(tracks.len(), 3);
     for name in ["Monza", "IMS", "Silverstone", "Oschersleben"] {
-        tracks.push(Track::resolve(name, Some(&tracks_dir())).unwrap());
+        tracks.push(Track::resolve(name, Some(&kfc_testkit::tracks_dir())).unwrap());
     }
     for track in &tracks {
         let traj = Trajectory::feasible(track, &settings, &fit).unwrap_or_else(|e| panic!("{}: {e}", track.name));

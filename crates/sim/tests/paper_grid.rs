@@ -14,7 +14,7 @@ fn paper_grid_has_the_cells_of_tables_one_to_four() {
     let monza_ii: Vec<f64> =
         cells.iter().filter(|c| c.table.as_deref() == Some("II") && c.track == "Monza").map(|c| c.speed_mps).collect();
     assert_eq!(monza_ii, [5.0, 8.0, 10.0, 12.0]);
-    let paper = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/paper/paper_tables.csv"))
+    let paper = std::fs::read_to_string(kfc_testkit::paper_dir().join("paper_tables.csv"))
         .expect("../shared/paper/paper_tables.csv beside the checkout");
     let header = paper.lines().find(|l| !l.starts_with('#')).unwrap();
     assert!(CSV_HEADER.starts_with(header), "our CSV starts with the paper's columns");

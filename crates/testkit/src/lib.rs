@@ -1,4 +1,5 @@
-//! Test support shared by the crates' tests.
+//! Test support shared by the crates' tests and benches: where the shared track data is, and
+//! a counting allocator.
 //!
 //! [`CountingAllocator`] forwards to the system allocator and counts every allocation and
 //! reallocation, so a test can assert that a control step allocates nothing:
@@ -44,4 +45,20 @@ unsafe impl GlobalAlloc for CountingAllocator {
 /// Allocations and reallocations counted so far in this process (all threads).
 pub fn allocations() -> u64 {
     ALLOCATIONS.load(Ordering::Relaxed)
+}
+
+/// The directory beside the checkout that holds the shared data (`tracks/`, `paper/`): it is not
+/// copied into the project (the tracks are GPL-3.0 data of another repository).
+pub fn shared_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared")
+}
+
+/// The F1tenth tracks: `$KFC_TRACKS_DIR`, else `../shared/tracks` beside the checkout.
+pub fn tracks_dir() -> std::path::PathBuf {
+    std::env::var_os("KFC_TRACKS_DIR").map_or_else(|| shared_dir().join("tracks"), std::path::PathBuf::from)
+}
+
+/// The paper's own numbers (`../shared/paper/` beside the checkout).
+pub fn paper_dir() -> std::path::PathBuf {
+    shared_dir().join("paper")
 }

@@ -16,9 +16,7 @@ pub const PERIOD_S: f64 = 0.01;
 
 /// `$KFC_TRACKS_DIR`, else `../shared/tracks` beside the checkout.
 pub fn tracks_dir() -> PathBuf {
-    std::env::var("KFC_TRACKS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/tracks"))
+    kfc_testkit::tracks_dir()
 }
 
 /// The feasible trajectory on `track` with `V_max = 8`, `a_max = 2`.

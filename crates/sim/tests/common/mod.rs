@@ -7,9 +7,7 @@ use kfc_trajectory::Track;
 
 /// The F1tenth tracks: `$KFC_TRACKS_DIR`, else `../shared/tracks` beside the checkout.
 pub fn tracks_dir() -> PathBuf {
-    std::env::var("KFC_TRACKS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/tracks"))
+    kfc_testkit::tracks_dir()
 }
 
 /// A track by name: built-in, or F1tenth from the tracks directory.

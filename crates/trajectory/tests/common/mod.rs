@@ -6,10 +6,7 @@ use kfc_trajectory::Track;
 
 /// The F1tenth tracks: `$KFC_TRACKS_DIR`, else `../shared/tracks` beside the checkout.
 pub fn tracks_dir() -> PathBuf {
-    if let Ok(d) = std::env::var("KFC_TRACKS_DIR") {
-        return PathBuf::from(d);
-    }
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/tracks")
+    kfc_testkit::tracks_dir()
 }
 
 /// Load an F1tenth track by name, failing the test with a clear message if it is missing.
