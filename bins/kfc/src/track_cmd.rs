@@ -48,13 +48,7 @@ pub struct TrackInfo {
 pub fn info(track: &Track) -> TrackInfo {
     let spline = track.spline();
     let length_m = (0..spline.segments()).map(|i| spline.segment_length(i)).sum();
-    let mut max_kappa: f64 = 0.0;
-    for i in 0..spline.segments() {
-        let h = spline.knots()[i + 1] - spline.knots()[i];
-        for k in 0..8 {
-            max_kappa = max_kappa.max(spline.eval_local(i, h * k as f64 / 8.0).curvature_radpm().abs());
-        }
-    }
+    let max_kappa = (0..spline.segments()).map(|i| spline.segment_max_abs_curvature_radpm(i)).fold(0.0, f64::max);
     let (min_width_m, max_width_m) = track.width_range_m();
     TrackInfo {
         name: track.name.clone(),

@@ -43,11 +43,7 @@ impl FlatSample {
     /// 0 when the reference stands still.
     #[inline]
     pub fn curvature_radpm(&self) -> f64 {
-        let v2 = self.vx_mps * self.vx_mps + self.vy_mps * self.vy_mps;
-        if v2 <= 0.0 {
-            return 0.0;
-        }
-        (self.vx_mps * self.ay_mps2 - self.vy_mps * self.ax_mps2) / (v2 * v2.sqrt())
+        crate::geometry::tangent_and_curvature([self.vx_mps, self.vy_mps], [self.ax_mps2, self.ay_mps2]).1
     }
 
     /// Tangential acceleration `V̇ = (ḟ · f̈) / |ḟ|`, m/s²; 0 when the reference stands still.

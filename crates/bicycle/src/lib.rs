@@ -3,6 +3,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 mod flat;
+pub mod geometry;
 pub mod model;
 mod params;
 mod state;

@@ -32,7 +32,12 @@ pub struct FallbackSettings {
 
 impl Default for FallbackSettings {
     fn default() -> Self {
-        Self { budget_s: 0.005, recover_steps: 1, modelled_base_s: MODELLED_BASE_S, modelled_qp_iteration_s: MODELLED_QP_ITERATION_S }
+        Self {
+            budget_s: 0.005,
+            recover_steps: 1,
+            modelled_base_s: MODELLED_BASE_S,
+            modelled_qp_iteration_s: MODELLED_QP_ITERATION_S,
+        }
     }
 }
 
@@ -53,7 +58,9 @@ impl FallbackSettings {
         if self.recover_steps == 0 {
             return Err(SettingsError::NotPositive("recover_steps"));
         }
-        for (name, v) in [("modelled_base_s", self.modelled_base_s), ("modelled_qp_iteration_s", self.modelled_qp_iteration_s)] {
+        for (name, v) in
+            [("modelled_base_s", self.modelled_base_s), ("modelled_qp_iteration_s", self.modelled_qp_iteration_s)]
+        {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
             }
@@ -312,7 +319,10 @@ mod tests {
         assert_eq!(out.command.speed_mps, 2.0);
         assert!(out.status.fallback_active);
         assert_eq!(out.status.qp_iterations, 91);
-        assert_eq!(settings.modelled_time(), ModelledTime { base_s: MODELLED_BASE_S, qp_iteration_s: MODELLED_QP_ITERATION_S });
+        assert_eq!(
+            settings.modelled_time(),
+            ModelledTime { base_s: MODELLED_BASE_S, qp_iteration_s: MODELLED_QP_ITERATION_S }
+        );
         assert!(FallbackSettings { modelled_qp_iteration_s: -1.0, ..settings }.validate().is_err());
         assert!(FallbackSettings { modelled_base_s: f64::NAN, ..settings }.validate().is_err());
     }

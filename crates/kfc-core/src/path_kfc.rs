@@ -541,8 +541,7 @@ impl PathKfc {
         }
         if k.yaw_damping > 0.0 {
             if let Some(th) = self.last_theta_rad {
-                let d = state.theta_rad - th;
-                let d = d - (d / core::f64::consts::TAU).round() * core::f64::consts::TAU;
+                let d = kfc_bicycle::geometry::wrap_pi(state.theta_rad - th);
                 // The steady yaw rate of the understeering car at the last steering command.
                 let v = state.v_mps;
                 let r_kin = v * self.steer_track_rad.tan() / (p.wheelbase_m() + k.understeer_radpmps2 * v * v);

@@ -1,6 +1,5 @@
 //! The NMPC as a [`Controller`].
 
-use core::f64::consts::PI;
 use core::fmt;
 
 use kfc_bicycle::{Params, Reference, State};
@@ -16,12 +15,6 @@ const ACTIVE_TOL: f64 = 1e-6;
 
 /// Speed below which a reference sample's heading is taken from its neighbour, m/s.
 const HEADING_MIN_SPEED_MPS: f64 = 1e-3;
-
-/// `a` wrapped into `(−π, π]`.
-fn wrap_pi(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w <= -PI { w + 2.0 * PI } else { w }
-}
 
 /// The kinematic NMPC of SPEC section 5: SQP over clarabel ([`crate::qp`], [`crate::sqp`]).
 ///
@@ -155,7 +148,7 @@ impl Nmpc {
             let s = reference.sample(t_s + dt * i as f64);
             let v = s.speed_mps();
             let h = if v > HEADING_MIN_SPEED_MPS { s.heading_rad() } else { prev };
-            let theta = prev + wrap_pi(h - prev);
+            let theta = prev + kfc_bicycle::geometry::wrap_pi(h - prev);
             let r = [s.x_m, s.y_m, theta, v];
             let u = [s.tangential_accel_mps2(), s.steering_rad(l)];
             if !(r.iter().all(|x| x.is_finite()) && u.iter().all(|x| x.is_finite())) {
@@ -267,20 +260,5 @@ impl Controller for Nmpc {
                 qp_iterations: out.qp_iterations,
             },
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn wrap_pi_stays_in_range() {
-        for k in -20..20 {
-            let a = k as f64 * 0.7;
-            let w = wrap_pi(a);
-            assert!(w > -PI - 1e-12 && w <= PI + 1e-12);
-            assert!(((a - w) / (2.0 * PI)).fract().abs() < 1e-9 || ((a - w) / (2.0 * PI)).fract().abs() > 1.0 - 1e-9);
-        }
     }
 }

@@ -174,13 +174,7 @@ impl Profile {
             });
         }
         let n = d.len();
-        // Largest |κ| on each segment, from 9 samples including both ends.
-        let seg_kappa: Vec<f64> = (0..n)
-            .map(|i| {
-                let h = path.knots()[i + 1] - path.knots()[i];
-                (0..=8).map(|k| path.eval_local(i, h * k as f64 / 8.0).curvature_radpm().abs()).fold(0.0, f64::max)
-            })
-            .collect();
+        let seg_kappa: Vec<f64> = (0..n).map(|i| path.segment_max_abs_curvature_radpm(i)).collect();
         let mut bound = Vec::with_capacity(n);
         // Speed² of the lateral limit at each waypoint: the friction ellipse's lateral axis.
         let mut lateral_bound = Vec::with_capacity(n);

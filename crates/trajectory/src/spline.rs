@@ -36,10 +36,7 @@ impl PathPoint {
     /// Unit tangent `p' / |p'|` and signed curvature `κ`, sharing one square root.
     #[inline]
     pub fn tangent_and_curvature(&self) -> ([f64; 2], f64) {
-        let [dx, dy] = self.d1;
-        let [ddx, ddy] = self.d2;
-        let inv = 1.0 / (dx * dx + dy * dy).sqrt();
-        ([dx * inv, dy * inv], (dx * ddy - dy * ddx) * inv * inv * inv)
+        kfc_bicycle::geometry::tangent_and_curvature(self.d1, self.d2)
     }
 }
 
@@ -190,6 +187,13 @@ impl PeriodicSpline {
         let q = self.wrap(q);
         let i = self.segment_of(q);
         self.eval_local(i, q - self.knots[i])
+    }
+
+    /// The largest |κ| on segment `i`, rad/m, from 9 evenly spaced samples including both ends
+    /// (the speed limits of the time law and `kfc track info` read the same number).
+    pub fn segment_max_abs_curvature_radpm(&self, i: usize) -> f64 {
+        let h = self.knots[i + 1] - self.knots[i];
+        (0..=8).map(|k| self.eval_local(i, h * f64::from(k) / 8.0).curvature_radpm().abs()).fold(0.0, f64::max)
     }
 
     /// Evaluate on segment `i` at local parameter `u` (`0 ≤ u ≤ h_i`).
