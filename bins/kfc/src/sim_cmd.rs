@@ -45,18 +45,14 @@ fn parse_plant_mu_scale(s: &str) -> Result<f64, String> {
 }
 
 impl SimOpts {
-    /// The configuration: the TOML file if given, then the flags.
+    /// The configuration: the TOML file if given (every section checked, see
+    /// [`SimConfig::load`]), then the flags.
     ///
     /// # Errors
-    /// A message naming the file and the problem.
+    /// A message naming the file, the line, the section and the field.
     pub fn config(&self) -> Result<SimConfig, Box<dyn std::error::Error>> {
         let mut config = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-                let config = toml::from_str::<SimConfig>(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-                config.validate().map_err(|e| format!("{}: {e}", path.display()))?;
-                config
-            }
+            Some(path) => SimConfig::load(path)?,
             None => SimConfig::default(),
         };
         if let Some(sensing) = self.sensing {

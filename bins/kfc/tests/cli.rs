@@ -200,6 +200,13 @@ fn bad_config_files_name_the_field() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("bad.toml") && err.contains("k9"), "{err}");
+    // A value out of range in a section the run does not use: at its line, with its field.
+    std::fs::write(&path, "# tuning\n[nmpc]\nhorizon = 0\n").unwrap();
+    let out =
+        kfc(&["run", "--config", path.to_str().unwrap(), "--track", "loop", "--kind", "infeasible", "--speed", "2"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("bad.toml:3: [nmpc] NMPC setting `horizon`"), "{err}");
 }
 
 #[test]

@@ -29,6 +29,14 @@ impl Default for Limit {
 }
 
 impl Limit {
+    /// The core's check of the limit.
+    fn validate(&self) -> Result<(), kfc_trajectory::TrajectoryError> {
+        match self {
+            Self::Friction(l) => l.validate(),
+            Self::Hyperbola(l) => l.validate(),
+        }
+    }
+
     fn as_dyn(&self) -> &dyn CurvatureSpeedLimit {
         match self {
             Self::Friction(l) => l,
@@ -91,6 +99,7 @@ impl Trajectory {
     ) -> Result<Self, Error> {
         let settings: FeasibleSettings = convert::from_py("settings", settings)?;
         let limit: Limit = convert::from_py("limit", limit)?;
+        limit.validate()?;
         Ok(Self { inner: kfc_trajectory::Trajectory::feasible(&track.inner, &settings, limit.as_dyn())? })
     }
 

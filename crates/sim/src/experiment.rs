@@ -199,7 +199,14 @@ pub enum ConfigError {
     /// `plant_mu_scale` outside (0, 2].
     #[error("plant_mu_scale must be finite and in (0, 2], got {0}")]
     PlantMuScale(f64),
+    /// A cell's `runs` outside 1 to [`MAX_RUNS`].
+    #[error("runs = {0} is out of range: 1 to {MAX_RUNS} runs of a cell (each a closed-loop lap or more)")]
+    Runs(u32),
 }
+
+/// Most runs of one cell: 10 000 laps are hours of simulation, far beyond the 5 to 20 runs a
+/// table's mean and standard deviation need.
+pub const MAX_RUNS: u32 = 10_000;
 
 /// Check a plant friction scale: finite and in (0, 2].
 ///
@@ -422,6 +429,15 @@ impl Cell {
         Ok(())
     }
 
+    /// Check the cell's own numbers: `runs` in 1 to [`MAX_RUNS`] (the reference settings are
+    /// checked when the reference is built).
+    ///
+    /// # Errors
+    /// [`ConfigError::Runs`].
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if (1..=MAX_RUNS).contains(&self.runs) { Ok(()) } else { Err(ConfigError::Runs(self.runs)) }
+    }
+
     /// The configuration this cell runs with: `config` with the cell's NMPC overrides, and on the
     /// kinematic plant `kfc-path` without the terms of its car model that the plant does not
     /// have (rear slip, understeer, speed-loop lead; delay compensation of the run's delay only).
@@ -584,6 +600,7 @@ impl<'a> CellRun<'a> {
     /// [`SimError`] for bad trajectory settings or a failed calibration.
     pub fn new(cell: &'a Cell, track: &'a Track, config: &SimConfig) -> Result<Self, SimError> {
         config.validate()?;
+        cell.validate()?;
         let config = cell.config(config);
         let traj = reference(cell, track, &config)?;
         Ok(Self { cell, track, config, traj })
@@ -632,8 +649,9 @@ impl<'a> CellRun<'a> {
     /// trace of the first run.
     ///
     /// # Errors
-    /// [`SimError`] for invalid settings.
+    /// [`SimError`] for invalid settings ([`ConfigError::Runs`] for a cell of 0 runs).
     pub fn run_all(&self, trace_first: bool) -> Result<(Summary, Vec<RunMetrics>, Option<crate::Trace>), SimError> {
+        self.cell.validate()?;
         let mut all = Vec::with_capacity(self.cell.runs as usize);
         let mut step_ns = Vec::new();
         let mut trace = None;

@@ -3,6 +3,7 @@
 
 pub mod calibrate;
 pub mod clock;
+pub mod config_file;
 pub mod dynamic;
 mod error;
 pub mod experiment;
@@ -18,6 +19,7 @@ pub use calibrate::{
     CalibrationError, CalibrationPoint, CalibrationResult, CalibrationSettings, calibrate, default_calibration,
     default_hyperbola, fit_hyperbola,
 };
+pub use config_file::{ConfigFileError, SectionError};
 pub use dynamic::{DynamicParams, DynamicParamsError, DynamicPlant, DynamicState};
 pub use error::SimError;
 pub use experiment::{Cell, ControllerKind, PlantKind, Sensing, SimConfig, Summary};

@@ -27,7 +27,7 @@ pub trait SimPlant: Send {
 }
 
 /// A step of a plant out of range: a time step or a count of them that is not a physical one,
-/// or a state that is not finite.
+/// or a state or command that is not finite.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlantStepError {
@@ -40,10 +40,13 @@ pub enum PlantStepError {
     /// A state with a NaN or infinite value.
     #[error("plant state must be finite, got {0:?}")]
     State(State),
+    /// A command with a NaN or infinite speed, steering angle or acceleration.
+    #[error("plant command must be finite, got {0:?}")]
+    Command(Command),
 }
 
-/// [`SimPlant::advance`] `substeps` times by `dt_s` after checking both: the entry point for
-/// callers outside the runner (the Python `Plant`).
+/// [`SimPlant::advance`] `substeps` times by `dt_s` after checking both and that the command is
+/// finite: the entry point for callers outside the runner (the Python `Plant`).
 ///
 /// # Errors
 /// [`PlantStepError`] naming the bad value; nothing is advanced then.
@@ -58,6 +61,9 @@ pub fn advance_checked(
     }
     if !(1..=100_000).contains(&substeps) {
         return Err(PlantStepError::Substeps(substeps));
+    }
+    if !(command.speed_mps.is_finite() && command.steer_rad.is_finite() && command.accel_mps2.is_finite()) {
+        return Err(PlantStepError::Command(*command));
     }
     for _ in 0..substeps {
         plant.advance(command, dt_s);
@@ -75,4 +81,31 @@ pub fn reset_checked(plant: &mut dyn SimPlant, state: &State) -> Result<(), Plan
     }
     plant.reset(state);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::KinematicPlant;
+
+    #[test]
+    fn a_non_finite_command_is_refused_and_the_plant_left_as_it_was() {
+        let mut plant = KinematicPlant::new(kfc_core::Params::default());
+        reset_checked(&mut plant, &State { x_m: 1.0, y_m: 2.0, theta_rad: 0.3, v_mps: 1.5 }).unwrap();
+        let before = plant.state();
+        let drive = Command { speed_mps: 1.0, steer_rad: 0.1, accel_mps2: 0.0, mode: kfc_core::DriveMode::Drive };
+        for bad in [
+            Command { speed_mps: f64::NAN, ..drive },
+            Command { steer_rad: f64::INFINITY, ..drive },
+            Command { accel_mps2: f64::NAN, ..drive },
+        ] {
+            assert!(matches!(advance_checked(&mut plant, &bad, 0.01, 1), Err(PlantStepError::Command(_))), "{bad:?}");
+        }
+        for dt in [-0.01, 0.0, f64::NAN, 1e300] {
+            assert!(matches!(advance_checked(&mut plant, &drive, dt, 1), Err(PlantStepError::Step(_))), "{dt}");
+        }
+        assert_eq!(plant.state(), before);
+        advance_checked(&mut plant, &drive, 0.01, 10).unwrap();
+        assert!(plant.state().is_finite() && plant.state() != before);
+    }
 }

@@ -2,6 +2,8 @@
 
 use kfc_bicycle::GRAVITY_MPS2;
 
+use crate::TrajectoryError;
+
 /// The car's maximum speed at path curvature `κ`.
 ///
 /// Implementations must be even in `κ` and non-increasing in `|κ|` (a tighter turn never allows
@@ -36,6 +38,17 @@ impl Default for FrictionLimit {
     }
 }
 
+impl FrictionLimit {
+    /// Check the limit: `mu` finite and > 0 (μ = 0 allows no speed in any bend, so every bend
+    /// would silently fall to `u_min`).
+    ///
+    /// # Errors
+    /// [`TrajectoryError::NotPositive`] naming `mu`.
+    pub fn validate(&self) -> Result<(), TrajectoryError> {
+        if self.mu.is_finite() && self.mu > 0.0 { Ok(()) } else { Err(TrajectoryError::NotPositive("mu")) }
+    }
+}
+
 impl CurvatureSpeedLimit for FrictionLimit {
     fn u_max(&self, kappa_radpm: f64) -> f64 {
         (self.mu * GRAVITY_MPS2 / kappa_radpm.abs()).sqrt()
@@ -58,6 +71,23 @@ pub struct HyperbolaLimit {
     pub kappa0_radpm: f64,
     /// Trade-off constant `c`, (m/s)(rad/m).
     pub c: f64,
+}
+
+impl HyperbolaLimit {
+    /// Check the limit: every parameter finite, `c` > 0 (the hyperbola's branch; `c <= 0` is a
+    /// limit that rises with the curvature).
+    ///
+    /// # Errors
+    /// [`TrajectoryError::NotFinite`] naming `u0_mps` or `kappa0_radpm`, or
+    /// [`TrajectoryError::NotPositive`] naming `c`.
+    pub fn validate(&self) -> Result<(), TrajectoryError> {
+        for (field, value) in [("u0_mps", self.u0_mps), ("kappa0_radpm", self.kappa0_radpm)] {
+            if !value.is_finite() {
+                return Err(TrajectoryError::NotFinite { field, value });
+            }
+        }
+        if self.c.is_finite() && self.c > 0.0 { Ok(()) } else { Err(TrajectoryError::NotPositive("c")) }
+    }
 }
 
 impl CurvatureSpeedLimit for HyperbolaLimit {
@@ -100,6 +130,18 @@ mod tests {
         assert!((u * u * 0.5 - GRAVITY_MPS2).abs() < 1e-9);
         assert_eq!(l.u_max(0.5), l.u_max(-0.5));
         assert!(l.u_max(0.0).is_infinite());
+    }
+
+    #[test]
+    fn limits_that_allow_no_speed_are_rejected() {
+        assert_eq!(FrictionLimit::default().validate(), Ok(()));
+        for mu in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert_eq!(FrictionLimit { mu }.validate(), Err(TrajectoryError::NotPositive("mu")), "{mu}");
+        }
+        let h = HyperbolaLimit { u0_mps: 1.0, kappa0_radpm: -0.1, c: 1.8 };
+        assert_eq!(h.validate(), Ok(()));
+        assert_eq!(HyperbolaLimit { c: 0.0, ..h }.validate(), Err(TrajectoryError::NotPositive("c")));
+        assert!(matches!(HyperbolaLimit { u0_mps: f64::NAN, ..h }.validate(), Err(TrajectoryError::NotFinite { .. })));
     }
 
     #[test]

@@ -1,0 +1,20 @@
+//! Numbers from outside that size a run are checked before anything runs.
+
+use kfc_sim::experiment::{Cell, CellRun, ConfigError, ControllerKind, MAX_RUNS, PlantKind, SimConfig, run_cell};
+use kfc_trajectory::{Kind, Track};
+
+#[test]
+fn a_cell_of_zero_runs_or_too_many_is_an_error_naming_runs() {
+    let track = Track::resolve("loop", None).unwrap();
+    let config = SimConfig::default();
+    for runs in [0, MAX_RUNS + 1, u32::MAX] {
+        let cell = Cell { runs, ..Cell::new("loop", Kind::Infeasible, 2.0, ControllerKind::Kfc, PlantKind::Kinematic) };
+        assert_eq!(cell.validate(), Err(ConfigError::Runs(runs)));
+        let e = run_cell(&cell, &track, &config).unwrap_err();
+        assert!(e.to_string().starts_with(&format!("runs = {runs} is out of range: 1 to 10000")), "{e}");
+        let reference = kfc_trajectory::Trajectory::infeasible(&track, 2.0).unwrap();
+        assert!(CellRun::with_reference(&cell, &track, &config, reference).run_all(false).is_err());
+    }
+    let one = Cell::new("loop", Kind::Infeasible, 2.0, ControllerKind::Kfc, PlantKind::Kinematic);
+    assert_eq!(run_cell(&one, &track, &config).unwrap().1.len(), 1);
+}
