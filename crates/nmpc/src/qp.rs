@@ -119,19 +119,18 @@ struct QpData {
     u_max: [f64; 2],
 }
 
-/// A CSC matrix from triplets `(col, row, value)`, keeping every entry (zeros included).
-fn csc_from_triplets(m: usize, n: usize, mut t: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
-    t.sort_by_key(|e| (e.0, e.1));
-    let mut colptr = vec![0usize; n + 1];
-    for &(c, _, _) in &t {
-        colptr[c + 1] += 1;
+/// A CSC matrix from triplets `(col, row, value)` by clarabel's `new_from_triplets`, which keeps
+/// every entry, zeros included (the in-place updates need the structural zeros).
+fn csc_from_triplets(m: usize, n: usize, t: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
+    let mut rows = Vec::with_capacity(t.len());
+    let mut cols = Vec::with_capacity(t.len());
+    let mut vals = Vec::with_capacity(t.len());
+    for (c, r, v) in t {
+        cols.push(c);
+        rows.push(r);
+        vals.push(v);
     }
-    for c in 0..n {
-        colptr[c + 1] += colptr[c];
-    }
-    let rowval = t.iter().map(|e| e.1).collect();
-    let nzval = t.iter().map(|e| e.2).collect();
-    CscMatrix::new(m, n, colptr, rowval, nzval)
+    CscMatrix::new_from_triplets(m, n, rows, cols, vals)
 }
 
 /// Value index of entry `(row, col)` of a CSC matrix built by [`csc_from_triplets`].
