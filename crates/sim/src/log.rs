@@ -90,6 +90,14 @@ pub enum LogError {
         /// What the MCAP reader said.
         reason: String,
     },
+    /// The MCAP reader failed on malformed data (a length or offset field that overflows).
+    #[error("{path}: corrupted: the MCAP reader failed on malformed data ({reason})")]
+    Malformed {
+        /// The log file.
+        path: PathBuf,
+        /// What the reader said.
+        reason: String,
+    },
     /// The `/track` message does not describe a track.
     #[error("{path}: /track message: {reason}")]
     BadTrack {
@@ -950,43 +958,167 @@ struct Joined {
 ///
 /// # Errors
 /// [`LogError`] when the file cannot be read, is not MCAP, or has no `/track`.
+///
+/// # Panics
+/// Never, whatever the file holds (see [`summarize_bytes`]).
 pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
     let buf = std::fs::read(path).map_err(|source| LogError::Io { path: path.to_path_buf(), source })?;
-    let stream = mcap::MessageStream::new_with_options(&buf, mcap::read::Options::IgnoreEndMagic.into())
-        .map_err(|source| LogError::Mcap { path: path.to_path_buf(), source })?;
+    summarize_bytes(path, &buf)
+}
+
+/// [`summarize`] of the bytes of a log; `path` names it in the summary and in errors.
+///
+/// The `mcap` crate trusts some length fields: on crafted bytes its arithmetic overflows, which
+/// panics in a build with overflow checks (debug builds, the tests). Such a panic is caught here
+/// (without its message on stderr) and reported as [`LogError::Malformed`].
+///
+/// # Errors
+/// As [`summarize`].
+///
+/// # Panics
+/// Never.
+pub fn summarize_bytes(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
+    quiet_panics::catch(|| read_summary(path, buf))
+        .unwrap_or_else(|what| Err(LogError::Malformed { path: path.to_path_buf(), reason: what }))
+}
+
+/// Catching a panic of the `mcap` reader without the default hook printing it: a hook,
+/// installed once, stays silent while this thread is inside [`quiet_panics::catch`] and hands
+/// every other panic to the hook that was there before.
+mod quiet_panics {
+    use std::cell::Cell;
+    use std::panic::{AssertUnwindSafe, catch_unwind};
+    use std::sync::Once;
+
+    thread_local! {
+        static QUIET: Cell<bool> = const { Cell::new(false) };
+    }
+
+    /// `f()`, or the panic's message when it panicked.
+    pub fn catch<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+        static HOOK: Once = Once::new();
+        HOOK.call_once(|| {
+            let previous = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                if !QUIET.with(Cell::get) {
+                    previous(info);
+                }
+            }));
+        });
+        let was = QUIET.with(|q| q.replace(true));
+        // The reader only reads `buf` and builds its own values: nothing it leaves half-done
+        // is seen after a panic.
+        let result = catch_unwind(AssertUnwindSafe(f));
+        QUIET.with(|q| q.set(was));
+        result.map_err(|payload| {
+            payload
+                .downcast_ref::<&str>()
+                .map(|s| (*s).to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic".into())
+        })
+    }
+}
+
+/// Why [`walk_records`] stopped early: the caller's error, or an MCAP error of a record the
+/// caller refused.
+enum Stop {
+    Log(LogError),
+    Mcap(mcap::McapError),
+}
+
+impl From<LogError> for Stop {
+    fn from(e: LogError) -> Self {
+        Self::Log(e)
+    }
+}
+
+/// Most bytes of one record, chunk contents included: the file's length or 64 MiB, whichever
+/// is more. The reader trusts the length fields it reads, and without a cap a corrupted one asks
+/// for exabytes (an allocation abort, not an error); no kfc record comes near 64 MiB (the largest,
+/// `/track` of a 2000-point track, is about 150 KB) and no uncompressed record is longer than
+/// its file.
+const MIN_RECORD_LIMIT_BYTES: usize = 64 << 20;
+
+/// Call `f` on each record of the MCAP bytes `buf` in file order, chunks opened (a missing end
+/// magic allowed), every record length capped (see [`MIN_RECORD_LIMIT_BYTES`]). Returns the
+/// number of records read and the MCAP error that ended the file early, if one did; an error of
+/// `f` stops the walk and is returned.
+fn walk_records(
+    buf: &[u8],
+    mut f: impl FnMut(mcap::records::Record<'_>) -> Result<(), Stop>,
+) -> Result<(usize, Option<mcap::McapError>), Stop> {
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let options = LinearReaderOptions::default()
+        .with_skip_end_magic(true)
+        .with_record_length_limit(buf.len().max(MIN_RECORD_LIMIT_BYTES));
+    let mut reader = LinearReader::new_with_options(options);
+    let (mut pos, mut records) = (0, 0);
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(buf.len() - pos);
+                reader.insert(n).copy_from_slice(&buf[pos..pos + n]);
+                reader.notify_read(n);
+                pos += n;
+            }
+            Ok(LinearReadEvent::Record { data, opcode }) => match mcap::parse_record(opcode, data) {
+                Ok(record) => {
+                    records += 1;
+                    f(record)?;
+                }
+                Err(e) => return Ok((records, Some(e))),
+            },
+            Err(e) => return Ok((records, Some(e))),
+        }
+    }
+    Ok((records, None))
+}
+
+/// The body of [`summarize_bytes`], which may panic inside `mcap` on malformed data.
+fn read_summary(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
     let json_err = |topic: &str, source| LogError::Json { path: path.to_path_buf(), topic: topic.to_string(), source };
     let mut out = LogSummary { file: path.display().to_string(), times_increasing: true, ..LogSummary::default() };
     let mut track: Option<json::Track> = None;
     let mut ticks: BTreeMap<u64, Joined> = BTreeMap::new();
     let mut last_time: BTreeMap<String, u64> = BTreeMap::new();
-    let mut truncated = false;
-    for message in stream {
-        let m = match message {
-            Ok(m) => m,
-            Err(e) if track.is_none() => {
-                return Err(LogError::Corrupt { path: path.to_path_buf(), reason: e.to_string() });
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let (records, stopped) = walk_records(buf, |record| {
+        use mcap::records::Record;
+        let (header, data) = match record {
+            Record::Channel(c) => {
+                topics.insert(c.id, c.topic);
+                return Ok(());
             }
-            Err(_) => {
-                truncated = true;
-                break;
+            Record::Metadata(md) if md.name == "kfc.run" => {
+                out.run = md.metadata;
+                return Ok(());
             }
+            Record::Metadata(md) if md.name == "kfc.log" => {
+                out.ticks_dropped = md.metadata.get("ticks_dropped").and_then(|v| v.parse().ok());
+                return Ok(());
+            }
+            Record::Message { header, data } => (header, data),
+            _ => return Ok(()),
         };
-        let topic = m.channel.topic.as_str();
+        let Some(topic) = topics.get(&header.channel_id).map(String::as_str) else {
+            return Err(Stop::Mcap(mcap::McapError::UnknownChannel(header.sequence, header.channel_id)));
+        };
         *out.messages.entry(topic.to_string()).or_insert(0) += 1;
         if topic != "/track" && topic != "/reference/path" {
             if let Some(&prev) = last_time.get(topic) {
-                out.times_increasing &= m.log_time > prev;
+                out.times_increasing &= header.log_time > prev;
             }
-            last_time.insert(topic.to_string(), m.log_time);
+            last_time.insert(topic.to_string(), header.log_time);
         }
-        let data: &[u8] = &m.data;
+        let data: &[u8] = &data;
         match topic {
             "/track" => {
                 if track.is_some() {
-                    return Err(LogError::BadTrack {
+                    return Err(Stop::Log(LogError::BadTrack {
                         path: path.to_path_buf(),
                         reason: "more than one /track message".into(),
-                    });
+                    }));
                 }
                 track = Some(serde_json::from_slice(data).map_err(|e| json_err(topic, e))?)
             }
@@ -1014,23 +1146,22 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
             }
             _ => {}
         }
-    }
-    // The metadata records sit in the data section; read them with a linear scan.
-    if let Ok(reader) = mcap::read::LinearReader::new_with_options(&buf, mcap::read::Options::IgnoreEndMagic.into()) {
-        for record in reader {
-            match record {
-                Ok(mcap::records::Record::Metadata(md)) if md.name == "kfc.run" => out.run = md.metadata,
-                Ok(mcap::records::Record::Metadata(md)) if md.name == "kfc.log" => {
-                    out.ticks_dropped = md.metadata.get("ticks_dropped").and_then(|v| v.parse().ok());
-                }
-                Ok(_) => {}
-                Err(_) => {
-                    truncated = true;
-                    break;
-                }
-            }
+        Ok(())
+    })
+    .map_err(|stop| match stop {
+        Stop::Log(e) => e,
+        Stop::Mcap(e) => LogError::Corrupt { path: path.to_path_buf(), reason: e.to_string() },
+    })?;
+    // An MCAP error ends the reading: before the first record the file is not MCAP, before the
+    // track it is corrupted, after it the rest is lost (a killed loop's last chunk).
+    let truncated = match stopped {
+        None => false,
+        Some(source) if records == 0 => return Err(LogError::Mcap { path: path.to_path_buf(), source }),
+        Some(e) if track.is_none() => {
+            return Err(LogError::Corrupt { path: path.to_path_buf(), reason: e.to_string() });
         }
-    }
+        Some(_) => true,
+    };
     out.truncated = truncated || out.ticks_dropped.is_none();
     out.controller = out.run.get("controller").cloned();
     let track = track.ok_or_else(|| LogError::NoTrack(path.to_path_buf()))?;
@@ -1211,6 +1342,16 @@ mod tests {
         assert!(s.metrics.rmse_t_m < 1e-12, "state on the reference: {}", s.metrics.rmse_t_m);
         assert!(s.metrics.rmse_p_m < 1e-3, "on the centre line: {}", s.metrics.rmse_p_m);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_panic_in_the_reader_is_caught_with_its_message() {
+        assert_eq!(quiet_panics::catch(|| 7), Ok(7));
+        let e = quiet_panics::catch(|| -> u8 { panic!("overflow in a length") }).unwrap_err();
+        assert_eq!(e, "overflow in a length");
+        let n = 3;
+        let e = quiet_panics::catch(|| -> u8 { panic!("{n} bytes") }).unwrap_err();
+        assert_eq!(e, "3 bytes");
     }
 
     #[test]
