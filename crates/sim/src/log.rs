@@ -1195,8 +1195,9 @@ fn read_summary(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
 }
 
 /// A `/track` message that describes a track: at least 4 points, finite coordinates, widths as
-/// many as points and not negative, no two consecutive points equal; the same of the reference
-/// path it may carry.
+/// many as points and not negative, no two consecutive points equal, the polygon a track file
+/// must be ([`check_polyline`](kfc_trajectory::geometry::check_polyline): no fold-back); the same
+/// of the reference path it may carry.
 fn check_track(t: &json::Track) -> Result<(), String> {
     let n = t.x_m.len();
     if t.y_m.len() != n || t.w_right_m.len() != n || t.w_left_m.len() != n {
@@ -1207,7 +1208,7 @@ fn check_track(t: &json::Track) -> Result<(), String> {
             t.w_left_m.len()
         ));
     }
-    let points = |x: &[f64], y: &[f64], what: &str| -> Result<(), String> {
+    let points = |x: &[f64], y: &[f64], closed: bool, what: &str| -> Result<(), String> {
         if x.len() != y.len() {
             return Err(format!("{what}: x and y have different lengths ({}, {})", x.len(), y.len()));
         }
@@ -1220,14 +1221,17 @@ fn check_track(t: &json::Track) -> Result<(), String> {
         if let Some(i) = (1..x.len()).find(|&i| x[i] == x[i - 1] && y[i] == y[i - 1]) {
             return Err(format!("{what}: point {i} repeats the point before it"));
         }
-        Ok(())
+        // The geometry a track file must have (no fold-back, coordinates in range).
+        let polygon: Vec<[f64; 2]> = x.iter().zip(y).map(|(&x, &y)| [x, y]).collect();
+        kfc_trajectory::geometry::check_polyline(&polygon, closed)
+            .map_err(|(i, kind)| format!("{what}: point {i}: {kind}"))
     };
-    points(&t.x_m, &t.y_m, "centre line")?;
+    points(&t.x_m, &t.y_m, true, "centre line")?;
     if let Some(i) = (0..n).find(|&i| !(t.w_right_m[i] >= 0.0 && t.w_left_m[i] >= 0.0)) {
         return Err(format!("centre line: the width at point {i} is negative or not a number"));
     }
     if let (Some(x), Some(y)) = (&t.reference_x_m, &t.reference_y_m) {
-        points(x, y, "reference path")?;
+        points(x, y, t.reference_closed.unwrap_or(true), "reference path")?;
     }
     Ok(())
 }
@@ -1396,8 +1400,8 @@ mod tests {
         let track = |n: usize| json::Track {
             name: "t".into(),
             laps: 1,
-            x_m: (0..n).map(|i| i as f64).collect(),
-            y_m: (0..n).map(|i| (i * i) as f64).collect(),
+            x_m: (0..n).map(|i| 5.0 * (std::f64::consts::TAU * i as f64 / n as f64).cos()).collect(),
+            y_m: (0..n).map(|i| 5.0 * (std::f64::consts::TAU * i as f64 / n as f64).sin()).collect(),
             w_right_m: vec![1.0; n],
             w_left_m: vec![1.0; n],
             reference_x_m: None,
@@ -1421,6 +1425,17 @@ mod tests {
         t.reference_x_m = Some(vec![0.0, 1.0]);
         t.reference_y_m = Some(vec![0.0, 1.0]);
         assert!(check_track(&t).unwrap_err().contains("reference path: 2 point(s)"));
+        // Out and back along a line: the centre line folds back at its ends.
+        let mut t = track(6);
+        t.x_m = vec![0.0, 10.0, 20.0, 30.0, 20.0, 10.0];
+        t.y_m = vec![0.0, 0.0, 0.0, 0.0, 1e-4, 1e-4];
+        let e = check_track(&t).unwrap_err();
+        assert!(e.starts_with("centre line: point 0: the track turns by 180.0°"), "{e}");
+        let mut t = track(5);
+        t.reference_x_m = Some(vec![0.0, 1.0, 2.0, 1.0]);
+        t.reference_y_m = Some(vec![0.0, 0.0, 0.0, 0.001]);
+        t.reference_closed = Some(false);
+        assert!(check_track(&t).unwrap_err().contains("reference path: point 2: the track turns"));
     }
 
     #[test]
