@@ -521,6 +521,18 @@ impl Controller for PathKfc {
     }
 }
 
+/// The path-frame virtual input of one step: along-track `u_s` and cross-track `u_n` parts.
+struct PathInput {
+    /// Along-track virtual acceleration, m/s².
+    u_s: f64,
+    /// The reference's own planned acceleration along the path (the speed lead's input), m/s².
+    a_ff: f64,
+    /// Cross-track feed-forward acceleration, m/s².
+    u_n_ff: f64,
+    /// Rate of the cross-track error, m/s.
+    de_n: f64,
+}
+
 impl PathKfc {
     /// One step of the law (module doc); on error the caller restores the state.
     fn advance(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
@@ -528,6 +540,65 @@ impl PathKfc {
         let k = self.settings;
         let p = self.params;
         let dt = step_dt(self.last_t_s, t_s, k.dt_s);
+        self.update_estimates(state, dt);
+        let x = self.predict(state);
+        let t_ref = t_s + k.delay_s;
+        let r = reference.sample(t_ref);
+        check_reference(&r)?;
+        let vr = r.speed_mps();
+        let v = x.v_mps.max(k.v_threshold_mps);
+        let threshold_active = x.v_mps < k.v_threshold_mps;
+        let (rp, speed_cap) = self.error_point(reference, &x, r, t_ref, dt)?;
+
+        let vp = rp.speed_mps();
+        let (tx, ty) =
+            if vp > 1e-6 { (rp.vx_mps / vp, rp.vy_mps / vp) } else { (x.theta_rad.cos(), x.theta_rad.sin()) };
+        let (nx, ny) = (-ty, tx);
+        let e_n = (rp.x_m - x.x_m) * nx + (rp.y_m - x.y_m) * ny;
+        let kappa = self.feedforward_curvature(reference, &rp)?;
+
+        // Direction of the car's velocity: its heading turned outward by the rear-axle slip of
+        // the turn it drives (lateral acceleration V² κ of the path), plus any measured slip.
+        let theta_v = x.theta_rad - k.rear_slip_radpmps2 * v * v * kappa;
+        let (sin, cos) = theta_v.sin_cos();
+        let vl = self.v_lat_mps;
+        let car_v = [x.v_mps * cos - vl * sin, x.v_mps * sin + vl * cos];
+        let input = self.path_input(&x, &r, &rp, t_ref, car_v, [tx, ty], kappa, e_n);
+
+        let span = (k.schedule_high_mps - k.schedule_low_mps).max(1e-6);
+        let w = ((vr - k.schedule_low_mps) / span).clamp(0.0, 1.0);
+        let wn = k.omega_n_radps + w * (k.omega_n_high_radps - k.omega_n_radps);
+        // Bounded integral of the cross-track error (anti-windup by clamping the integral state).
+        if k.k_i > 0.0 {
+            let bound = k.integral_max_mps2 / k.k_i;
+            self.integral_m_s = (self.integral_m_s + e_n * dt).clamp(-bound, bound);
+        }
+        let u_n = input.u_n_ff + 2.0 * wn * input.de_n + wn * wn * e_n + k.k_i * self.integral_m_s;
+        let (u1, u2) = (input.u_s * tx + u_n * nx, input.u_s * ty + u_n * ny);
+
+        let l = p.wheelbase_m();
+        let (v_dot_flat, delta_kin) = flatness::inverse(u1, u2, theta_v, v, l);
+        let v_dot_raw = if k.decouple_speed { input.u_s } else { v_dot_flat };
+        let delta_track = delta_kin + k.understeer_radpmps2 * v * v * delta_kin.tan() / l;
+        // Faded in between 1 and 3 m/s: slow, the car does not slide, and the heading noise
+        // differentiated into a yaw rate would only shake the steering (its gain grows as 1 / V).
+        let fade = ((x.v_mps - 1.0) / 2.0).clamp(0.0, 1.0);
+        let delta_raw = delta_track - fade * k.yaw_damping * self.yaw_excess_radps * l / v;
+        self.limit_and_commit(
+            t_s,
+            state,
+            dt,
+            [v_dot_raw, delta_raw, delta_track],
+            input.a_ff,
+            speed_cap,
+            threshold_active,
+        )
+    }
+
+    /// The filters fed by the measurements: the body-frame lateral velocity (from the position
+    /// change) and the yaw rate in excess of the kinematic one (from the heading change).
+    fn update_estimates(&mut self, state: &State, dt: f64) {
+        let k = self.settings;
         if k.slip_filter_s > 0.0 {
             if let Some([px, py]) = self.last_p {
                 let (s0, c0) = state.theta_rad.sin_cos();
@@ -544,54 +615,51 @@ impl PathKfc {
                 let d = kfc_bicycle::geometry::wrap_pi(state.theta_rad - th);
                 // The steady yaw rate of the understeering car at the last steering command.
                 let v = state.v_mps;
-                let r_kin = v * self.steer_track_rad.tan() / (p.wheelbase_m() + k.understeer_radpmps2 * v * v);
+                let r_kin =
+                    v * self.steer_track_rad.tan() / (self.params.wheelbase_m() + k.understeer_radpmps2 * v * v);
                 let alpha = dt / (k.yaw_filter_s + dt);
                 self.yaw_excess_radps += alpha * (d / dt - r_kin - self.yaw_excess_radps);
             }
             self.last_theta_rad = Some(state.theta_rad);
         }
-        let x = self.predict(state);
-        let t_ref = t_s + k.delay_s;
-        let r = reference.sample(t_ref);
-        check_reference(&r)?;
-        let vr = r.speed_mps();
-        let v = x.v_mps.max(k.v_threshold_mps);
-        let threshold_active = x.v_mps < k.v_threshold_mps;
+    }
 
-        // The point the errors are taken at: the projection of the car on the path, or the
-        // time-indexed reference point.
+    /// The point the errors are taken at (the projection of the predicted car `x` on the path,
+    /// or the time-indexed reference `r`) and the governor's speed cap (infinite when off).
+    fn error_point(
+        &mut self,
+        reference: &mut dyn Reference,
+        x: &State,
+        r: FlatSample,
+        t_ref: f64,
+        dt: f64,
+    ) -> Result<(FlatSample, f64), StepError> {
+        let k = self.settings;
         let governed = k.governor_lateral_grip > 0.0;
-        let foot = if k.projection || governed {
-            let guess = self.t_proj_s.map_or(t_ref, |tp| tp + dt);
-            let foot = nearest_sample(reference, x.x_m, x.y_m, guess, PROJECTION_WINDOW_S, PROJECTION_ITERATIONS);
-            check_reference(&foot)?;
-            self.t_proj_s = Some(foot.t_s);
-            Some(foot)
-        } else {
-            None
-        };
-        let rp = match foot {
-            Some(foot) if k.projection => foot,
-            _ => r,
-        };
-        let speed_cap = match foot {
-            Some(foot) if governed => {
-                if self.governor_countdown == 0 {
-                    self.governor_cap_mps = speed_governor(reference, &foot, &k, &p)?;
-                    self.governor_countdown = GOVERNOR_PERIOD - 1;
-                } else {
-                    self.governor_countdown -= 1;
-                }
-                self.governor_cap_mps
+        if !(k.projection || governed) {
+            return Ok((r, f64::INFINITY));
+        }
+        let guess = self.t_proj_s.map_or(t_ref, |tp| tp + dt);
+        let foot = nearest_sample(reference, x.x_m, x.y_m, guess, PROJECTION_WINDOW_S, PROJECTION_ITERATIONS);
+        check_reference(&foot)?;
+        self.t_proj_s = Some(foot.t_s);
+        let cap = if governed {
+            if self.governor_countdown == 0 {
+                self.governor_cap_mps = speed_governor(reference, &foot, &k, &self.params)?;
+                self.governor_countdown = GOVERNOR_PERIOD - 1;
+            } else {
+                self.governor_countdown -= 1;
             }
-            _ => f64::INFINITY,
+            self.governor_cap_mps
+        } else {
+            f64::INFINITY
         };
-        let vp = rp.speed_mps();
-        let (tx, ty) =
-            if vp > 1e-6 { (rp.vx_mps / vp, rp.vy_mps / vp) } else { (x.theta_rad.cos(), x.theta_rad.sin()) };
-        let (nx, ny) = (-ty, tx);
-        let (dx, dy) = (rp.x_m - x.x_m, rp.y_m - x.y_m);
-        let e_n = dx * nx + dy * ny;
+        Ok((if k.projection { foot } else { r }, cap))
+    }
+
+    /// The curvature the feed-forward uses at `rp`.
+    fn feedforward_curvature(&self, reference: &mut dyn Reference, rp: &FlatSample) -> Result<f64, StepError> {
+        let k = self.settings;
         let kappa = if k.projection && k.curvature_window_s > 0.0 {
             // Mean curvature over a window centred on the projection: the spline through a
             // measured centre line has curvature ripple from the waypoints' noise, which the
@@ -606,22 +674,30 @@ impl PathKfc {
         } else {
             rp.curvature_radpm()
         };
-        if !kappa.is_finite() {
-            return Err(StepError::NonFiniteReference);
-        }
+        if kappa.is_finite() { Ok(kappa) } else { Err(StepError::NonFiniteReference) }
+    }
 
-        // Direction of the car's velocity: its heading turned outward by the rear-axle slip of
-        // the turn it drives (lateral acceleration V² κ of the path), plus any measured slip.
-        let theta_v = x.theta_rad - k.rear_slip_radpmps2 * v * v * kappa;
-        let (sin, cos) = theta_v.sin_cos();
-        let vl = self.v_lat_mps;
-        let (cvx, cvy) = (x.v_mps * cos - vl * sin, x.v_mps * sin + vl * cos);
+    /// The path-frame law at the error point `rp` (tangent `t`), for the car moving at `car_v`
+    /// (world frame) with cross-track error `e_n`; `r` is the time-indexed reference.
+    #[allow(clippy::too_many_arguments)]
+    fn path_input(
+        &self,
+        x: &State,
+        r: &FlatSample,
+        rp: &FlatSample,
+        t_ref: f64,
+        car_v: [f64; 2],
+        t: [f64; 2],
+        kappa: f64,
+        e_n: f64,
+    ) -> PathInput {
+        let k = self.settings;
+        let ws = k.omega_s_radps;
+        let ([tx, ty], [cvx, cvy]) = (t, car_v);
+        let (nx, ny) = (-ty, tx);
+        let (vr, vp) = (r.speed_mps(), rp.speed_mps());
         let v_along = cvx * tx + cvy * ty;
-
-        let span = (k.schedule_high_mps - k.schedule_low_mps).max(1e-6);
-        let w = ((vr - k.schedule_low_mps) / span).clamp(0.0, 1.0);
-        let (wn, ws) = (k.omega_n_radps + w * (k.omega_n_high_radps - k.omega_n_radps), k.omega_s_radps);
-        let (u_s, a_ff, u_n_ff, de_n) = if k.projection {
+        if k.projection {
             // Along-track: the path's own speed profile where the car is (its speed `v_p` and
             // its acceleration `dv/ds · V`), plus a catch-up on the time law's lag `e_s` (arc
             // length, trapezoid over the time gap) bounded by `catch_up_mps`, so a late car
@@ -632,36 +708,41 @@ impl PathKfc {
             let e_s = (t_ref - rp.t_s) * 0.5 * (vr + vp);
             let catch_up = (k.catch_up_gain_per_s * e_s).clamp(-k.catch_up_mps, k.catch_up_mps);
             let a_p = if vp > 1e-6 { rp.tangential_accel_mps2() * v_along / vp } else { 0.0 };
-            let u_s = a_p + 2.0 * ws * (vp + catch_up - v_along);
-            let de_n = -(cvx * nx + cvy * ny);
             let kappa_car = kappa / (1.0 + kappa * e_n).max(0.5);
-            (u_s, a_p, v_along * v_along * kappa_car, de_n)
+            PathInput {
+                u_s: a_p + 2.0 * ws * (vp + catch_up - v_along),
+                a_ff: a_p,
+                u_n_ff: v_along * v_along * kappa_car,
+                de_n: -(cvx * nx + cvy * ny),
+            }
         } else {
+            let (dx, dy) = (r.x_m - x.x_m, r.y_m - x.y_m);
             let (dvx, dvy) = (r.vx_mps - cvx, r.vy_mps - cvy);
             let (e_s, de_s) = (dx * tx + dy * ty, dvx * tx + dvy * ty);
             let a_t = r.ax_mps2 * tx + r.ay_mps2 * ty;
-            let u_s = a_t + 2.0 * ws * de_s + ws * ws * e_s;
-            (u_s, a_t, r.ax_mps2 * nx + r.ay_mps2 * ny, dvx * nx + dvy * ny)
-        };
-
-        // Bounded integral of the cross-track error (anti-windup by clamping the integral state).
-        if k.k_i > 0.0 {
-            let bound = k.integral_max_mps2 / k.k_i;
-            self.integral_m_s = (self.integral_m_s + e_n * dt).clamp(-bound, bound);
+            PathInput {
+                u_s: a_t + 2.0 * ws * de_s + ws * ws * e_s,
+                a_ff: a_t,
+                u_n_ff: r.ax_mps2 * nx + r.ay_mps2 * ny,
+                de_n: dvx * nx + dvy * ny,
+            }
         }
-        let u_n = u_n_ff + 2.0 * wn * de_n + wn * wn * e_n + k.k_i * self.integral_m_s;
-        let (u1, u2) = (u_s * tx + u_n * nx, u_s * ty + u_n * ny);
+    }
 
-        let l = p.wheelbase_m();
-        let (v_dot_flat, delta_kin) = flatness::inverse(u1, u2, theta_v, v, l);
-        let v_dot_raw = if k.decouple_speed { u_s } else { v_dot_flat };
-        let delta_track = delta_kin + k.understeer_radpmps2 * v * v * delta_kin.tan() / l;
-        // Faded in between 1 and 3 m/s: slow, the car does not slide, and the heading noise
-        // differentiated into a yaw rate would only shake the steering (its gain grows as 1 / V).
-        let fade = ((x.v_mps - 1.0) / 2.0).clamp(0.0, 1.0);
-        let delta_raw = delta_track - fade * k.yaw_damping * self.yaw_excess_radps * l / v;
-
-        // Rate limits, then the actuator limits.
+    /// Rate limits, then the actuator limits, on the raw `[v̇, δ, δ_track]`; the speed set point
+    /// (integrated, led by `τ a_ff`, capped by the governor); the controller's state updated.
+    #[allow(clippy::too_many_arguments)]
+    fn limit_and_commit(
+        &mut self,
+        t_s: f64,
+        state: &State,
+        dt: f64,
+        [v_dot_raw, delta_raw, delta_track]: [f64; 3],
+        a_ff: f64,
+        speed_cap: f64,
+        threshold_active: bool,
+    ) -> Result<Output, StepError> {
+        let (k, p) = (self.settings, self.params);
         let jerk = k.jerk_max_mps3 * dt;
         let v_dot_limited = v_dot_raw.clamp(self.v_dot_mps2 - jerk, self.v_dot_mps2 + jerk);
         let v_dot = v_dot_limited.clamp(-p.accel_max_mps2, p.accel_max_mps2);
