@@ -156,21 +156,26 @@ pub struct DynamicParams {
 }
 
 impl Default for DynamicParams {
+    /// The f1tenth_gym car: the geometry, steering and acceleration limits and μ are the
+    /// controllers' [`Params::default`] (one source); the tyre, mass and speed-range values are
+    /// the plant's own (its speed range, -5 to 20 m/s, is the gym's, wider than what the
+    /// controllers command).
     fn default() -> Self {
-        let accel_max_mps2 = 9.51;
+        let car = Params::default();
+        let accel_max_mps2 = car.accel_max_mps2;
         let speed_min_mps = -5.0;
         let speed_max_mps = 20.0;
         Self {
-            mu: Params::default().mu,
+            mu: car.mu,
             c_sf_per_rad: 4.718,
             c_sr_per_rad: 5.4562,
-            lf_m: 0.15875,
-            lr_m: 0.17145,
+            lf_m: car.lf_m,
+            lr_m: car.lr_m,
             h_m: 0.074,
             mass_kg: 3.74,
             inertia_kgm2: 0.04712,
-            steer_max_rad: 0.4189,
-            steer_rate_max_radps: 3.2,
+            steer_max_rad: car.steer_max_rad,
+            steer_rate_max_radps: car.steer_rate_max_radps,
             v_switch_mps: 7.319,
             accel_max_mps2,
             speed_min_mps,
