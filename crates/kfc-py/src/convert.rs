@@ -119,3 +119,52 @@ mod tests {
         assert_eq!(s, kfc_core::Settings { k1: 5.0, ..Default::default() });
     }
 }
+
+/// An integer argument (a count, a seed) as `T`: any Python `int`, or a `float` with an integer
+/// value (`4e9`). A value outside `T`'s range, a fraction or another type raises
+/// `kfc.SettingsError` with the value and the range (pyo3 adds the note "while processing
+/// 'name'"), never `OverflowError` or `TypeError`: the range a count must be in is the core's to
+/// check, and it names the field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Int<T>(pub T);
+
+/// The integer types an [`Int`] argument converts to.
+pub trait IntRange: TryFrom<i128> + Copy {
+    /// Smallest value.
+    const MIN: i128;
+    /// Largest value.
+    const MAX: i128;
+}
+
+macro_rules! int_range {
+    ($($t:ty),*) => {$(
+        impl IntRange for $t {
+            const MIN: i128 = <$t>::MIN as i128;
+            const MAX: i128 = <$t>::MAX as i128;
+        }
+    )*};
+}
+int_range!(u32, u64, usize);
+
+impl<'a, 'py, T: IntRange> FromPyObject<'a, 'py> for Int<T> {
+    type Error = PyErr;
+
+    fn extract(obj: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let range = || format!("an integer from {} to {}", T::MIN, T::MAX);
+        let bad = |what: String| crate::error::SettingsError::new_err(format!("{what}: must be {}", range()));
+        let value: i128 = if obj.is_instance_of::<pyo3::types::PyInt>() {
+            obj.extract::<i128>().map_err(|_| bad(format!("integer argument = {}", obj.as_any())))?
+        } else if obj.is_instance_of::<pyo3::types::PyFloat>() {
+            let f: f64 = obj.extract()?;
+            // Integral and well inside i128: |f| < 2^120.
+            if !(f.is_finite() && f.fract() == 0.0 && f.abs() < 1.329e36) {
+                return Err(bad(format!("integer argument = {f}")));
+            }
+            f as i128
+        } else {
+            let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+            return Err(bad(format!("integer argument of type {kind}")));
+        };
+        T::try_from(value).map(Int).map_err(|_| bad(format!("integer argument = {value}")))
+    }
+}

@@ -6,7 +6,7 @@ use kfc_core::{Command, DriveMode, State};
 use kfc_sim::{PlantKind, SimConfig, SimPlant};
 use pyo3::prelude::*;
 
-use crate::convert;
+use crate::convert::{self, Int};
 use crate::error::Error;
 
 /// A simulated car: `"dynamic"` (single-track model with tyres and the low-level speed and
@@ -51,12 +51,20 @@ impl Plant {
 
     /// Drive towards the commanded `speed_mps` (m/s) and `steer_rad` (rad) for `substeps`
     /// integration steps of `dt_s` (s) each. `mode`: `"drive"`, `"brake"` or `"idle"`. Raises
-    /// `kfc.SettingsError` for `dt_s` outside (0, 1] s or `substeps` outside 1 to 100000.
-    #[pyo3(signature = (speed_mps, steer_rad, dt_s, mode = "drive", substeps = 1))]
-    fn advance(&mut self, speed_mps: f64, steer_rad: f64, dt_s: f64, mode: &str, substeps: u64) -> Result<(), Error> {
+    /// `kfc.SettingsError` for `dt_s` outside (0, 1] s, `substeps` outside 1 to 100000, or a
+    /// speed or steering angle that is not finite.
+    #[pyo3(signature = (speed_mps, steer_rad, dt_s, mode = "drive", substeps = Int(1)))]
+    fn advance(
+        &mut self,
+        speed_mps: f64,
+        steer_rad: f64,
+        dt_s: f64,
+        mode: &str,
+        substeps: Int<u64>,
+    ) -> Result<(), Error> {
         let mode: DriveMode = convert::parse("mode", &serde_json::Value::from(mode).to_string())?;
         let command = Command { speed_mps, steer_rad, accel_mps2: 0.0, mode };
-        Ok(kfc_sim::plant::advance_checked(self.plant(), &command, dt_s, substeps)?)
+        Ok(kfc_sim::plant::advance_checked(self.plant(), &command, dt_s, substeps.0)?)
     }
 
     /// True rear-axle state `(x_m, y_m, theta_rad, v_mps)`.

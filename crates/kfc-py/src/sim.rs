@@ -12,7 +12,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyList;
 
 use crate::controller::Controller;
-use crate::convert;
+use crate::convert::{self, Int};
 use crate::error::Error;
 use crate::track::{self, Track};
 use crate::trajectory::Trajectory;
@@ -117,7 +117,7 @@ impl CellArgs<'_> {
 /// `plant_mu_scale` are the CLI's flags (`None`: the configuration's). `track` is a `kfc.Track`
 /// or a name / path looked up in `tracks_dir` (default `$KFC_TRACKS_DIR`).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed = None, controller = "kfc", plant = "dynamic", runs = 1, seed = 1, start = "flying",
+#[pyo3(signature = (track, kind, speed = None, controller = "kfc", plant = "dynamic", runs = Int(1), seed = Int(1), start = "flying",
     amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
     tracks_dir = None, sensing = None, plant_mu_scale = None, speed_scale = 1.0))]
 #[allow(clippy::too_many_arguments)]
@@ -128,26 +128,28 @@ pub fn run<'py>(
     speed: Option<f64>,
     controller: &str,
     plant: &str,
-    runs: u32,
-    seed: u64,
+    runs: Int<u32>,
+    seed: Int<u64>,
     start: &str,
     amax: Option<f64>,
     umin: Option<f64>,
-    nmpc_n: Option<usize>,
+    nmpc_n: Option<Int<usize>>,
     nmpc_dt: Option<f64>,
     config: Option<&Bound<'py, PyAny>>,
     no_noise: bool,
-    delay_steps: Option<u32>,
+    delay_steps: Option<Int<u32>>,
     tracks_dir: Option<PathBuf>,
     sensing: Option<&str>,
     plant_mu_scale: Option<f64>,
     speed_scale: f64,
 ) -> Result<Bound<'py, PyAny>, Error> {
+    let delay_steps = delay_steps.map(|d| d.0);
     let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
     let (kind, given) = reference_arg(kind)?;
     let dir = track::tracks_dir(tracks_dir);
     let (track, name) = track_arg(track, dir.clone())?;
     let speed = speed_arg(&kind, speed, given.is_some())?;
+    let (runs, seed, nmpc_n) = (runs.0, seed.0, nmpc_n.map(|n| n.0));
     let args =
         CellArgs { kind: &kind, speed, speed_scale, controller, plant, runs, seed, start, amax, umin, nmpc_n, nmpc_dt };
     let cell = resolved(args.cell(name)?, dir.as_deref(), given.is_some())?;
@@ -202,7 +204,7 @@ fn speed_arg(kind: &str, speed: Option<f64>, given: bool) -> Result<f64, Error> 
 /// `step_ns`), `metrics` the run's metrics dict. Arguments as `run`; `controller` may also be
 /// a `kfc.Controller` (reset, then driven by the Rust runner).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed = None, controller = None, plant = "dynamic", seed = 1, start = "flying",
+#[pyo3(signature = (track, kind, speed = None, controller = None, plant = "dynamic", seed = Int(1), start = "flying",
     amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
     tracks_dir = None, sensing = None, plant_mu_scale = None, speed_scale = 1.0))]
 #[allow(clippy::too_many_arguments)]
@@ -213,20 +215,21 @@ pub fn run_trace<'py>(
     speed: Option<f64>,
     controller: Option<&Bound<'py, PyAny>>,
     plant: &str,
-    seed: u64,
+    seed: Int<u64>,
     start: &str,
     amax: Option<f64>,
     umin: Option<f64>,
-    nmpc_n: Option<usize>,
+    nmpc_n: Option<Int<usize>>,
     nmpc_dt: Option<f64>,
     config: Option<&Bound<'py, PyAny>>,
     no_noise: bool,
-    delay_steps: Option<u32>,
+    delay_steps: Option<Int<u32>>,
     tracks_dir: Option<PathBuf>,
     sensing: Option<&str>,
     plant_mu_scale: Option<f64>,
     speed_scale: f64,
 ) -> Result<(Bound<'py, PyAny>, Bound<'py, PyAny>), Error> {
+    let delay_steps = delay_steps.map(|d| d.0);
     let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
     let (kind, given) = reference_arg(kind)?;
     let dir = track::tracks_dir(tracks_dir);
@@ -244,11 +247,11 @@ pub fn run_trace<'py>(
         controller: &by_name,
         plant,
         runs: 1,
-        seed,
+        seed: seed.0,
         start,
         amax,
         umin,
-        nmpc_n,
+        nmpc_n: nmpc_n.map(|n| n.0),
         nmpc_dt,
     };
     let cell = resolved(args.cell(name)?, dir.as_deref(), given.is_some())?;
@@ -301,22 +304,22 @@ pub fn reference(
 /// The cells of the paper's Tables I-IV (`tables`: a subset such as `["III", "IV"]`), as a list
 /// of dicts that `run_grid` takes back (and `pandas.DataFrame` loads).
 #[pyfunction]
-#[pyo3(signature = (controllers = None, plant = "dynamic", runs = 5, seed = 1, amax = 2.0, start = "flying", tables = None))]
+#[pyo3(signature = (controllers = None, plant = "dynamic", runs = Int(5), seed = Int(1), amax = 2.0, start = "flying", tables = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn paper_cells<'py>(
     py: Python<'py>,
     controllers: Option<Vec<String>>,
     plant: &str,
-    runs: u32,
-    seed: u64,
+    runs: Int<u32>,
+    seed: Int<u64>,
     amax: f64,
     start: &str,
     tables: Option<Vec<String>>,
 ) -> Result<Bound<'py, PyAny>, Error> {
     let mut spec = PaperGrid {
         plant: parse(plant)?,
-        runs,
-        seed,
+        runs: runs.0,
+        seed: seed.0,
         a_max_large_mps2: amax,
         start: parse(start)?,
         ..PaperGrid::default()
@@ -342,17 +345,18 @@ pub fn run_grid<'py>(
     py: Python<'py>,
     cells: &Bound<'py, PyAny>,
     config: Option<&Bound<'py, PyAny>>,
-    jobs: Option<usize>,
+    jobs: Option<Int<usize>>,
     no_noise: bool,
-    delay_steps: Option<u32>,
+    delay_steps: Option<Int<u32>>,
     tracks_dir: Option<PathBuf>,
     sensing: Option<&str>,
     plant_mu_scale: Option<f64>,
 ) -> Result<Bound<'py, PyAny>, Error> {
     let cells: Vec<Cell> = convert::from_py_value("cells", cells)?;
+    let delay_steps = delay_steps.map(|d| d.0);
     let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
     let dir = track::tracks_dir(tracks_dir);
-    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let jobs = jobs.map(|j| j.0).unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let summaries = py.detach(|| grid::run_grid(&cells, dir.as_deref(), &config, jobs, &|_, _| {}))?;
     if summaries.is_empty() {
         return Ok(PyList::empty(py).into_any());

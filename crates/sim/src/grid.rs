@@ -160,12 +160,17 @@ pub const RACELINE_SCALES: [f64; 3] = [0.8, 0.9, 1.0];
 /// The paper's tables, in order; `R` (the race lines) is ours.
 pub const TABLES: [&str; 5] = ["I", "II", "III", "IV", "R"];
 
+/// Most worker threads of a grid: far more than the cores of any machine it runs on (each
+/// thread holds a cell's controller, plant and trace).
+pub const MAX_JOBS: usize = 1024;
+
 /// Run `cells` on `jobs` threads (results in the order of `cells`), loading each track once
 /// from `tracks_dir` (and finding the race line of raceline cells there).
 /// `progress(done, total)` is called after each cell.
 ///
 /// # Errors
-/// The first [`SimError`] of any cell (a missing track, bad settings).
+/// [`SimError::Grid`] for `jobs` outside 1 to [`MAX_JOBS`]; else the first [`SimError`] of any
+/// cell (a missing track, bad settings), checked before anything runs where it can be.
 pub fn run_grid(
     cells: &[Cell],
     tracks_dir: Option<&Path>,
@@ -173,6 +178,12 @@ pub fn run_grid(
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<Summary>, SimError> {
+    if !(1..=MAX_JOBS).contains(&jobs) {
+        return Err(SimError::Grid(format!("jobs = {jobs} is out of range: 1 to {MAX_JOBS} worker threads")));
+    }
+    for c in cells {
+        c.validate()?;
+    }
     let mut resolved = cells.to_vec();
     for c in &mut resolved {
         c.resolve_reference(tracks_dir)?;

@@ -18,3 +18,16 @@ fn a_cell_of_zero_runs_or_too_many_is_an_error_naming_runs() {
     let one = Cell::new("loop", Kind::Infeasible, 2.0, ControllerKind::Kfc, PlantKind::Kinematic);
     assert_eq!(run_cell(&one, &track, &config).unwrap().1.len(), 1);
 }
+
+#[test]
+fn a_grid_of_zero_jobs_or_a_cell_of_zero_runs_is_an_error_before_anything_runs() {
+    let cell = Cell::new("loop", Kind::Infeasible, 2.0, ControllerKind::Kfc, PlantKind::Kinematic);
+    let config = SimConfig::default();
+    for jobs in [0, kfc_sim::grid::MAX_JOBS + 1] {
+        let e = kfc_sim::grid::run_grid(std::slice::from_ref(&cell), None, &config, jobs, &|_, _| {}).unwrap_err();
+        assert!(e.to_string().contains(&format!("jobs = {jobs} is out of range")), "{e}");
+    }
+    let none = Cell { runs: 0, ..cell.clone() };
+    let e = kfc_sim::grid::run_grid(&[cell, none], None, &config, 1, &|_, _| {}).unwrap_err();
+    assert!(e.to_string().starts_with("runs = 0 is out of range"), "{e}");
+}
