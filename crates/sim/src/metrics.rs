@@ -1,6 +1,6 @@
 //! The paper's metrics (SPEC section 6) and their statistics over runs.
 
-use kfc_trajectory::PeriodicSpline;
+use kfc_trajectory::{PeriodicSpline, Track};
 use serde::Serialize;
 
 /// Metrics of one closed-loop run.
@@ -86,6 +86,126 @@ impl<'a> PathProgress<'a> {
     /// The segment of the last projection.
     pub fn segment(&self) -> usize {
         self.segment
+    }
+}
+
+/// The errors of one sample of a run (SPEC section 6).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SampleErrors {
+    /// Distance from the car to where the reference is at the same time, m.
+    pub e_t_m: f64,
+    /// Distance from the car to the reference's path, m.
+    pub e_p_m: f64,
+    /// Distance from the car to the track's centre line, m.
+    pub e_c_m: f64,
+}
+
+/// Judges a run as it goes, sample by sample: rmse_t, rmse_p, ε, leaving the track, the step
+/// counters and the finish (interpolated between samples). The one implementation of the
+/// paper's metrics, used by the simulator's runner, `kfc-car` and the log reader alike.
+///
+/// Memory is constant: the RMS values are running sums of squares.
+#[derive(Clone, Debug)]
+pub struct LapMeter<'a> {
+    track: &'a Track,
+    on_path: PathProgress<'a>,
+    /// `None`: the reference's path is the centre line itself, so ε is the path error.
+    on_centre: Option<PathProgress<'a>>,
+    goal_m: f64,
+    /// Time and distance travelled of the previous sample.
+    prev: (f64, f64),
+    sum_sq_t: f64,
+    sum_sq_p: f64,
+    metrics: RunMetrics,
+}
+
+impl<'a> LapMeter<'a> {
+    /// A run of `laps` laps (0: open-ended) along the reference's `path` on `track`, whose centre
+    /// line is `centre` (`track.spline()`), starting with the car at `start` at time `t0_s`.
+    pub fn new(
+        track: &'a Track,
+        centre: &'a PeriodicSpline,
+        path: &'a PeriodicSpline,
+        laps: u32,
+        start: [f64; 2],
+        t0_s: f64,
+    ) -> Self {
+        let same = path.is_closed() == centre.is_closed() && path.waypoints() == centre.waypoints();
+        Self {
+            track,
+            on_path: PathProgress::new(path, start),
+            on_centre: (!same).then(|| PathProgress::new(centre, start)),
+            goal_m: goal_m(path, laps),
+            prev: (t0_s, 0.0),
+            sum_sq_t: 0.0,
+            sum_sq_p: 0.0,
+            metrics: RunMetrics::default(),
+        }
+    }
+
+    /// Record the car at `p` at time `t_s`, with `r` where the reference is at that time: the
+    /// sample's errors. When the car reaches the goal, the lap time is set (interpolated
+    /// between this sample and the previous one) and [`LapMeter::finished`] turns true.
+    pub fn record(&mut self, t_s: f64, p: [f64; 2], r: [f64; 2]) -> SampleErrors {
+        let e_t_m = (r[0] - p[0]).hypot(r[1] - p[1]);
+        let e_p_m = self.on_path.update(p);
+        let (e_c_m, seg) = match self.on_centre.as_mut() {
+            Some(c) => (c.update(p), c.segment()),
+            None => (e_p_m, self.on_path.segment()),
+        };
+        let half_width = self.track.half_width_m(seg);
+        let m = &mut self.metrics;
+        self.sum_sq_t += e_t_m * e_t_m;
+        self.sum_sq_p += e_p_m * e_p_m;
+        m.steps += 1;
+        m.eps_m = m.eps_m.max(e_c_m);
+        m.left_track |= e_c_m > half_width;
+        let travelled = self.on_path.travelled_m;
+        if !m.completed && travelled >= self.goal_m {
+            let (prev_t, prev_s) = self.prev;
+            let span = travelled - prev_s;
+            let frac = if span > 0.0 { ((self.goal_m - prev_s) / span).clamp(0.0, 1.0) } else { 1.0 };
+            m.lap_time_s = Some(prev_t + frac * (t_s - prev_t));
+            m.completed = true;
+        }
+        self.prev = (t_s, travelled);
+        SampleErrors { e_t_m, e_p_m, e_c_m }
+    }
+
+    /// Count a control step's status (saturations, solver failures, fallbacks) and whether it
+    /// braked.
+    pub fn count(&mut self, status: &kfc_core::Status, braked: bool) {
+        let m = &mut self.metrics;
+        m.steer_saturated_steps += usize::from(status.steer_saturated);
+        m.speed_saturated_steps += usize::from(status.speed_saturated);
+        m.solver_failures += usize::from(status.solver_failed);
+        m.fallback_steps += usize::from(status.fallback_active);
+        m.brake_steps += usize::from(braked);
+    }
+
+    /// The car has covered the laps asked for.
+    pub fn finished(&self) -> bool {
+        self.metrics.completed
+    }
+
+    /// Distance travelled along the reference's path since the start, m.
+    pub fn travelled_m(&self) -> f64 {
+        self.on_path.travelled_m
+    }
+
+    /// Mark the run as aborted (the car was too far from the path, or its state broke).
+    pub fn abort(&mut self) {
+        self.metrics.aborted = true;
+    }
+
+    /// The metrics so far (rmse_t and rmse_p included); step-time statistics are the caller's.
+    pub fn metrics(&self) -> RunMetrics {
+        let n = self.metrics.steps.max(1) as f64;
+        RunMetrics {
+            rmse_t_m: if self.metrics.steps == 0 { 0.0 } else { (self.sum_sq_t / n).sqrt() },
+            rmse_p_m: if self.metrics.steps == 0 { 0.0 } else { (self.sum_sq_p / n).sqrt() },
+            ..self.metrics.clone()
+        }
     }
 }
 
@@ -235,6 +355,66 @@ impl LatencyHistogram {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The point `offset_m` to the left of the centre line at parameter `q`.
+    fn beside(path: &PeriodicSpline, q: f64, offset_m: f64) -> [f64; 2] {
+        let pt = path.eval(q);
+        let (t, _) = pt.tangent_and_curvature();
+        [pt.p[0] - t[1] * offset_m, pt.p[1] + t[0] * offset_m]
+    }
+
+    #[test]
+    fn the_lap_meter_measures_a_car_driving_beside_the_reference() {
+        let track = kfc_trajectory::Track::resolve("loop", None).unwrap();
+        let centre = track.spline();
+        let half = track.half_width_m(0);
+        let period = centre.period();
+        // One lap in 1000 samples, 0.1 s apart, 0.3 half widths beside the centre line, the
+        // reference 0.2 m ahead along it.
+        let mut meter = LapMeter::new(&track, &centre, &centre, 1, beside(&centre, 0.0, 0.3 * half), 0.0);
+        let mut k = 0;
+        while !meter.finished() && k < 2000 {
+            k += 1;
+            let q = period * f64::from(k) / 1000.0;
+            let e = meter.record(0.1 * f64::from(k), beside(&centre, q, 0.3 * half), centre.eval(q).p);
+            assert!((e.e_p_m - 0.3 * half).abs() < 1e-3 * half, "{e:?}");
+            assert_eq!(e.e_c_m, e.e_p_m, "the path is the centre line: one projection");
+            meter.count(&kfc_core::Status { steer_saturated: true, ..kfc_core::Status::default() }, false);
+        }
+        let m = meter.metrics();
+        assert!(m.completed && !m.left_track && !m.aborted, "{m:?}");
+        // The finish is interpolated between samples: within one sample of the 1000th, where
+        // the car's parallel curve (shorter or longer than the centre line) reaches one lap.
+        let lap = m.lap_time_s.unwrap();
+        assert!((lap - 100.0).abs() < 5.0, "lap {lap}");
+        assert!((m.rmse_p_m - 0.3 * half).abs() < 1e-3 * half);
+        assert!((m.eps_m - 0.3 * half).abs() < 1e-3 * half);
+        assert!(m.rmse_t_m > 0.3 * half && m.rmse_t_m < 0.3 * half + 0.01, "{}", m.rmse_t_m);
+        assert_eq!((m.steps, m.steer_saturated_steps), (k as usize, k as usize));
+    }
+
+    #[test]
+    fn the_lap_meter_judges_the_track_limits_on_the_centre_line_not_the_reference_path() {
+        let track = kfc_trajectory::Track::resolve("loop", None).unwrap();
+        let centre = track.spline();
+        let half = track.half_width_m(0);
+        // A reference path 1.5 half widths to the left of the centre line (a race line that
+        // leaves the track): the car on it has no path error but has left the track.
+        let line: Vec<[f64; 2]> =
+            (0..200).map(|i| beside(&centre, centre.period() * f64::from(i) / 200.0, 1.5 * half)).collect();
+        let path = PeriodicSpline::through(&line);
+        let mut meter = LapMeter::new(&track, &centre, &path, 1, line[0], 0.0);
+        for p in &line[1..50] {
+            let e = meter.record(0.0, *p, *p);
+            // At most 1.5 half widths from the centre (less where the bend folds the offset
+            // curve back towards it), and beyond the edge.
+            assert!(e.e_p_m < 1e-6 && e.e_c_m > 1.1 * half && e.e_c_m < 1.5 * half + 1e-6, "{e:?}");
+        }
+        let m = meter.metrics();
+        assert!(m.left_track && !m.completed, "{m:?}");
+        assert!(m.eps_m > 1.1 * half && m.eps_m < 1.5 * half + 1e-6, "{}", m.eps_m);
+        assert_eq!(m.rmse_t_m, 0.0);
+    }
 
     #[test]
     fn statistics_of_known_samples() {

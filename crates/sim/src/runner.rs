@@ -7,7 +7,7 @@ use kfc_trajectory::{Track, Trajectory};
 use serde::{Deserialize, Serialize};
 
 use crate::SimPlant;
-use crate::metrics::{self, PathProgress, RunMetrics};
+use crate::metrics::{self, LapMeter, RunMetrics, SampleErrors};
 use crate::noise::{Delay, Noise, NoiseSettings};
 
 /// A run along an open reference completes when the car is this close to its end, along the
@@ -259,9 +259,7 @@ pub fn run(
     let mut delay = Delay::new(settings.delay_steps as usize, Command::brake(0.0));
     let mut sampler = reference.sampler();
     let mut cursor = reference.cursor();
-    let mut on_path = PathProgress::new(reference.path(), [start.x_m, start.y_m]);
-    let mut on_centre = PathProgress::new(&centre, [start.x_m, start.y_m]);
-    let goal = metrics::goal_m(reference.path(), settings.laps);
+    let mut meter = LapMeter::new(track, &centre, reference.path(), settings.laps, [start.x_m, start.y_m], 0.0);
     let laps = if reference.is_closed() { f64::from(settings.laps) } else { 1.0 };
     let timeout_s = settings.timeout_laps * reference.lap_time_s() * laps + 5.0;
     let steps = (timeout_s * settings.rate_hz).ceil();
@@ -270,14 +268,11 @@ pub fn run(
     }
     let max_steps = steps as usize;
 
-    let mut m = RunMetrics::default();
     let mut trace = settings.record_trace.then(Trace::default);
-    // Room for a lap at the reference's pace; a late car grows them.
+    // Room for a lap at the reference's pace; a late car grows it.
     let expected = max_steps.min((reference.lap_time_s() * laps * settings.rate_hz) as usize + 1).min(1 << 22);
-    let (mut sq_t, mut sq_p) = (Vec::with_capacity(expected), Vec::with_capacity(expected));
     let mut step_ns = Vec::with_capacity(expected);
     let mut last_steer = 0.0;
-    let mut prev_travelled = 0.0;
     for k in 0..max_steps {
         let t = k as f64 * dt;
         let truth = plant.state();
@@ -292,23 +287,10 @@ pub fn run(
         last_steer = command.steer_rad;
 
         let r = reference.sample_with(&mut cursor, t);
-        let p = [truth.x_m, truth.y_m];
-        let e_t = (r.x_m - p[0]).hypot(r.y_m - p[1]);
-        let e_p = on_path.update(p);
-        let e_c = on_centre.update(p);
-        let seg = on_centre.segment();
-        let half_width = track.w_left_m[seg].min(track.w_right_m[seg]);
-        sq_t.push(e_t);
-        sq_p.push(e_p);
+        let SampleErrors { e_t_m: e_t, e_p_m: e_p, e_c_m: e_c } =
+            meter.record(t, [truth.x_m, truth.y_m], [r.x_m, r.y_m]);
+        meter.count(&outcome.output.status, outcome.brake.is_some());
         step_ns.push(elapsed);
-        m.eps_m = m.eps_m.max(e_c);
-        m.left_track |= e_c > half_width;
-        let st = &outcome.output.status;
-        m.steer_saturated_steps += usize::from(st.steer_saturated);
-        m.speed_saturated_steps += usize::from(st.speed_saturated);
-        m.solver_failures += usize::from(st.solver_failed);
-        m.fallback_steps += usize::from(st.fallback_active);
-        m.brake_steps += usize::from(outcome.brake.is_some());
         if let Some(tr) = trace.as_mut() {
             tr.t_s.push(t);
             tr.x_m.push(truth.x_m);
@@ -326,30 +308,19 @@ pub fn run(
             tr.err_c_m.push(e_c);
             tr.step_ns.push(elapsed);
         }
-        if on_path.travelled_m >= goal {
-            // Interpolate the finish between this step and the previous one.
-            let frac = if on_path.travelled_m > prev_travelled {
-                ((goal - prev_travelled) / (on_path.travelled_m - prev_travelled)).clamp(0.0, 1.0)
-            } else {
-                1.0
-            };
-            m.lap_time_s = Some(t - dt + frac * dt);
-            m.completed = true;
+        if meter.finished() {
             break;
         }
         if e_p > settings.abort_distance_m || !truth.is_finite() {
-            m.aborted = true;
+            meter.abort();
             break;
         }
-        prev_travelled = on_path.travelled_m;
         let applied = delay.push(command);
         for _ in 0..settings.substeps {
             plant.advance(&applied, sub_dt);
         }
     }
-    m.steps = sq_t.len();
-    m.rmse_t_m = metrics::rms(&sq_t);
-    m.rmse_p_m = metrics::rms(&sq_p);
+    let mut m = meter.metrics();
     (m.step_us_median, m.step_us_p99, m.step_us_max) = metrics::step_stats_us(&step_ns);
     Ok(RunResult { metrics: m, trace, step_ns })
 }

@@ -180,6 +180,14 @@ impl Track {
         })
     }
 
+    /// The smaller of the two half widths at waypoint `i` (the start of spline segment `i`),
+    /// m: the distance from the centre line at which a car there has left the track; infinite
+    /// for an index past the waypoints.
+    pub fn half_width_m(&self, i: usize) -> f64 {
+        let side = |w: &[f64]| w.get(i).copied().unwrap_or(f64::INFINITY);
+        side(&self.w_left_m).min(side(&self.w_right_m))
+    }
+
     /// Write the track in the centre-line CSV format.
     pub fn to_centerline_csv(&self) -> String {
         let mut s = String::from("# x_m, y_m, w_tr_right_m, w_tr_left_m\n");
