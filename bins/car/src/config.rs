@@ -617,4 +617,53 @@ mod tests {
         let e = CarConfig::parse("[transport]\nprefix = \"a b\"\n", "car.toml").unwrap_err().to_string();
         assert!(e.contains("prefix"), "{e}");
     }
+
+    #[test]
+    fn a_bad_value_in_every_section_names_file_line_and_field() {
+        // (section body, field): the bad field is on line 3, after the header and a comment.
+        let cases = [
+            ("[vehicle]\n# c\nmass_kg = 0.0\n", "mass_kg"),
+            ("[vehicle]\n# c\nmass_kg = \"heavy\"\n", "mass_kg"),
+            ("[controller]\n# c\nrate_hz = 5000.0\n", "rate_hz"),
+            ("[controller]\n# c\nkind = \"pid\"\n", "kind"),
+            ("[kfc]\n# c\nk1 = -3.0\n", "k1"),
+            ("[kfc]\n# c\nk9 = 1.0\n", "k9"),
+            ("[nmpc]\n# c\nhorizon = 0\n", "horizon"),
+            ("[nmpc]\n# c\nhorizon = \"ten\"\n", "horizon"),
+            ("[nmpc]\n# c\nhorizn = 10\n", "horizn"),
+            ("[kfc_path]\n# c\nomega_n_radps = -1.0\n", "omega_n_radps"),
+            ("[fallback]\n# c\nbudget_s = -1.0\n", "budget_s"),
+            ("[trajectory]\n# c\nspeed_mps = -2.0\n", "speed_mps"),
+            ("[trajectory]\n# c\nlaps = -1\n", "laps"),
+            ("[transport]\n# c\ncommand_timeout_s = 9.0\n", "command_timeout_s"),
+            ("[log]\n# c\nqueue = 0\n", "queue"),
+            ("[log]\n# c\nqueue = \"big\"\n", "queue"),
+            ("[log]\n# c\nmax_bytes = 10\n", "max_bytes"),
+            ("[log]\n# c\ncompression = \"gzip\"\n", "compression"),
+            ("[realtime]\n# c\npriority = 0\n", "priority"),
+            ("[realtime]\n# c\ncpu = -1\n", "cpu"),
+            ("[realtime]\n# c\nprio = 5\n", "prio"),
+        ];
+        for (text, field) in cases {
+            let e = CarConfig::parse(text, "car.toml").unwrap_err();
+            let msg = e.to_string();
+            assert_eq!(e.line, Some(3), "{text}: {msg}");
+            assert!(msg.starts_with("car.toml:3: ") && msg.contains(field), "{text}: {msg}");
+            let section = &text[1..text.find(']').unwrap()];
+            assert!(msg.contains(&format!("[{section}]")), "{text}: {msg}");
+        }
+        // Out of range: the value and the range are named.
+        let e = CarConfig::parse("[realtime]\npriority = 120\n", "car.toml").unwrap_err().to_string();
+        assert_eq!(e, "car.toml:2: [realtime] priority = 120: must be in 1..=99 (SCHED_FIFO priorities)");
+    }
+
+    #[test]
+    fn the_whole_config_round_trips_through_toml() {
+        let text = "[nmpc]\nhorizon = 12\n[log]\npath = \"x.mcap\"\nmax_bytes = 100000\n[realtime]\npriority = 50\n";
+        let c = CarConfig::parse(text, "a.toml").unwrap();
+        assert_eq!(c.nmpc.horizon, 12);
+        assert_eq!(c.log.recorder().max_bytes, Some(100_000));
+        let again = CarConfig::parse(&toml::to_string(&c).unwrap(), "b.toml").unwrap();
+        assert_eq!((again.nmpc, again.log.clone(), again.realtime), (c.nmpc, c.log.clone(), c.realtime));
+    }
 }

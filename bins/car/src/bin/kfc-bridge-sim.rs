@@ -5,6 +5,10 @@
 //! `[transport] state_rate_hz` and applies the newest command. Its watchdog brakes when no
 //! command arrived for `[transport] command_timeout_s` (default 100 ms) and says so on stderr;
 //! before the first command, and on idle, it holds the car. SIGINT/SIGTERM: exit 0.
+//!
+//! It applies the config's `[realtime]` section to its own stepping thread as the loop does
+//! (it plays the car's drivers, which on a car run at real-time priority too), so a loaded
+//! machine starves neither side of the measurement.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -67,6 +71,13 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut plant = DynamicPlant::new(config.vehicle)?;
     plant.reset(&State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 });
     let mut link = Services::open(&config.transport.prefix, "kfc-bridge-sim")?.bridge_link()?;
+    let rt = kfc_car::realtime::apply(&config.realtime)?;
+    for w in &rt.warnings {
+        eprintln!("kfc-bridge-sim: WARNING: realtime: {w}: running without it");
+    }
+    if rt.priority_applied {
+        eprintln!("kfc-bridge-sim: realtime: SCHED_FIFO priority {}", rt.priority.unwrap_or(0));
+    }
     let timeout_ns = (config.transport.command_timeout_s * 1e9) as u64;
     let publish_every = ((1e9 / config.transport.state_rate_hz) / STEP_NS as f64).round().max(1.0) as u64;
     eprintln!(

@@ -44,12 +44,18 @@ impl Scenario {
 
     /// Start `kfc-bridge-sim`; its stderr goes to `<name>.err`.
     pub fn bridge(&self, name: &str) -> Proc {
+        self.bridge_with(name, &[])
+    }
+
+    /// Start `kfc-bridge-sim` with `args`; its stderr goes to `<name>.err`.
+    pub fn bridge_with(&self, name: &str, args: &[&str]) -> Proc {
         let (path, f) = self.stderr_file(&format!("{name}.err"));
         let child = Command::new(env!("CARGO_BIN_EXE_kfc-bridge-sim"))
             .arg("--config")
             .arg(&self.config)
             .arg("--duration")
             .arg("120")
+            .args(args)
             .stdout(Stdio::null())
             .stderr(f)
             .spawn()
@@ -85,6 +91,12 @@ impl Scenario {
             .unwrap();
         Proc { child, stderr: path }
     }
+}
+
+/// The `--report-json` file of a scenario, parsed.
+pub fn read_report(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
 }
 
 /// A child process whose stderr is in a file.
