@@ -29,6 +29,13 @@
 //! the file is readable up to its last flush (without the summary); [`summarize`] reads such a
 //! file and says it was truncated. Dropping the recorder, or [`Recorder::finish`], writes a
 //! complete file.
+//!
+//! # Rotation and write errors
+//!
+//! With `max_bytes` or `max_s` the recorder finishes the file and goes on in `run.1.mcap`,
+//! `run.2.mcap`, ... ([`part_path`]); each part is a complete MCAP with its own schemas,
+//! `/track`, `/reference/path` and `kfc.run` (with `part`), so each reads on its own. A write
+//! error (a full disk) stops the log without failing the caller: see [`Recorder`].
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -44,7 +51,7 @@ use kfc_core::{BrakeReason, FlatSample, Output, Status};
 use kfc_trajectory::Track;
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::{self, PathProgress, RunMetrics};
+use crate::metrics::{self, LapMeter, RunMetrics};
 
 /// Error writing or reading a log.
 #[derive(Debug, thiserror::Error)]
@@ -1251,49 +1258,21 @@ fn metrics_of(
         _ => centre.clone(),
     };
     let Some(first) = ticks.values().find_map(|j| j.state) else { return m };
-    let start = [first.x_m, first.y_m];
     // The reference path is the centre line unless the log names its own (a race line).
-    let mut on_path = PathProgress::new(&path, start);
-    let mut on_centre = PathProgress::new(&centre, start);
-    let goal = metrics::goal_m(&path, laps);
-    let (mut sq_t, mut sq_p, mut step_ns) = (Vec::new(), Vec::new(), Vec::new());
+    let mut meter = LapMeter::new(track, &centre, &path, laps, [first.x_m, first.y_m], 0.0);
+    let mut step_ns = Vec::new();
     let mut t0 = None;
-    let (mut prev_t, mut prev_travelled) = (0.0, 0.0);
     for j in ticks.values() {
         let (Some(s), Some(r), Some(deadline)) = (j.state, j.reference, j.deadline_ns) else { continue };
         let t = (deadline - *t0.get_or_insert(deadline)) as f64 * 1e-9;
-        let p = [s.x_m, s.y_m];
-        sq_t.push((r[0] - p[0]).hypot(r[1] - p[1]));
-        sq_p.push(on_path.update(p));
-        let e_c = on_centre.update(p);
-        let seg = on_centre.segment().min(track.points.len().saturating_sub(1));
-        let half_width = track
-            .w_left_m
-            .get(seg)
-            .copied()
-            .unwrap_or(f64::INFINITY)
-            .min(track.w_right_m.get(seg).copied().unwrap_or(f64::INFINITY));
-        m.eps_m = m.eps_m.max(e_c);
-        m.left_track |= e_c > half_width;
+        meter.record(t, [s.x_m, s.y_m], r);
+        meter.count(&j.status, j.brake);
         step_ns.extend(j.step_ns);
-        m.steer_saturated_steps += usize::from(j.status.steer_saturated);
-        m.speed_saturated_steps += usize::from(j.status.speed_saturated);
-        m.solver_failures += usize::from(j.status.solver_failed);
-        m.fallback_steps += usize::from(j.status.fallback_active);
-        m.brake_steps += usize::from(j.brake);
-        if on_path.travelled_m >= goal {
-            let span = on_path.travelled_m - prev_travelled;
-            let frac = if span > 0.0 { ((goal - prev_travelled) / span).clamp(0.0, 1.0) } else { 1.0 };
-            m.lap_time_s = Some(prev_t + frac * (t - prev_t));
-            m.completed = true;
+        if meter.finished() {
             break;
         }
-        prev_t = t;
-        prev_travelled = on_path.travelled_m;
     }
-    m.steps = sq_t.len();
-    m.rmse_t_m = metrics::rms(&sq_t);
-    m.rmse_p_m = metrics::rms(&sq_p);
+    m = meter.metrics();
     (m.step_us_median, m.step_us_p99, m.step_us_max) = metrics::step_stats_us(&step_ns);
     m
 }
