@@ -99,3 +99,120 @@ fn quiet_on_closed_stdout() {
 
 /// Result of a command; only `main` boxes errors.
 pub type CmdResult = Result<(), Box<dyn std::error::Error>>;
+
+/// The numeric flags through clap and the commands' own checks, without spawning the binary:
+/// random values give a reference (or a ready run) or an error, never a panic, in bounded time.
+#[cfg(test)]
+mod flag_ranges {
+    use std::time::{Duration, Instant};
+
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// Numbers as a user types them: anything `f64` prints, powers of ten, integers, and the
+    /// values the issue tried (`1e-300`, `4294967295`, NaN).
+    fn number() -> impl Strategy<Value = String> {
+        prop_oneof![
+            any::<f64>().prop_map(|v| v.to_string()),
+            (-320i32..320).prop_map(|e| format!("1e{e}")),
+            (-1e3..1e3f64).prop_map(|v| format!("{v:.3}")),
+            any::<i64>().prop_map(|v| v.to_string()),
+            (0u32..2000).prop_map(|v| v.to_string()),
+            Just("NaN".to_string()),
+            Just("-inf".to_string()),
+            Just("4294967295".to_string()),
+        ]
+    }
+
+    /// A value in `lo..hi` (where the flag works) three times in four, else any [`number`].
+    fn around(lo: f64, hi: f64) -> impl Strategy<Value = String> {
+        prop_oneof![3 => (lo..hi).prop_map(|v| v.to_string()), 1 => number()]
+    }
+
+    /// Counts as a user types them: small ones three times in four, else any `u32` or `i64`
+    /// (clap refuses what does not fit).
+    fn count(lo: u32, hi: u32) -> impl Strategy<Value = String> {
+        prop_oneof![
+            6 => (lo..hi).prop_map(|v| v.to_string()),
+            1 => any::<u32>().prop_map(|v| v.to_string()),
+            1 => any::<i64>().prop_map(|v| v.to_string()),
+        ]
+    }
+
+    fn ctx() -> Ctx {
+        Ctx { json: false, tracks_dir: None }
+    }
+
+    fn budget(start: Instant) -> bool {
+        start.elapsed() < Duration::from_secs(5)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+
+        #[test]
+        fn traj_flags_give_a_reference_or_an_error(
+            feasible in any::<bool>(),
+            speed in around(0.01, 30.0), rate in around(1.0, 2000.0), amax in around(0.1, 20.0),
+            umin in around(0.0, 2.0), mu in around(0.05, 3.0),
+        ) {
+            let kind = if feasible { "feasible" } else { "infeasible" };
+            let argv = [
+                "kfc".to_string(), "traj".into(), "loop".into(), "--kind".into(), kind.into(),
+                format!("--speed={speed}"), format!("--rate={rate}"), format!("--amax={amax}"),
+                format!("--umin={umin}"), format!("--mu={mu}"), "-o".into(), "-".into(),
+            ];
+            // A value that is not a number is clap's usage error.
+            let Ok(cli) = Cli::try_parse_from(&argv) else { return Ok(()) };
+            let Command::Traj(args) = cli.command else { unreachable!("a traj command line") };
+            let start = Instant::now();
+            if traj_cmd::check_rate(args.rate).is_ok()
+                && let Ok(traj) = traj_cmd::build(&ctx(), &args)
+            {
+                let lap = traj.lap_time_s();
+                prop_assert!(lap.is_finite() && lap > 0.0, "{argv:?}: lap {lap}");
+                if traj_cmd::check_rows(lap, args.rate).is_ok() {
+                    prop_assert!(lap * args.rate <= 1e7);
+                }
+            }
+            prop_assert!(budget(start), "{argv:?}");
+        }
+
+        #[test]
+        fn run_flags_give_a_ready_run_or_an_error(
+            kinematic in any::<bool>(), nmpc in any::<bool>(),
+            speed in around(0.5, 8.0), amax in around(0.5, 6.0), umin in around(0.0, 1.0),
+            scale in around(0.3, 2.0), delay in count(0, 6), runs in count(1, 4), nmpc_n in count(2, 40),
+            nmpc_dt in around(0.01, 0.3),
+        ) {
+            let argv = [
+                "kfc".to_string(), "run".into(), "--track".into(), "loop".into(), "--kind".into(), "feasible".into(),
+                "--plant".into(), (if kinematic { "kinematic" } else { "dynamic" }).into(),
+                "--controller".into(), (if nmpc { "nmpc" } else { "kfc-path" }).into(),
+                format!("--speed={speed}"), format!("--amax={amax}"), format!("--umin={umin}"),
+                format!("--plant-mu-scale={scale}"), format!("--delay-steps={delay}"), format!("--runs={runs}"),
+                format!("--nmpc-n={nmpc_n}"), format!("--nmpc-dt={nmpc_dt}"),
+            ];
+            let Ok(cli) = Cli::try_parse_from(&argv) else { return Ok(()) };
+            let Command::Run(args) = cli.command else { unreachable!("a run command line") };
+            let start = Instant::now();
+            let track = kfc_trajectory::Track::resolve("loop", None).unwrap();
+            let ready = (|| -> Result<(), Box<dyn std::error::Error>> {
+                let config = args.sim.config()?;
+                config.check()?;
+                let cell = sim_cmd::cell_of(&ctx(), &args)?;
+                kfc_sim::experiment::CellRun::new(&cell, &track, &config)?;
+                let config = cell.config(&config);
+                config.run_settings(cell.plant).validate()?;
+                config.controller(cell.controller)?;
+                Ok(())
+            })();
+            if ready.is_ok() {
+                prop_assert!(args.runs >= 1 && args.runs <= kfc_sim::experiment::MAX_RUNS);
+                prop_assert!(args.sim.delay_steps.is_none_or(|d| d <= 1000));
+            }
+            prop_assert!(budget(start), "{argv:?}");
+        }
+    }
+}

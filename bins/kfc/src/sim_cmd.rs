@@ -120,6 +120,24 @@ pub struct RunArgs {
 pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
     let config = args.sim.config()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
+    let cell = cell_of(ctx, &args)?;
+    let (summary, _, trace) = CellRun::new(&cell, &track, &config)?.run_all(args.trace.is_some())?;
+    if let (Some(path), Some(tr)) = (&args.trace, trace) {
+        output::write_atomically(path, trace_csv(&tr).as_bytes())?;
+    }
+    if ctx.json {
+        output::print_json(&summary)?;
+    } else {
+        print_table(&[summary]);
+    }
+    Ok(())
+}
+
+/// The cell `kfc run` runs, its race line found.
+///
+/// # Errors
+/// `--runs 0`, or a race line that is not found.
+pub fn cell_of(ctx: &Ctx, args: &RunArgs) -> Result<Cell, Box<dyn std::error::Error>> {
     let mut cell = Cell {
         table: None,
         track: args.track.clone(),
@@ -141,16 +159,7 @@ pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
     if args.runs == 0 {
         return Err("--runs must be at least 1".into());
     }
-    let (summary, _, trace) = CellRun::new(&cell, &track, &config)?.run_all(args.trace.is_some())?;
-    if let (Some(path), Some(tr)) = (&args.trace, trace) {
-        output::write_atomically(path, trace_csv(&tr).as_bytes())?;
-    }
-    if ctx.json {
-        output::print_json(&summary)?;
-    } else {
-        print_table(&[summary]);
-    }
-    Ok(())
+    Ok(cell)
 }
 
 fn trace_csv(tr: &kfc_sim::Trace) -> String {

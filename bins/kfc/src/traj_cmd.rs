@@ -175,22 +175,38 @@ fn format_time(t: f64, dt: f64) -> String {
 /// The most rows `kfc traj` writes (about 1 GB of CSV).
 const MAX_ROWS: f64 = 1e7;
 
-/// Run `kfc traj`.
-pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
-    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 10_000.0) {
-        return Err(format!("--rate must be in (0, 10000] Hz, got {}", args.rate).into());
+/// `--rate`: in (0, 10000] Hz (a sample every 0.1 ms at most; the loop runs at 100 Hz).
+///
+/// # Errors
+/// A message naming the flag, the value and the range.
+pub fn check_rate(rate_hz: f64) -> Result<(), String> {
+    if rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 10_000.0 {
+        Ok(())
+    } else {
+        Err(format!("--rate must be in (0, 10000] Hz, got {rate_hz}"))
     }
-    let traj = build(ctx, &args)?;
-    let dt = 1.0 / args.rate;
-    let rows = traj.lap_time_s() / dt;
+}
+
+/// The rows a lap of `lap_time_s` at `rate_hz` writes: at most [`MAX_ROWS`].
+///
+/// # Errors
+/// A message with the lap time, the rate and the rows.
+pub fn check_rows(lap_time_s: f64, rate_hz: f64) -> Result<(), String> {
+    let rows = lap_time_s * rate_hz;
     if rows.is_nan() || rows > MAX_ROWS {
         return Err(format!(
-            "a lap of {:.0} s at {} Hz is {rows:.0} rows, more than {MAX_ROWS:.0}: lower --rate",
-            traj.lap_time_s(),
-            args.rate
-        )
-        .into());
+            "a lap of {lap_time_s:.0} s at {rate_hz} Hz is {rows:.0} rows, more than {MAX_ROWS:.0}: lower --rate"
+        ));
     }
+    Ok(())
+}
+
+/// Run `kfc traj`.
+pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
+    check_rate(args.rate)?;
+    let traj = build(ctx, &args)?;
+    let dt = 1.0 / args.rate;
+    check_rows(traj.lap_time_s(), args.rate)?;
     // One sample every dt, and the lap's closing sample at the lap time, so that the file reads
     // back (`--reference`) as the closed lap it is.
     let steps = (traj.lap_time_s() / dt).floor() as usize;
