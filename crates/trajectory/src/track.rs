@@ -454,6 +454,29 @@ mod tests {
         }
 
         #[test]
+        fn mutated_track_files_load_as_tracks_or_name_a_line_of_the_file(
+            edits in proptest::collection::vec((proptest::num::usize::ANY, 0usize..14), 1..6),
+        ) {
+            const BYTES: &[u8; 14] = b"0-e9.,;\n#x 15N";
+            let mut bytes = builtin::by_name("loop").unwrap().to_centerline_csv().into_bytes();
+            for (at, b) in edits {
+                let i = at % bytes.len();
+                bytes[i] = BYTES[b];
+            }
+            let text = String::from_utf8_lossy(&bytes);
+            match parse(&text) {
+                Ok(t) => {
+                    proptest::prop_assert!(crate::geometry::check_polyline(&t.points, true).is_ok());
+                    let s = t.spline();
+                    proptest::prop_assert!(s.period() > 0.0 && s.period().is_finite());
+                    let max_kappa = (0..s.segments()).map(|i| s.eval_local(i, 0.0).curvature_radpm().abs()).fold(0.0, f64::max);
+                    proptest::prop_assert!(max_kappa.is_finite(), "{max_kappa}");
+                }
+                Err(e) => proptest::prop_assert!(e.line <= text.lines().count(), "{e}"),
+            }
+        }
+
+        #[test]
         fn random_numeric_lines_never_crash_the_parser(rows in proptest::collection::vec(proptest::array::uniform4(-3i8..3), 0..12)) {
             let text: String = rows.iter().map(|r| format!("{},{},{},{}\n", r[0], r[1], r[2], r[3])).collect();
             if let Ok(t) = parse(&text) {
