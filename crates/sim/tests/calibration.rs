@@ -3,11 +3,12 @@
 use std::time::Instant;
 
 use kfc_sim::{CalibrationSettings, DynamicParams, calibrate, default_calibration, default_hyperbola};
-use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, Track, Trajectory, builtin};
+use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, HyperbolaLimit, Track, Trajectory, builtin};
 
-
+/// Prints the table (`cargo test -p kfc-sim --test calibration -- --nocapture`) and checks that
+/// it is complete: one row per commanded speed, in order, every number finite.
 #[test]
-fn prints_the_calibration_table() {
+fn the_calibration_table_is_complete_and_finite() {
     let t0 = Instant::now();
     let r = calibrate(&DynamicParams::default(), &CalibrationSettings::default()).unwrap();
     let elapsed = t0.elapsed();
@@ -55,6 +56,28 @@ fn prints_the_calibration_table() {
         r.fit.u0_mps, r.fit.kappa0_radpm, r.fit.c, r.rms_residual_mps, r.max_abs_residual_mps
     );
     println!("{}", serde_json::to_string(&r.fit).unwrap());
+    let settings = CalibrationSettings::default();
+    assert_eq!(r.points.len(), settings.speeds_mps.len());
+    for (p, &cmd) in r.points.iter().zip(&settings.speeds_mps) {
+        assert_eq!(p.command_speed_mps, cmd);
+        let numbers = [
+            p.steer_rad,
+            p.speed_mps,
+            p.kappa_radpm,
+            p.radius_m,
+            p.circle_fit_radius_m,
+            p.kappa_spread_radpm,
+            p.slip_drift_radps,
+            p.slip_angle_rad,
+            p.lateral_accel_mps2,
+            p.cg_lateral_accel_mps2,
+            p.fitted_speed_mps,
+            p.residual_mps,
+            p.friction_speed_mps,
+        ];
+        assert!(numbers.iter().all(|v| v.is_finite()), "{p:?}");
+    }
+    r.fit.validate().unwrap();
 }
 
 #[test]
@@ -62,7 +85,7 @@ fn every_point_is_steady_by_the_criterion() {
     let r = default_calibration().unwrap();
     let params = DynamicParams::default();
     let s = CalibrationSettings::default();
-    assert_eq!(r.points.len(), 12);
+    assert_eq!(r.points.len(), s.speeds_mps.len());
     for p in &r.points {
         assert!(p.forward_speed_mps > 0.0 && p.kappa_radpm > 0.0, "{p:?}");
         assert!(p.slip_angle_rad.abs() <= s.beta_max_rad, "{p:?}");
@@ -75,7 +98,8 @@ fn every_point_is_steady_by_the_criterion() {
         let ratio = p.steer_rad.tan() * params.lr_m / params.wheelbase_m();
         assert!((p.cg_speed_mps - p.command_speed_mps * (1.0 + ratio * ratio).sqrt()).abs() < 1e-3, "{p:?}");
     }
-    // Full lock is steady at low speed only; the lock points come first.
+    // Full lock is steady at low speed only; the lock points come first (observed: at 1 and 2 m/s
+    // it is, at 12 m/s it is not).
     let locks: Vec<bool> = r.points.iter().map(|p| p.full_lock).collect();
     assert!(locks[0] && locks[1] && !locks[11], "{locks:?}");
     assert!(locks.windows(2).all(|w| w[0] || !w[1]), "{locks:?}");
@@ -120,8 +144,12 @@ fn the_fit_reproduces_the_measured_points() {
     // 1.5 m/s at any point bound it with margin.
     assert!(r.rms_residual_mps < 0.6, "rms {}", r.rms_residual_mps);
     assert!(r.max_abs_residual_mps < 1.5, "max {}", r.max_abs_residual_mps);
+    // The residuals are those of the limit the time law will use (its `u_max`), and their rms
+    // is the reported one.
+    let sum_sq: f64 = r.points.iter().map(|p| (r.fit.u_max(p.kappa_radpm) - p.speed_mps).powi(2)).sum();
+    assert!(((sum_sq / r.points.len() as f64).sqrt() - r.rms_residual_mps).abs() < 1e-9);
     for p in &r.points {
-        assert!((p.fitted_speed_mps - p.speed_mps - p.residual_mps).abs() < 1e-12, "{p:?}");
+        assert!((r.fit.u_max(p.kappa_radpm) - p.speed_mps - p.residual_mps).abs() < 1e-9, "{p:?}");
         if !p.full_lock {
             // On the friction branch the fit over-promises by at most 0.17 m/s (2 % at 9-11 m/s)
             // and under-promises by at most 0.6 m/s (at 3-4 m/s, next to the wall).
@@ -131,6 +159,28 @@ fn the_fit_reproduces_the_measured_points() {
         } else {
             // At the wall it over-promises, but stays below the friction bound.
             assert!(p.fitted_speed_mps <= p.friction_speed_mps, "{p:?}");
+        }
+    }
+}
+
+#[test]
+fn the_fit_is_a_least_squares_optimum() {
+    let r = default_calibration().unwrap();
+    let fit = r.fit;
+    let cost =
+        |f: &HyperbolaLimit| r.points.iter().map(|p| (f.u_max(p.kappa_radpm) - p.speed_mps).powi(2)).sum::<f64>();
+    let best = cost(&fit);
+    // Moving c by ±1 % at the same κ0 (and, when κ0 < 0, moving u0 with it so that the limit on a
+    // straight, u0 − c / κ0, stays where the fit's constraint holds it) costs more.
+    for scale in [0.99, 1.01] {
+        let c = fit.c * scale;
+        let u0 = if fit.kappa0_radpm < 0.0 { fit.u0_mps + (c - fit.c) / fit.kappa0_radpm } else { fit.u0_mps };
+        let moved = HyperbolaLimit { u0_mps: u0, c, ..fit };
+        assert!(cost(&moved) > best, "c x {scale}: {} <= {best}", cost(&moved));
+    }
+    if fit.kappa0_radpm >= 0.0 {
+        for du in [-0.01, 0.01] {
+            assert!(cost(&HyperbolaLimit { u0_mps: fit.u0_mps + du, ..fit }) > best);
         }
     }
 }
@@ -161,6 +211,7 @@ fn the_linear_tyre_car_holds_full_lock_until_its_slip_angle_bound() {
     let r = calibrate(&params, &s).unwrap();
     let mu_g = params.mu * 9.81;
     for (i, p) in r.points.iter().enumerate() {
+        // Observed (not derived): full lock holds for the first five speeds, 1-5 m/s.
         assert_eq!(p.full_lock, i < 5, "{p:?}");
         assert!(i < 3 || p.lateral_accel_mps2 > 1.8 * mu_g, "{p:?}");
         assert!(p.full_lock || p.slip_angle_rad.abs() > 0.95 * s.beta_max_rad, "{p:?}");

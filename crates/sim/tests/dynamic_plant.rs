@@ -74,26 +74,53 @@ fn steady_circle_at_low_speed_matches_the_kinematic_radius() {
     let kappa = steady_curvature(&mut p, &drive(0.3, params.steer_max_rad), 3.0);
     let expected = params.steer_max_rad.tan() / l;
     assert!((kappa / expected - 1.0).abs() < 0.005, "κ = {kappa}, kinematic {expected}");
-    // Dynamic branch at 1.5 m/s, small angle (tan δ ≈ δ): understeer K u² / L = 2 %.
+    // Dynamic branch at 1.5 m/s, small angle: the linear single-track car's steady curvature is
+    // δ / (L + K u²) with the understeer gradient K = (1 / C_Sf − 1 / C_Sr) / (μ g) (cornering
+    // stiffness per normal load, f1tenth_gym's tyres): 1.9 % below the kinematic tan δ / L.
     let mut p = plant();
     p.reset(&at_speed(1.5));
     let kappa = steady_curvature(&mut p, &drive(1.5, 0.1), 3.0);
-    let expected = 0.1_f64.tan() / l;
-    assert!((kappa / expected - 1.0).abs() < 0.03, "κ = {kappa}, kinematic {expected}");
+    let ratio = kappa / (0.1_f64.tan() / l);
+    let expected = l / (l + understeer_gradient(&params) * 1.5 * 1.5);
+    assert!((ratio - expected).abs() < 0.005, "κ / kinematic = {ratio}, linear understeer {expected}");
+}
+
+/// The linear single-track model's understeer gradient, rad per m/s².
+fn understeer_gradient(params: &DynamicParams) -> f64 {
+    (1.0 / params.c_sf_per_rad - 1.0 / params.c_sr_per_rad) / (params.mu * 9.81)
 }
 
 #[test]
-fn at_high_speed_and_full_lock_the_car_understeers() {
+fn at_high_speed_the_car_understeers_as_the_linear_model_says() {
+    // 10 m/s, δ = 0.02 rad: 3 m/s² of lateral acceleration, within the tyres' linear range; the
+    // curvature is about half the kinematic one (K u² = 0.28 m against L = 0.33 m).
     let params = DynamicParams::default();
-    let kinematic_radius_m = params.wheelbase_m() / params.steer_max_rad.tan();
+    let l = params.wheelbase_m();
     let mut p = plant();
     p.reset(&at_speed(10.0));
-    let kappa = steady_curvature(&mut p, &drive(10.0, params.steer_max_rad), 2.0);
-    let radius = 1.0 / kappa;
-    assert!(radius > 1.8 * kinematic_radius_m, "radius {radius} m vs kinematic {kinematic_radius_m} m");
+    let kappa = steady_curvature(&mut p, &drive(10.0, 0.02), 3.0);
+    let ratio = kappa / (0.02_f64.tan() / l);
+    let expected = l / (l + understeer_gradient(&params) * 100.0);
+    assert!((ratio / expected - 1.0).abs() < 0.03, "κ / kinematic = {ratio}, linear understeer {expected}");
     // The rear axle slips outwards: its velocity is no longer along the body axis.
     let rear_slip = p.rear_lateral_speed_mps().atan2(p.rear_forward_speed_mps());
-    assert!(rear_slip.abs() > 0.02, "rear slip {rear_slip} rad");
+    assert!(rear_slip.abs() > 1e-3, "rear slip {rear_slip} rad");
+}
+
+#[test]
+fn a_step_to_full_lock_at_high_speed_spins_the_car() {
+    // Full lock at 10 m/s asks for 135 m/s² on the kinematic circle, 13 times μ g: both axles
+    // saturate and the rear lets go (observed: β beyond 1 rad within 2 s). This is why the
+    // controllers' steering-rate limit and kfc-path's governor matter.
+    let params = DynamicParams::default();
+    let mut p = plant();
+    p.reset(&at_speed(10.0));
+    for _ in 0..(2.0 / DT_S) as usize {
+        p.advance(&drive(10.0, params.steer_max_rad), DT_S);
+    }
+    let beta = p.dynamic_state().beta_rad;
+    assert!(beta.abs() > 1.0, "β = {beta} rad: the car did not spin");
+    // The speed loop still holds the commanded rear-axle speed's CG value.
     let ratio = params.steer_max_rad.tan() * params.lr_m / params.wheelbase_m();
     let cg_speed = p.dynamic_state().v_mps;
     assert!((cg_speed - 10.0 * (1.0 + ratio * ratio).sqrt()).abs() < 1e-3, "the speed loop holds {cg_speed}");

@@ -26,7 +26,12 @@ fn race_line_files_load_as_closed_tracks() {
     let t = kfc_trajectory::Track::load(&dir.join("Monza_raceline.csv")).unwrap();
     assert_eq!(t.name, "Monza");
     assert!(t.points.len() > 1000);
-    assert!((t.polyline_length_m() - 440.0).abs() < 40.0, "{}", t.polyline_length_m());
+    // The file's own arc length `s_m` on its last row (which repeats the first point) is the
+    // lap's length: the loaded polyline matches it to 0.1 %.
+    let text = std::fs::read_to_string(dir.join("Monza_raceline.csv")).unwrap();
+    let last = text.lines().rfind(|l| !l.trim().is_empty() && !l.starts_with('#')).unwrap();
+    let s_m: f64 = last.split(';').next().unwrap().trim().parse().unwrap();
+    assert!((t.polyline_length_m() / s_m - 1.0).abs() < 1e-3, "{} vs the file's s_m {s_m}", t.polyline_length_m());
 }
 
 #[test]
