@@ -1159,11 +1159,13 @@ fn read_summary(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
         Stop::Log(e) => e,
         Stop::Mcap(e) => LogError::Corrupt { path: path.to_path_buf(), reason: e.to_string() },
     })?;
-    // An MCAP error ends the reading: before the first record the file is not MCAP, before the
-    // track it is corrupted, after it the rest is lost (a killed loop's last chunk).
+    // An MCAP error ends the reading: without the magic the file is not MCAP, before the track it
+    // is corrupted, after it the rest is lost (a killed loop's last chunk).
     let truncated = match stopped {
         None => false,
-        Some(source) if records == 0 => return Err(LogError::Mcap { path: path.to_path_buf(), source }),
+        Some(source @ mcap::McapError::BadMagic) if records == 0 => {
+            return Err(LogError::Mcap { path: path.to_path_buf(), source });
+        }
         Some(e) if track.is_none() => {
             return Err(LogError::Corrupt { path: path.to_path_buf(), reason: e.to_string() });
         }

@@ -79,6 +79,11 @@ fn a_file_that_is_not_mcap_names_the_file() {
     let e = summarize_bytes(Path::new("junk.mcap"), b"not an mcap file").unwrap_err();
     assert!(e.to_string().starts_with("junk.mcap"), "{e}");
     assert!(matches!(summarize(Path::new("/nonexistent/x.mcap")), Err(LogError::Io { .. })));
+    // The magic, then garbage: an MCAP file, corrupted.
+    let mut b = b"\x89MCAP0\r\n".to_vec();
+    b.extend(std::iter::repeat_n(0xa4u8, 64));
+    let e = summarize_bytes(Path::new("bad.mcap"), &b).unwrap_err();
+    assert!(e.to_string().starts_with("bad.mcap: corrupted: "), "{e}");
 }
 
 proptest::proptest! {
