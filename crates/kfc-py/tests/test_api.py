@@ -59,9 +59,21 @@ def test_every_controller_kind_is_made_by_name_and_steps(loop):
     for name in kfc.controller_names():
         c = kfc.controller(name)
         assert c.name == name
-        c.reset(0.0, s["x_m"], s["y_m"], s["heading_rad"], s["speed_mps"])
-        speed, steer, status = c.step(0.01, s["x_m"], s["y_m"] + 0.05, s["heading_rad"], s["speed_mps"], ref)
-        assert abs(speed - 2.0) < 0.5 and abs(steer) < 0.42
+        # 5 cm to the left of the reference, on it, and 5 cm to the right, 0.1 s after the reset
+        # (so that no steering-rate limit binds): every controller steers back towards it (the
+        # loop starts in a bend, so on the reference it already steers left: from the left it
+        # steers less, from the right more).
+        s1 = ref.sample(0.1)
+        h = s1["heading_rad"]
+        steers = []
+        for side in (1.0, 0.0, -1.0):
+            c.reset(0.0, s["x_m"], s["y_m"], s["heading_rad"], s["speed_mps"])
+            x, y = s1["x_m"] - side * 0.05 * np.sin(h), s1["y_m"] + side * 0.05 * np.cos(h)
+            speed, steer, status = c.step(0.1, x, y, h, s1["speed_mps"], ref)
+            assert abs(speed - 2.0) < 0.5, (name, speed)
+            assert not status.steer_saturated, name
+            steers.append(steer)
+        assert steers[0] < steers[1] < steers[2], (name, steers)
         assert set(status.to_dict()) >= {"speed_saturated", "steer_saturated", "solver_failed"}
 
 
