@@ -101,7 +101,7 @@
 //!
 //! The default calibration makes 138 runs (0.07 s in a release build, about 1.2 s in a debug build) and is cached by
 //! [`default_calibration`]. Reproduce the table with
-//! `cargo test -p kfc-sim --test calibration prints_the_calibration_table -- --nocapture`.
+//! `kfc calibrate` (or `cargo test -p kfc-sim --test calibration the_calibration_table_is_complete_and_finite -- --nocapture`).
 
 use std::sync::OnceLock;
 
@@ -132,10 +132,10 @@ pub struct CalibrationSettings {
     /// 20°; in `(0, π/2)`).
     pub beta_max_rad: f64,
     /// Steadiness: bound on the relative disagreement of the two radii, `|R_circle κ − 1|` (default
-    /// 0.02; > 0).
+    /// 0.002; > 0).
     pub radius_tolerance: f64,
     /// Steadiness: bound on the relative spread of the instantaneous curvature over the
-    /// measurement window, `(κ_max − κ_min) / κ` (default 0.01; > 0).
+    /// measurement window, `(κ_max − κ_min) / κ` (default 0.001; > 0).
     pub kappa_spread_tolerance: f64,
     /// Steadiness: bound on the drift of the CG slip angle over the measurement window,
     /// `|β_end − β_start| / measure_s`, rad/s (default 0.0002; > 0).
