@@ -9,9 +9,10 @@ use crate::SettingsError;
 /// (`K1 = 2 ω`, `K2 = ω²`) with `ω = 2` rad/s: a 1 m error halves in about 0.8 s.
 ///
 /// They were chosen once for all tracks by sweeping `ω` with `ζ = 1` over the paper's grid on the
-/// dynamic plant (`kfc grid --paper --runs 1 --controllers kfc --config k.toml`, 41 cells).
-/// Cells completed without being stopped: ω = 1: 25, 1.5: 28, **2: 30**, 3: 23, 4: 20; mean
-/// rmse_p 0.79, 0.67, **0.61**, 0.65, 0.59 m. Higher `ω` tracks the kinematic plant and the gentle
+/// dynamic plant (`scripts/kfc-gain-sweep`: 41 cells, 1 run each). Cells completed without being
+/// stopped, re-measured after issue 12: ω = 1: 26, 1.5: 29, **2: 30**, 3: 28, 4: 26; mean rmse_p
+/// 0.78, 0.65, **0.59**, 0.50, 0.43 m (the stiffer gains track tighter where they do not lose the
+/// car: most laps completed decides). Higher `ω` tracks the kinematic plant and the gentle
 /// IMS oval tighter, but with the car's delay and tyre slip it overreacts and spins in the tight
 /// bends of Monza, Silverstone and Oschersleben; lower `ω` lets the car drift wide (the steady
 /// understeer offset is `Δa / ω²`).
