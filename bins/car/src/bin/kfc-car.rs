@@ -423,9 +423,9 @@ impl<'a> Loop<'a> {
         self.brake_transitions(&outcome, begin);
         let finished = fresh_state.is_some_and(|m| self.lap_progress([m.state.x_m, m.state.y_m], begin));
         self.report.brake_ticks += u64::from(outcome.brake.is_some());
-        self.step_ns.record(end - begin);
+        self.step_ns.record(end.saturating_sub(begin));
         self.wake_late_ns.record(wake.late_ns);
-        self.record(&outcome.output, outcome.brake, fresh_state.is_some(), wake, end - begin);
+        self.record(&outcome.output, outcome.brake, fresh_state.is_some(), wake, end.saturating_sub(begin));
         self.tick_no += 1;
         if finished {
             eprintln!("kfc-car: lap(s) done in {:.2} s: braking", self.report.lap_time_s.unwrap_or(0.0));
@@ -460,7 +460,7 @@ impl<'a> Loop<'a> {
             }
             (None, Some(since)) => {
                 self.braking_since = None;
-                let ms = (begin - since) as f64 * 1e-6;
+                let ms = begin.saturating_sub(since) as f64 * 1e-6;
                 if self.episode_listed
                     && let Some(e) = self.report.episodes.last_mut()
                 {
@@ -480,7 +480,7 @@ impl<'a> Loop<'a> {
     /// interpolated between the two ticks around the goal).
     fn lap_progress(&mut self, p: [f64; 2], begin: u64) -> bool {
         let Some(prog) = self.progress.as_mut() else { return false };
-        let run_t = (begin - self.wall0) as f64 * 1e-9;
+        let run_t = begin.saturating_sub(self.wall0) as f64 * 1e-9;
         prog.update(p);
         let travelled = prog.travelled_m;
         let mut finished = false;
@@ -541,7 +541,7 @@ impl<'a> Loop<'a> {
             let fresh = self.link.read_state().is_ok_and(|m| begin as f64 * 1e-9 - m.stamp_s <= stale_after_s);
             let command = Command::brake(self.last_steer);
             let _ = self.link.write_command(&command);
-            let step = monotonic_ns() - begin;
+            let step = monotonic_ns().saturating_sub(begin);
             if self.wall0 > 0 {
                 self.record(&Output { command, status: Status::default() }, None, fresh, wake, step);
                 self.tick_no += 1;
@@ -731,19 +731,20 @@ fn bench(args: &BenchArgs) -> Res<()> {
     } else {
         println!("Table V: loop process at its rate against kfc-bridge-sim, {:.0} s each", args.seconds);
         println!(
-            "{:<10} {:>8} {:>10} {:>14} {:>8} {:>12} {:>12}",
-            "controller", "rate Hz", "CPU %", "peak RSS MiB", "misses", "step p50 us", "step p99 us"
+            "{:<10} {:>8} {:>10} {:>14} {:>8} {:>12} {:>12} {:>12}",
+            "controller", "rate Hz", "CPU %", "peak RSS MiB", "misses", "step p50 us", "step p99 us", "wake p99 us"
         );
         for r in &rows {
             println!(
-                "{:<10} {:>8.0} {:>10.2} {:>14.1} {:>8} {:>12.1} {:>12.1}",
+                "{:<10} {:>8.0} {:>10.2} {:>14.1} {:>8} {:>12.1} {:>12.1} {:>12.0}",
                 r.controller,
                 r.rate_hz,
                 r.cpu_percent,
                 r.peak_rss_kib as f64 / 1024.0,
                 r.deadline_misses,
                 r.step_us_median,
-                r.step_us_p99
+                r.step_us_p99,
+                r.wake_late_us_p99
             );
         }
         println!("(paper, Python ROS nodes on a Jetson Xavier NX: KFC 8.7 %, NMPC 15.4 %)");
