@@ -247,7 +247,7 @@ pub struct SimConfig {
     pub plant_mu_scale: f64,
     /// Feasible references use this fraction of the curvature speed limit (calibrated on the
     /// dynamic plant, friction on the kinematic one), dimensionless in (0, 1] (default 0.9: at
-    /// most 81 % of the lateral acceleration the car can hold, see [`reference`]).
+    /// most 81 % of the lateral acceleration the car can hold, see [`reference()`]).
     pub limit_speed_factor: f64,
 }
 
