@@ -304,8 +304,11 @@ pub fn paper_rows(text: &str) -> Vec<PaperRow> {
 
 /// A markdown report: one row per (table, track, speed), the paper's KFC and NMPC beside each of
 /// our controllers, as `rmse_t / rmse_p / ε` in metres; `✗` marks runs that did not complete
-/// the lap (stopped 5 m off the path), `—` a cell the paper did not record. The last columns say
-/// whether our best completed controller is at most the paper's best on every metric.
+/// the lap (stopped 5 m off the path), `—` a cell the paper did not record. The last column
+/// compares metric by metric: for each of rmse_t, rmse_p and ε, the best of our controllers that
+/// completed the lap (not necessarily one controller for all three) against the best of the
+/// paper's two. A note after the table names the cells where Table I's feasible reference is
+/// Table II's constant-speed one (the curvature limit never binds there).
 pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
     use std::fmt::Write as _;
     let (lines, summaries): (Vec<Summary>, Vec<Summary>) = all.iter().cloned().partition(|s| s.kind == Kind::Raceline);
@@ -329,7 +332,7 @@ pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
     for c in &controllers {
         let _ = write!(out, " {c} |");
     }
-    let _ = writeln!(out, " ours ≤ paper best |");
+    let _ = writeln!(out, " each metric: ours ≤ paper's best |");
     let _ = write!(out, "|---|---|---|---|---|");
     for _ in &controllers {
         let _ = write!(out, "---|");
@@ -382,6 +385,31 @@ pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
             }
         };
         let _ = writeln!(out, " {verdict} |");
+    }
+    let same: Vec<String> = summaries
+        .iter()
+        .filter(|a| a.table.as_deref() == Some("I"))
+        .filter(|a| {
+            summaries.iter().any(|b| {
+                b.table.as_deref() == Some("II")
+                    && b.track == a.track
+                    && b.speed_mps == a.speed_mps
+                    && (b.ref_lap_time_s - a.ref_lap_time_s).abs() <= 1e-9 * a.ref_lap_time_s
+            })
+        })
+        .map(|a| format!("{} {} m/s", a.track, a.speed_mps))
+        .fold(Vec::new(), |mut v, k| {
+            if !v.contains(&k) {
+                v.push(k);
+            }
+            v
+        });
+    if !same.is_empty() {
+        let _ = writeln!(
+            out,
+            "\nTables I and II have the same reference at {}: the feasible profile never reaches the curvature limit there, so it is the constant speed of Table II, and the rows agree.",
+            same.join(", ")
+        );
     }
     if summaries.is_empty() {
         out.clear();
