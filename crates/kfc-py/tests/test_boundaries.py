@@ -108,34 +108,32 @@ def test_integral_floats_are_counts():
     assert run(runs=1.0)["completed_runs"] == 1
 
 
-try:
-    from hypothesis import given, settings
-    from hypothesis import strategies as st
-except ImportError:  # pragma: no cover - hypothesis is a test extra
-    given = None
+# Hypothesis is a test requirement (scripts/test installs it): a missing one fails the import,
+# never skips these silently.
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
 
-if given is not None:
-    NUMBERS = st.one_of(
-        st.floats(allow_nan=True, allow_infinity=True),
-        st.integers(min_value=-(2**70), max_value=2**70),
-        st.sampled_from([0, 1, 1e-300, 1e300, 4e9, 4_000_000_000, -1]),
-    )
-    RUN_FIELDS = ["rate_hz", "substeps", "laps", "timeout_laps", "abort_distance_m", "delay_steps"]
+NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.sampled_from([0, 1, 1e-300, 1e300, 4e9, 4_000_000_000, -1]),
+)
+RUN_FIELDS = ["rate_hz", "substeps", "laps", "timeout_laps", "abort_distance_m", "delay_steps"]
 
-    @settings(max_examples=60, deadline=5000)
-    @given(field=st.sampled_from(RUN_FIELDS), value=NUMBERS)
-    def test_any_run_setting_runs_or_raises_a_kfc_error(field, value):
-        try:
-            run(config={"run": {field: value, "laps": 1} if field != "laps" else {field: value}})
-        except kfc.KfcError:
-            pass
+@settings(max_examples=60, deadline=5000)
+@given(field=st.sampled_from(RUN_FIELDS), value=NUMBERS)
+def test_any_run_setting_runs_or_raises_a_kfc_error(field, value):
+    try:
+        run(config={"run": {field: value, "laps": 1} if field != "laps" else {field: value}})
+    except kfc.KfcError:
+        pass
 
-    @settings(max_examples=80, deadline=5000)
-    @given(speed=NUMBERS, steer=NUMBERS, dt=NUMBERS, substeps=NUMBERS)
-    def test_any_plant_step_advances_or_raises_a_kfc_error(speed, steer, dt, substeps):
-        car = kfc.Plant("dynamic")
-        try:
-            car.advance(speed, steer, dt, substeps=substeps)
-        except kfc.KfcError:
-            return
-        assert all(math.isfinite(v) for v in car.state())
+@settings(max_examples=80, deadline=5000)
+@given(speed=NUMBERS, steer=NUMBERS, dt=NUMBERS, substeps=NUMBERS)
+def test_any_plant_step_advances_or_raises_a_kfc_error(speed, steer, dt, substeps):
+    car = kfc.Plant("dynamic")
+    try:
+        car.advance(speed, steer, dt, substeps=substeps)
+    except kfc.KfcError:
+        return
+    assert all(math.isfinite(v) for v in car.state())

@@ -166,12 +166,24 @@ pub fn number_after(text: &str, prefix: &str) -> Option<f64> {
     rest[..end].parse().ok()
 }
 
+/// The Python that reads logs independently: `$KFC_PYTHON` (`scripts/test` points it at its
+/// virtualenv, which has `mcap`), else `python3`.
+fn python() -> String {
+    std::env::var("KFC_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
 /// Per-topic message counts and whether log times increase, read by the Python `mcap` package
-/// (`make_reader`, which needs a complete file). `None` when the package is not installed.
+/// (`make_reader`, which needs a complete file). Without the package the test fails, unless
+/// `KFC_SKIP_PY_MCAP=1` says to skip the independent reader (then `None`, said on stderr).
 pub fn python_read(path: &Path) -> Option<(std::collections::BTreeMap<String, u64>, bool)> {
-    let have = Command::new("python3").args(["-c", "import mcap"]).status().map(|s| s.success()).unwrap_or(false);
+    let py = python();
+    let have = Command::new(&py).args(["-c", "import mcap"]).status().map(|s| s.success()).unwrap_or(false);
     if !have {
-        eprintln!("python3 `mcap` not installed: skipping the independent reader (pip install mcap)");
+        assert!(
+            std::env::var("KFC_SKIP_PY_MCAP").is_ok_and(|v| v == "1"),
+            "{py} has no `mcap` package for the independent log reader: pip install mcap, or set KFC_SKIP_PY_MCAP=1 to skip it"
+        );
+        eprintln!("{py} `mcap` not installed and KFC_SKIP_PY_MCAP=1: skipping the independent reader");
         return None;
     }
     let script = r#"
@@ -188,7 +200,7 @@ with open(sys.argv[1], "rb") as f:
         json.loads(message.data)
 print(json.dumps({"counts": counts, "increasing": inc}))
 "#;
-    let out = Command::new("python3").args(["-c", script]).arg(path).output().unwrap();
+    let out = Command::new(&py).args(["-c", script]).arg(path).output().unwrap();
     assert!(out.status.success(), "python mcap reader failed: {}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let counts = v["counts"].as_object().unwrap().iter().map(|(k, n)| (k.clone(), n.as_u64().unwrap())).collect();

@@ -1,7 +1,9 @@
 """Type stubs of the compiled module ``kfc._kfc`` (checked against it by the test suite)."""
 
 from os import PathLike
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union, final
+
+from typing_extensions import Self, disjoint_base  # disjoint_base: PEP 800
 
 import numpy as np
 import numpy.typing as npt
@@ -11,6 +13,33 @@ _Dict = Mapping[str, Any]
 _Times = Union[float, npt.ArrayLike]
 
 __version__: str
+__all__ = [
+    "KfcError",
+    "TrackError",
+    "TrajectoryError",
+    "SettingsError",
+    "StepError",
+    "SimError",
+    "LogError",
+    "Track",
+    "Trajectory",
+    "Params",
+    "Controller",
+    "Kfc",
+    "Status",
+    "Plant",
+    "controller",
+    "controller_names",
+    "run",
+    "run_trace",
+    "reference",
+    "paper_cells",
+    "run_grid",
+    "calibrate",
+    "default_config",
+    "read_log",
+    "__version__",
+]
 
 class KfcError(ValueError):
     """Base class of every error raised by the kfc module."""
@@ -33,6 +62,7 @@ class SimError(KfcError):
 class LogError(KfcError):
     """An MCAP log could not be read: the message names the file."""
 
+@final
 class Track:
     """A closed race track: centre line (m) and widths to the right and left (m)."""
 
@@ -66,6 +96,7 @@ class Track:
     def to_centerline_csv(self) -> str: ...
     def __len__(self) -> int: ...
 
+@final
 class Trajectory:
     """A reference trajectory (spline path + time law); sampling wraps laps."""
 
@@ -105,17 +136,19 @@ class Trajectory:
         """``speeds_mps``, ``times_s``, ``bounds_mps`` per waypoint; ``accels_mps2``,
         ``segment_lengths_m`` per segment."""
 
+@final
 class Params:
     """Vehicle constants of the kinematic bicycle from a dict of the core's fields."""
 
-    def __init__(self, fields: Optional[_Dict] = None) -> None: ...
+    def __new__(cls, fields: Optional[_Dict] = None) -> Self: ...
     def to_dict(self) -> Dict[str, float]: ...
     def validate(self) -> None:
         """Raise :class:`SettingsError` naming the first bad field."""
     @property
     def wheelbase_m(self) -> float: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
+@final
 class Status:
     """How a control step went (none of these is an error)."""
 
@@ -133,6 +166,7 @@ class Status:
     def iterations(self) -> int: ...
     def to_dict(self) -> Dict[str, Any]: ...
 
+@disjoint_base
 class Controller:
     """A trajectory-tracking controller: state in, speed and steering angle out."""
 
@@ -146,11 +180,12 @@ class Controller:
         """``(speed_mps, steer_rad, status)`` for the measured rear-axle state at reference time
         ``t_s``; raises :class:`StepError` when no safe command exists."""
 
+@final
 class Kfc(Controller):
     """The Kinematic Flat Controller; ``settings``: dict of ``k1..k4``, ``v_threshold_mps``,
     ``dt_s``."""
 
-    def __init__(self, params: Union[Params, _Dict, None] = None, settings: Optional[_Dict] = None) -> None: ...
+    def __new__(cls, params: Union[Params, _Dict, None] = None, settings: Optional[_Dict] = None) -> Self: ...
     @property
     def settings(self) -> Dict[str, float]: ...
     @settings.setter
@@ -158,15 +193,16 @@ class Kfc(Controller):
     @property
     def params(self) -> Params: ...
 
+@final
 class Plant:
     """A simulated car: ``"dynamic"`` or ``"kinematic"``."""
 
-    def __init__(self, kind: str = "dynamic", config: Optional[_Dict] = None) -> None: ...
+    def __new__(cls, kind: str = "dynamic", config: Optional[_Dict] = None) -> Self: ...
     @property
     def name(self) -> str: ...
     def reset(self, x_m: float, y_m: float, theta_rad: float, v_mps: float) -> None: ...
     def advance(
-        self, speed_mps: float, steer_rad: float, dt_s: float, mode: str = "drive", substeps: int = 1
+        self, speed_mps: float, steer_rad: float, dt_s: float, mode: str = "drive", substeps: int = ...  # default 1
     ) -> None:
         """``substeps`` integration steps of ``dt_s`` (s) towards the command."""
     def state(self) -> Tuple[float, float, float, float]:
@@ -188,8 +224,8 @@ def run(
     speed: Optional[float] = None,
     controller: str = "kfc",
     plant: str = "dynamic",
-    runs: int = 1,
-    seed: int = 1,
+    runs: int = ...,  # default 1
+    seed: int = ...,  # default 1
     start: str = "flying",
     amax: Optional[float] = None,
     umin: Optional[float] = None,
@@ -218,7 +254,7 @@ def run_trace(
     speed: Optional[float] = None,
     controller: Union[Controller, str, None] = None,
     plant: str = "dynamic",
-    seed: int = 1,
+    seed: int = ...,  # default 1
     start: str = "flying",
     amax: Optional[float] = None,
     umin: Optional[float] = None,
@@ -249,8 +285,8 @@ def reference(
 def paper_cells(
     controllers: Optional[Sequence[str]] = None,
     plant: str = "dynamic",
-    runs: int = 5,
-    seed: int = 1,
+    runs: int = ...,  # default 5
+    seed: int = ...,  # default 1
     amax: float = 2.0,
     start: str = "flying",
     tables: Optional[Sequence[str]] = None,
