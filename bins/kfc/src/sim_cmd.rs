@@ -17,7 +17,9 @@ use crate::{CmdResult, Ctx, output};
 /// Options shared by the experiment commands: configuration and overrides.
 #[derive(Args, Clone)]
 pub struct SimOpts {
-    /// TOML file with `[vehicle]`, `[kfc]`, `[nmpc]`, `[run]` sections (all optional).
+    /// TOML file with `[vehicle]`, `[kfc]`, `[nmpc]`, `[kfc_path]`, `[fallback]`, `[run]` sections
+    /// and top-level `limit_speed_factor`, `sensing`, `plant_mu_scale`, `noise`, `delay_steps` (all
+    /// optional; unknown fields are errors).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Measurement noise off (default: the plant's; none on the kinematic plant).
@@ -238,7 +240,8 @@ pub struct GridArgs {
     /// Print a markdown summary per table and controller (the README's summary table).
     #[arg(long, conflicts_with_all = ["json", "csv", "markdown"])]
     pub summary: bool,
-    /// Leave the compute-time columns out (so the same seed gives byte-identical output).
+    /// Leave the compute-time fields out of `--json`, so the same seed gives byte-identical JSON
+    /// (`--csv`, `--markdown` and `--summary` never have them; the text table keeps them).
     #[arg(long)]
     pub no_timing: bool,
     #[command(flatten)]
