@@ -181,7 +181,20 @@ fn run_json_has_the_documented_fields() {
 
 #[test]
 fn grid_with_the_same_seed_prints_identical_csv_in_the_papers_columns() {
-    let args = ["grid", "--paper", "--tables", "III", "--runs", "2", "--controllers", "kfc", "--csv", "--jobs", "2"];
+    // Every controller, nmpc-fallback included (its budget is judged on the modelled step time).
+    let args = [
+        "grid",
+        "--paper",
+        "--tables",
+        "III",
+        "--runs",
+        "2",
+        "--controllers",
+        "kfc,nmpc,kfc-path,nmpc-fallback",
+        "--csv",
+        "--jobs",
+        "2",
+    ];
     let a = kfc(&args);
     let b = kfc(&args);
     assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
@@ -189,7 +202,7 @@ fn grid_with_the_same_seed_prints_identical_csv_in_the_papers_columns() {
     let text = String::from_utf8(a.stdout).unwrap();
     let mut lines = text.lines();
     assert!(lines.next().unwrap().starts_with("table,track,speed,controller,rmse_t_mean,rmse_t_std,rmse_p_mean"));
-    assert_eq!(lines.count(), 3, "one row per small track");
+    assert_eq!(lines.count(), 12, "one row per small track and controller");
 }
 
 #[test]
