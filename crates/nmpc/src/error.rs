@@ -12,9 +12,9 @@ pub enum SettingsError {
     /// The named field must be finite and non-negative.
     #[error("NMPC setting `{0}` must be finite and >= 0")]
     Negative(&'static str),
-    /// The named field is outside its documented range.
-    #[error("NMPC setting `{0}` is out of range (see its documentation)")]
-    OutOfRange(&'static str),
+    /// The named field is outside its documented range (the second string).
+    #[error("NMPC setting `{0}` is out of range: {1}")]
+    OutOfRange(&'static str, &'static str),
     /// The vehicle parameters are invalid.
     #[error(transparent)]
     Vehicle(#[from] kfc_bicycle::ParamsError),

@@ -123,13 +123,13 @@ impl Settings {
     /// [`SettingsError`] naming the first bad field.
     pub fn validate(&self) -> Result<(), SettingsError> {
         if self.horizon == 0 || self.horizon > MAX_HORIZON {
-            return Err(SettingsError::OutOfRange("horizon"));
+            return Err(SettingsError::OutOfRange("horizon", "1 to 200 prediction steps"));
         }
         if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
             return Err(SettingsError::NotPositive("dt_s"));
         }
         if self.dt_s > 1.0 {
-            return Err(SettingsError::OutOfRange("dt_s"));
+            return Err(SettingsError::OutOfRange("dt_s", "at most 1 s per prediction step"));
         }
         let weights = [
             ("q_x", self.q_x),
@@ -156,10 +156,13 @@ impl Settings {
             }
         }
         if self.control_period_s > self.dt_s {
-            return Err(SettingsError::OutOfRange("control_period_s"));
+            return Err(SettingsError::OutOfRange(
+                "control_period_s",
+                "(0, dt_s]: a control period is at most one prediction step",
+            ));
         }
         if self.sqp_iterations == 0 {
-            return Err(SettingsError::OutOfRange("sqp_iterations"));
+            return Err(SettingsError::OutOfRange("sqp_iterations", "at least 1"));
         }
         Ok(())
     }
@@ -205,14 +208,20 @@ mod tests {
     #[test]
     fn validate_names_the_bad_field() {
         let s = Settings { horizon: 0, ..Default::default() };
-        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("horizon")));
+        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("horizon", "1 to 200 prediction steps")));
         let s = Settings { dt_s: f64::NAN, ..Default::default() };
         assert_eq!(s.validate(), Err(SettingsError::NotPositive("dt_s")));
         let s = Settings { q_theta: -1.0, ..Default::default() };
         assert_eq!(s.validate(), Err(SettingsError::Negative("q_theta")));
         let s = Settings { control_period_s: 0.5, ..Default::default() };
-        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("control_period_s")));
+        assert_eq!(
+            s.validate(),
+            Err(SettingsError::OutOfRange(
+                "control_period_s",
+                "(0, dt_s]: a control period is at most one prediction step"
+            ))
+        );
         let s = Settings { sqp_iterations: 0, ..Default::default() };
-        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("sqp_iterations")));
+        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("sqp_iterations", "at least 1")));
     }
 }
