@@ -5,6 +5,7 @@
 //! - [`config`]: the TOML file both binaries read.
 //! - [`clock`]: `CLOCK_MONOTONIC`, absolute deadlines, deadline misses.
 //! - [`reference`]: the reference time nearest the car (start and resume).
+//! - [`report`]: the run's report and its capped brake episodes.
 //! - [`realtime`]: `[realtime]` scheduling of the loop thread (SCHED_FIFO, mlockall, pinning).
 //!
 //! The binaries: `kfc-car` (the loop; `kfc-car bench-cpu` measures Table V) and
@@ -16,5 +17,6 @@ pub mod config;
 pub mod prefix_lock;
 pub mod realtime;
 pub mod reference;
+pub mod report;
 pub mod transport;
 pub mod wire;

@@ -22,7 +22,6 @@
 //! for each controller and prints process CPU (% of one core) and peak RSS side by side.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command as Proc, ExitCode, Stdio};
 use std::time::{Duration, Instant};
@@ -32,13 +31,13 @@ use kfc_car::clock::{Pacer, Wake, monotonic_ns, process_cpu_ns};
 use kfc_car::config::CarConfig;
 use kfc_car::realtime::{self, RealtimeReport};
 use kfc_car::reference;
+use kfc_car::report::{Episodes, Report};
 use kfc_car::transport::{CarLink, LinkStats, Services};
 use kfc_core::{BrakeReason, Command, Controller, Output, Plant, Status, TickOutcome, TickSettings, tick};
 use kfc_sim::experiment::ControllerKind;
 use kfc_sim::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
 use kfc_sim::metrics::{self, LatencyHistogram, PathProgress};
 use kfc_trajectory::{Kind, Sampler, Track, Trajectory};
-use serde::{Deserialize, Serialize};
 
 /// The KFC control loop over iceoryx2 shared memory.
 #[derive(Parser)]
@@ -106,77 +105,9 @@ struct BenchArgs {
     json: bool,
 }
 
-/// One brake episode (stale, disconnected, controller error).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct Episode {
-    /// Why.
-    reason: String,
-    /// Age of the newest state when the loop braked (from its stamp), ms: how long after the
-    /// last state the loop noticed.
-    detect_ms: Option<f64>,
-    /// How long it lasted, ms (`None`: until the end).
-    duration_ms: Option<f64>,
-}
-
-/// Brake episodes the report lists; later ones are only counted (`episodes_dropped`).
-const MAX_EPISODES: usize = 100;
-
 /// Brake commands sent after the loop ends (one per period), so the bridge sees one even if a
 /// few are lost; each is logged.
 const STOP_BRAKE_TICKS: u64 = 5;
-
-/// What `kfc-car run` prints at the end.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-struct Report {
-    controller: String,
-    track: String,
-    rate_hz: f64,
-    ticks: u64,
-    deadline_misses: u64,
-    wake_late_us_max: f64,
-    /// Median wake-up lateness after the deadline, µs.
-    #[serde(default)]
-    wake_late_us_median: f64,
-    /// 99th percentile of the wake-up lateness, µs.
-    #[serde(default)]
-    wake_late_us_p99: f64,
-    step_us_median: f64,
-    step_us_p99: f64,
-    step_us_max: f64,
-    run_s: f64,
-    cpu_percent: f64,
-    peak_rss_kib: u64,
-    lap_completed: bool,
-    lap_time_s: Option<f64>,
-    brake_ticks: u64,
-    episodes: Vec<Episode>,
-    /// Brake episodes beyond the first [`MAX_EPISODES`], counted only.
-    #[serde(default)]
-    episodes_dropped: u64,
-    states_received: u64,
-    state_seq_gaps: u64,
-    log_ticks_written: Option<u64>,
-    log_ticks_dropped: Option<u64>,
-    /// Log write errors (the first stops the log; the loop goes on).
-    #[serde(default)]
-    log_write_errors: u64,
-    /// The first log write error: file and OS reason.
-    #[serde(default)]
-    log_error: Option<String>,
-    /// The log files written, in order (more than one with `[log] max_bytes` / `max_s`).
-    #[serde(default)]
-    log_files: Vec<PathBuf>,
-    /// Brake ticks sent (and logged) after the loop ended.
-    #[serde(default)]
-    stop_brake_ticks: u64,
-    /// Reference time the run started at: that of the reference point nearest the car, s.
-    #[serde(default)]
-    start_t_ref_s: f64,
-    /// `[realtime]`: what was asked, applied, and refused.
-    #[serde(default)]
-    realtime: RealtimeReport,
-    stopped_by_signal: bool,
-}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -247,7 +178,7 @@ fn run(args: &RunArgs) -> Res<()> {
         }
     }
     let report = lp.finish();
-    print_report(&report);
+    report.print();
     if let Some(path) = &args.report_json {
         let json = serde_json::to_string_pretty(&report)?;
         if path == Path::new("-") {
@@ -288,7 +219,7 @@ struct Loop<'a> {
     last_index: Option<u64>,
     last_steer: f64,
     braking_since: Option<u64>,
-    episode_listed: bool,
+    episodes: Episodes,
     step_ns: LatencyHistogram,
     wake_late_ns: LatencyHistogram,
     cpu0: u64,
@@ -348,7 +279,7 @@ impl<'a> Loop<'a> {
             last_index: None,
             last_steer: 0.0,
             braking_since: None,
-            episode_listed: false,
+            episodes: Episodes::default(),
             step_ns: LatencyHistogram::new(),
             wake_late_ns: LatencyHistogram::new(),
             cpu0: 0,
@@ -451,21 +382,12 @@ impl<'a> Loop<'a> {
                 let detect_ms = newest_ns.map(|t| begin.saturating_sub(t) as f64 * 1e-6);
                 let age = detect_ms.map_or("no state yet".to_string(), |a| format!("newest state {a:.1} ms old"));
                 eprintln!("kfc-car: BRAKE: {reason} ({age})");
-                self.episode_listed = self.report.episodes.len() < MAX_EPISODES;
-                if self.episode_listed {
-                    self.report.episodes.push(Episode { reason: reason.to_string(), detect_ms, duration_ms: None });
-                } else {
-                    self.report.episodes_dropped += 1;
-                }
+                self.episodes.start(reason, detect_ms);
             }
             (None, Some(since)) => {
                 self.braking_since = None;
                 let ms = begin.saturating_sub(since) as f64 * 1e-6;
-                if self.episode_listed
-                    && let Some(e) = self.report.episodes.last_mut()
-                {
-                    e.duration_ms = Some(ms);
-                }
+                self.episodes.end(ms);
                 if let Some(m) = outcome.measurement {
                     self.t_ref = reference::resync(self.traj, [m.state.x_m, m.state.y_m], self.t_ref);
                     self.controller.reset(self.t_ref, &m.state);
@@ -550,6 +472,7 @@ impl<'a> Loop<'a> {
             self.pacer.end_tick();
         }
         let mut r = self.report;
+        (r.episodes, r.episodes_dropped) = self.episodes.into_parts();
         let wall = monotonic_ns().saturating_sub(self.wall0).max(1);
         if self.wall0 > 0 {
             r.run_s = wall as f64 * 1e-9;
@@ -626,38 +549,6 @@ fn report_realtime(r: &RealtimeReport) {
     }
     for w in &r.warnings {
         eprintln!("kfc-car: WARNING: realtime: {w}: running without it (set [realtime] required = true to refuse)");
-    }
-}
-
-fn print_report(r: &Report) {
-    let mut e = std::io::stderr().lock();
-    let _ = writeln!(
-        e,
-        "kfc-car: {} ticks in {:.1} s at {} Hz: {} deadline misses (late wake-up p99 {:.0} us, max {:.0} us), step median {:.1} us, p99 {:.1} us, max {:.1} us",
-        r.ticks,
-        r.run_s,
-        r.rate_hz,
-        r.deadline_misses,
-        r.wake_late_us_p99,
-        r.wake_late_us_max,
-        r.step_us_median,
-        r.step_us_p99,
-        r.step_us_max
-    );
-    let _ = writeln!(
-        e,
-        "kfc-car: CPU {:.2} % of one core, peak RSS {} KiB; {} states received, {} lost; {} brake ticks in {} episode(s)",
-        r.cpu_percent,
-        r.peak_rss_kib,
-        r.states_received,
-        r.state_seq_gaps,
-        r.brake_ticks,
-        r.episodes.len() as u64 + r.episodes_dropped
-    );
-    if let (Some(w), Some(d)) = (r.log_ticks_written, r.log_ticks_dropped) {
-        let files = r.log_files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ");
-        let _ =
-            writeln!(e, "kfc-car: log: {w} ticks written, {d} dropped, {} write error(s); {files}", r.log_write_errors);
     }
 }
 
