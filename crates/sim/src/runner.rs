@@ -152,7 +152,11 @@ impl RunSettings {
             ("noise.bias_position_m", self.noise.bias_position_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(RunError::NotPositive(name));
+                return Err(RunError::OutOfRange {
+                    field: name,
+                    value: v,
+                    range: "finite and >= 0 (0: no noise of this kind)",
+                });
             }
         }
         let tau = self.noise.bias_time_constant_s;
