@@ -24,22 +24,6 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     let _ = clock_nanosleep_absolute(ClockId::Monotonic, &ts);
 }
 
-/// [`kfc_core::Clock`] on `CLOCK_MONOTONIC`, seconds.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct MonotonicClock;
-
-impl kfc_core::Clock for MonotonicClock {
-    fn now_s(&self) -> f64 {
-        monotonic_ns() as f64 * 1e-9
-    }
-
-    fn wait_until(&mut self, deadline_s: f64) {
-        if deadline_s.is_finite() && deadline_s > 0.0 {
-            sleep_until_ns((deadline_s * 1e9) as u64);
-        }
-    }
-}
-
 /// Paces a loop at a fixed period on absolute deadlines `start + k · period` and counts the
 /// ticks that overran.
 #[derive(Clone, Copy, Debug)]

@@ -254,7 +254,6 @@ mod tests {
             self.0.set(t + self.1);
             t
         }
-        fn wait_until(&mut self, _deadline_s: f64) {}
     }
 
     struct Still;

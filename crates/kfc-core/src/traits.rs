@@ -94,10 +94,10 @@ pub trait Plant {
     fn write_command(&mut self, command: &Command) -> Result<(), TransportError>;
 }
 
-/// Time for the control loop: simulated in `kfc-sim`, monotonic on the car.
+/// A clock that times a controller's step (the fallback's [`WallTime`](crate::WallTime)): the
+/// host's monotonic clock on the car (`kfc_sim::clock::MonotonicClock`). The loops pace
+/// themselves (the car's `Pacer`, the simulator's step count), not through this trait.
 pub trait Clock {
     /// Now, s.
     fn now_s(&self) -> f64;
-    /// Block until `deadline_s` (an absolute time on this clock); returns at once if past.
-    fn wait_until(&mut self, deadline_s: f64);
 }

@@ -1,8 +1,8 @@
-//! The host's monotonic clock, for timing controller steps (and pacing in real time).
+//! The host's monotonic clock, for timing controller steps (`nmpc-fallback` on the car).
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-/// Seconds since the clock was made, from [`Instant`]; `wait_until` sleeps.
+/// Seconds since the clock was made, from [`Instant`].
 #[derive(Clone, Copy, Debug)]
 pub struct MonotonicClock {
     origin: Instant,
@@ -24,12 +24,5 @@ impl Default for MonotonicClock {
 impl kfc_core::Clock for MonotonicClock {
     fn now_s(&self) -> f64 {
         self.origin.elapsed().as_secs_f64()
-    }
-
-    fn wait_until(&mut self, deadline_s: f64) {
-        let now = self.now_s();
-        if deadline_s > now {
-            std::thread::sleep(Duration::from_secs_f64(deadline_s - now));
-        }
     }
 }
