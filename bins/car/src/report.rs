@@ -99,6 +99,19 @@ pub struct Report {
     pub lap_completed: bool,
     /// Time of the lap(s), s.
     pub lap_time_s: Option<f64>,
+    /// rmse_t over the ticks with a fresh state, m, judged as the simulator judges a run
+    /// (`kfc_sim::metrics::LapMeter`; `None`: no state arrived).
+    #[serde(default)]
+    pub rmse_t_m: Option<f64>,
+    /// rmse_p over the same ticks, m.
+    #[serde(default)]
+    pub rmse_p_m: Option<f64>,
+    /// ε, the largest distance from the track's centre line, m.
+    #[serde(default)]
+    pub eps_m: Option<f64>,
+    /// The car was beyond the track's half width somewhere.
+    #[serde(default)]
+    pub left_track: Option<bool>,
     /// Ticks that braked instead of following the controller.
     pub brake_ticks: u64,
     /// The first [`MAX_EPISODES`] brake episodes.
@@ -137,7 +150,7 @@ pub struct Report {
 }
 
 impl Report {
-    /// The report on stderr, three lines.
+    /// The report on stderr, three or four lines.
     pub fn print(&self) {
         let r = self;
         let mut e = std::io::stderr().lock();
@@ -166,6 +179,11 @@ impl Report {
             r.brake_ticks,
             r.episodes.len() as u64 + r.episodes_dropped
         );
+        if let (Some(t), Some(p), Some(eps)) = (r.rmse_t_m, r.rmse_p_m, r.eps_m) {
+            let lap = r.lap_time_s.map_or("not completed".to_string(), |l| format!("completed in {l:.2} s"));
+            let off = if r.left_track == Some(true) { ", left the track" } else { "" };
+            let _ = writeln!(e, "kfc-car: rmse_t {t:.4} m, rmse_p {p:.4} m, eps {eps:.3} m; lap(s) {lap}{off}");
+        }
         if let (Some(w), Some(d)) = (r.log_ticks_written, r.log_ticks_dropped) {
             let files = r.log_files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ");
             let _ = writeln!(

@@ -11,7 +11,13 @@ use kfc_sim::{NoiseSettings, RunSettings};
 #[test]
 fn a_lap_over_shared_memory_matches_the_in_process_run() {
     let s = common::Scenario::new("lap", "");
-    s.drive_one_lap();
+    let report_path = s.dir.path().join("report.json");
+    {
+        let _bridge = s.bridge("bridge");
+        let mut car = s.car("car", &["--report-json", report_path.to_str().unwrap()]);
+        let status = car.wait(90.0);
+        assert!(status.success() && car.text().contains("lap(s) done"), "{}", car.text());
+    }
 
     let log = kfc_sim::log::summarize(&s.log).unwrap();
     assert!(!log.truncated);
@@ -22,6 +28,14 @@ fn a_lap_over_shared_memory_matches_the_in_process_run() {
         assert_eq!(log.messages[topic], ticks, "{topic}");
     }
     assert_eq!(log.ticks_dropped, Some(0));
+    // The loop judged its own run as the log reader judges the log: one implementation.
+    let report = common::read_report(&report_path);
+    for (field, value) in
+        [("rmse_t_m", log.metrics.rmse_t_m), ("rmse_p_m", log.metrics.rmse_p_m), ("eps_m", log.metrics.eps_m)]
+    {
+        let car = report[field].as_f64().unwrap_or_else(|| panic!("{field} in {report}"));
+        assert!((car - value).abs() < 1e-9, "{field}: the loop's {car}, the log's {value}");
+    }
 
     // The same run in-process: dynamic plant from rest, no noise, one period of delay.
     let config = kfc_car::config::CarConfig::load(Some(&s.config)).unwrap();
@@ -37,11 +51,15 @@ fn a_lap_over_shared_memory_matches_the_in_process_run() {
         "two processes: rmse_t {:.4} rmse_p {:.4} eps {:.4} lap {:?}; in-process: rmse_t {:.4} rmse_p {:.4} eps {:.4} lap {:?}",
         a.rmse_t_m, a.rmse_p_m, a.eps_m, a.lap_time_s, b.rmse_t_m, b.rmse_p_m, b.eps_m, b.lap_time_s
     );
-    let close = |x: f64, y: f64, what: &str| assert!((x - y).abs() <= 0.03 + 0.25 * y.abs(), "{what}: {x} vs {y}");
+    // Two processes are not the simulation's lockstep: the bridge's state reaches the loop up
+    // to a period late now and then. Measured on the 2-core test machine: rmse_t, rmse_p and ε
+    // within 0.4-1.4 %, the lap within 0.1 ms; 5 % + 2 mm and 0.05 s leave room for a loaded CI.
+    let close = |x: f64, y: f64, what: &str| assert!((x - y).abs() <= 0.002 + 0.05 * y.abs(), "{what}: {x} vs {y}");
     close(a.rmse_t_m, b.rmse_t_m, "rmse_t");
     close(a.rmse_p_m, b.rmse_p_m, "rmse_p");
     close(a.eps_m, b.eps_m, "eps");
-    close(a.lap_time_s.unwrap(), b.lap_time_s.unwrap(), "lap time");
+    let (la, lb) = (a.lap_time_s.unwrap(), b.lap_time_s.unwrap());
+    assert!((la - lb).abs() <= 0.05, "lap time: {la} vs {lb}");
 
     if let Some((counts, increasing)) = common::python_read(&s.log) {
         assert!(increasing, "python: log times must increase per topic");

@@ -36,8 +36,8 @@ use kfc_car::transport::{CarLink, LinkStats, Services};
 use kfc_core::{BrakeReason, Command, Controller, Output, Plant, Status, TickOutcome, TickSettings, tick};
 use kfc_sim::experiment::ControllerKind;
 use kfc_sim::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
-use kfc_sim::metrics::{self, LatencyHistogram, PathProgress};
-use kfc_trajectory::{Kind, Sampler, Track, Trajectory};
+use kfc_sim::metrics::{LapMeter, LatencyHistogram};
+use kfc_trajectory::{Kind, PeriodicSpline, Sampler, Track, Trajectory};
 
 /// The KFC control loop over iceoryx2 shared memory.
 #[derive(Parser)]
@@ -164,14 +164,15 @@ fn run(args: &RunArgs) -> Res<()> {
     let (track, traj) = config.trajectory()?;
     // Held until the loop exits: a second loop on this prefix refuses to start.
     let _prefix_lock = kfc_car::prefix_lock::PrefixLock::acquire(&config.transport.prefix)?;
-    let mut lp = Loop::new(args, &config, &track, &traj)?;
+    let centre = track.spline();
+    let mut lp = Loop::new(args, &config, &track, &centre, &traj)?;
     loop {
         let Some(wake) = lp.pacer.wait(|| lp.link.services().termination_requested()) else {
             lp.report.stopped_by_signal = true;
             eprintln!("kfc-car: SIGINT/SIGTERM: braking, finishing the log");
             break;
         };
-        let flow = if lp.progress.is_some() { lp.tick(wake) } else { lp.wait_first_state(wake)? };
+        let flow = if lp.meter.is_some() { lp.tick(wake) } else { lp.wait_first_state(wake)? };
         lp.pacer.end_tick();
         if flow == Flow::Stop {
             break;
@@ -201,6 +202,9 @@ enum Flow {
 struct Loop<'a> {
     args: &'a RunArgs,
     traj: &'a Trajectory,
+    track: &'a Track,
+    centre: &'a PeriodicSpline,
+    laps: u32,
     controller: Box<dyn Controller + Send>,
     link: CarLink,
     sampler: Sampler<'a>,
@@ -210,10 +214,11 @@ struct Loop<'a> {
     tick_settings: TickSettings,
     use_sender_stamp: bool,
     dt: f64,
-    goal: f64,
     max_ticks: Option<u64>,
     started_wait: Instant,
-    progress: Option<PathProgress<'a>>,
+    /// The run's metrics, judged as the simulator and `kfc log summary` judge them (from the
+    /// first state on).
+    meter: Option<LapMeter<'a>>,
     t_ref: f64,
     tick_no: u64,
     last_index: Option<u64>,
@@ -224,18 +229,23 @@ struct Loop<'a> {
     wake_late_ns: LatencyHistogram,
     cpu0: u64,
     wall0: u64,
-    prev_travelled: f64,
-    prev_t: f64,
     report: Report,
 }
 
 impl<'a> Loop<'a> {
     /// Set up: the controller, the link, the log (its logger thread starts before `[realtime]`
     /// so it keeps the normal scheduler), then `[realtime]` for this thread.
-    fn new(args: &'a RunArgs, config: &'a CarConfig, track: &'a Track, traj: &'a Trajectory) -> Res<Self> {
+    fn new(
+        args: &'a RunArgs,
+        config: &'a CarConfig,
+        track: &'a Track,
+        centre: &'a PeriodicSpline,
+        traj: &'a Trajectory,
+    ) -> Res<Self> {
         let sim = config.sim_config()?;
         let kind = config.controller.kind;
-        let controller: Box<dyn Controller + Send> = sim.controller(kind)?;
+        // The wall clock judges nmpc-fallback's budget here: on the car a late command is late.
+        let controller: Box<dyn Controller + Send> = sim.controller_on_clock(kind)?;
         let services = Services::open(&config.transport.prefix, "kfc-car")?;
         let stale_after_s = config.controller.stale_after_s;
         let use_sender_stamp = config.transport.use_sender_stamp;
@@ -261,6 +271,9 @@ impl<'a> Loop<'a> {
         Ok(Self {
             args,
             traj,
+            track,
+            centre,
+            laps: config.trajectory.laps,
             controller,
             link,
             sampler: traj.sampler(),
@@ -270,10 +283,9 @@ impl<'a> Loop<'a> {
             tick_settings: TickSettings { stale_after_s },
             use_sender_stamp,
             dt: period_ns as f64 * 1e-9,
-            goal: metrics::goal_m(traj.path(), config.trajectory.laps),
             max_ticks: args.duration.map(|d| (d * config.controller.rate_hz).ceil() as u64),
             started_wait: Instant::now(),
-            progress: None,
+            meter: None,
             t_ref: 0.0,
             tick_no: 0,
             last_index: None,
@@ -284,8 +296,6 @@ impl<'a> Loop<'a> {
             wake_late_ns: LatencyHistogram::new(),
             cpu0: 0,
             wall0: 0,
-            prev_travelled: 0.0,
-            prev_t: 0.0,
             report: Report {
                 controller: kind.as_str().into(),
                 track: track.name.clone(),
@@ -315,7 +325,7 @@ impl<'a> Loop<'a> {
         self.t_ref = reference::nearest_time(self.traj, p);
         self.report.start_t_ref_s = self.t_ref;
         self.controller.reset(self.t_ref, &m.state);
-        self.progress = Some(PathProgress::new(self.traj.path(), p));
+        self.meter = Some(LapMeter::new(self.track, self.centre, self.traj.path(), self.laps, p, 0.0));
         self.last_index = Some(wake.index);
         self.cpu0 = process_cpu_ns();
         self.wall0 = begin;
@@ -352,7 +362,8 @@ impl<'a> Loop<'a> {
             !matches!(outcome.brake, Some(BrakeReason::Stale | BrakeReason::Disconnected | BrakeReason::Transport))
         });
         self.brake_transitions(&outcome, begin);
-        let finished = fresh_state.is_some_and(|m| self.lap_progress([m.state.x_m, m.state.y_m], begin));
+        let finished = fresh_state
+            .is_some_and(|m| self.lap_progress([m.state.x_m, m.state.y_m], begin, &outcome.output, outcome.brake));
         self.report.brake_ticks += u64::from(outcome.brake.is_some());
         self.step_ns.record(end.saturating_sub(begin));
         self.wake_late_ns.record(wake.late_ns);
@@ -398,24 +409,20 @@ impl<'a> Loop<'a> {
         }
     }
 
-    /// Distance along the path from the start; true when the lap(s) are done (the lap time is
+    /// The car at `p` on this tick, judged against where the reference is now (rmse_t), its
+    /// path (rmse_p) and the centre line (ε); true when the lap(s) are done (the lap time is
     /// interpolated between the two ticks around the goal).
-    fn lap_progress(&mut self, p: [f64; 2], begin: u64) -> bool {
-        let Some(prog) = self.progress.as_mut() else { return false };
+    fn lap_progress(&mut self, p: [f64; 2], begin: u64, output: &Output, brake: Option<BrakeReason>) -> bool {
+        let Some(meter) = self.meter.as_mut() else { return false };
         let run_t = begin.saturating_sub(self.wall0) as f64 * 1e-9;
-        prog.update(p);
-        let travelled = prog.travelled_m;
-        let mut finished = false;
-        if travelled >= self.goal {
-            let span = travelled - self.prev_travelled;
-            let frac = if span > 0.0 { ((self.goal - self.prev_travelled) / span).clamp(0.0, 1.0) } else { 1.0 };
+        let r = self.traj.sample(self.t_ref);
+        meter.record(run_t, p, [r.x_m, r.y_m]);
+        meter.count(&output.status, brake.is_some());
+        if meter.finished() {
             self.report.lap_completed = true;
-            self.report.lap_time_s = Some(self.prev_t + frac * (run_t - self.prev_t));
-            finished = true;
+            self.report.lap_time_s = meter.metrics().lap_time_s;
         }
-        self.prev_travelled = travelled;
-        self.prev_t = run_t;
-        finished
+        meter.finished()
     }
 
     /// Hand the tick to the recorder (never blocks), and report a log fault once, at once.
@@ -483,6 +490,10 @@ impl<'a> Loop<'a> {
         r.deadline_misses = self.pacer.misses();
         (r.step_us_median, r.step_us_p99, r.step_us_max) = self.step_ns.stats_us();
         (r.wake_late_us_median, r.wake_late_us_p99, r.wake_late_us_max) = self.wake_late_ns.stats_us();
+        if let Some(m) = self.meter.as_ref().map(LapMeter::metrics) {
+            (r.rmse_t_m, r.rmse_p_m, r.eps_m, r.left_track) =
+                (Some(m.rmse_t_m), Some(m.rmse_p_m), Some(m.eps_m), Some(m.left_track));
+        }
         let LinkStats { received, seq_gaps, .. } = self.link.stats;
         r.states_received = received;
         r.state_seq_gaps = seq_gaps;
