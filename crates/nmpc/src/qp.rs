@@ -279,7 +279,6 @@ impl Qp {
     /// clarabel's equilibration, which every later update reuses).
     pub fn new(settings: &Settings, limits: &Limits, ws: &Workspace, first: FirstRate) -> Result<Self, SolverError> {
         let n = settings.horizon;
-        let nu = 2 * n;
         let clarabel_settings = DefaultSettings {
             max_iter: settings.qp_max_iter,
             verbose: false,
@@ -293,7 +292,7 @@ impl Qp {
             ..DefaultSettings::default()
         };
         let delta = [limits.rate[0] * settings.dt_s, limits.rate[1] * settings.dt_s];
-        let mut qp = QpData {
+        let qp = QpData {
             form: settings.form,
             n,
             p_vals: Vec::new(),
@@ -308,97 +307,118 @@ impl Qp {
             rate_rows: [2.0 * limits.u_max[0] > delta[0], 2.0 * limits.u_max[1] > delta[1]],
             u_max: limits.u_max,
         };
-        let mut t = Vec::new();
         match settings.form {
-            QpForm::Condensed => {
-                let mut colptr = Vec::with_capacity(nu + 1);
-                let mut rowval = Vec::with_capacity(nu * (nu + 1) / 2);
-                colptr.push(0);
-                for c in 0..nu {
-                    rowval.extend(0..=c);
-                    colptr.push(rowval.len());
-                }
-                qp.p_vals = vec![0.0; rowval.len()];
-                qp.q = vec![0.0; nu];
-                qp.e = vec![Vector4::zeros(); n];
-                let m = qp.input_rows(0, &mut t);
-                let a = csc_from_triplets(m, nu, t);
-                qp.b = vec![0.0; m];
-                qp.fill_bounds(0, first);
-                qp.condense(ws);
-                let p = CscMatrix::new(nu, nu, colptr, rowval, qp.p_vals.clone());
-                let cones = [SupportedConeT::NonnegativeConeT(m)];
-                let full = DefaultSolver::new(&p, &qp.q, &a, &qp.b, &cones, clarabel_settings.clone())?;
-                let screened = if settings.qp_screening {
-                    // Rows c: u_0,c ≤ hi_c; rows 2 + c: −u_0,c ≤ −lo_c.
-                    let a = csc_from_triplets(4, nu, vec![(0, 0, 1.0), (1, 1, 1.0), (0, 2, -1.0), (1, 3, -1.0)]);
-                    let b = vec![qp.b[0], qp.b[1], qp.b[nu], qp.b[nu + 1]];
-                    let cones = [SupportedConeT::NonnegativeConeT(4)];
-                    Some((DefaultSolver::new(&p, &qp.q, &a, &b, &cones, clarabel_settings)?, b))
-                } else {
-                    None
-                };
-                Ok(Self { d: qp, full, screened })
-            }
-            QpForm::Sparse => {
-                let nz = nu + 4 * n;
-                let mut colptr = Vec::with_capacity(nz + 1);
-                colptr.push(0);
-                let mut rowval = Vec::with_capacity(nz);
-                let mut vals = Vec::with_capacity(nz);
-                for k in 0..nz {
-                    rowval.push(k);
-                    vals.push(if k < nu { qp.r_diag[k % 2] } else { qp.q_diag[(k - nu) % 4] });
-                    colptr.push(k + 1);
-                }
-                let p = CscMatrix::new(nz, nz, colptr, rowval, vals);
-                let m_eq = 4 * n;
-                for j in 0..n {
-                    // −B_j(3,0) in column a_j, −B_j(2,1) in column δ_j.
-                    t.push((2 * j, 4 * j + 3, 0.0));
-                    t.push((2 * j + 1, 4 * j + 2, 0.0));
-                }
-                let m_in = qp.input_rows(m_eq, &mut t);
-                for i in 0..n {
-                    for s in 0..4 {
-                        let col = nu + 4 * i + s;
-                        t.push((col, 4 * i + s, 1.0));
-                        if i + 1 < n {
-                            // −A_{i+1}(r, s): diagonal −1, and the structural entries of column s.
-                            t.push((col, 4 * (i + 1) + s, -1.0));
-                            for &(r, c) in &A_ENTRIES {
-                                if c == s {
-                                    t.push((col, 4 * (i + 1) + r, 0.0));
-                                }
-                            }
+            QpForm::Condensed => Self::condensed(qp, settings, ws, first, clarabel_settings),
+            QpForm::Sparse => Self::sparse(qp, ws, first, clarabel_settings),
+        }
+    }
+
+    /// The condensed QP over the inputs only (and its screened twin with the first stage's
+    /// bounds alone).
+    fn condensed(
+        mut qp: QpData,
+        settings: &Settings,
+        ws: &Workspace,
+        first: FirstRate,
+        clarabel_settings: DefaultSettings<f64>,
+    ) -> Result<Self, SolverError> {
+        let (n, nu) = (qp.n, 2 * qp.n);
+        let mut t = Vec::new();
+        let mut colptr = Vec::with_capacity(nu + 1);
+        let mut rowval = Vec::with_capacity(nu * (nu + 1) / 2);
+        colptr.push(0);
+        for c in 0..nu {
+            rowval.extend(0..=c);
+            colptr.push(rowval.len());
+        }
+        qp.p_vals = vec![0.0; rowval.len()];
+        qp.q = vec![0.0; nu];
+        qp.e = vec![Vector4::zeros(); n];
+        let m = qp.input_rows(0, &mut t);
+        let a = csc_from_triplets(m, nu, t);
+        qp.b = vec![0.0; m];
+        qp.fill_bounds(0, first);
+        qp.condense(ws);
+        let p = CscMatrix::new(nu, nu, colptr, rowval, qp.p_vals.clone());
+        let cones = [SupportedConeT::NonnegativeConeT(m)];
+        let full = DefaultSolver::new(&p, &qp.q, &a, &qp.b, &cones, clarabel_settings.clone())?;
+        let screened = if settings.qp_screening {
+            // Rows c: u_0,c ≤ hi_c; rows 2 + c: −u_0,c ≤ −lo_c.
+            let a = csc_from_triplets(4, nu, vec![(0, 0, 1.0), (1, 1, 1.0), (0, 2, -1.0), (1, 3, -1.0)]);
+            let b = vec![qp.b[0], qp.b[1], qp.b[nu], qp.b[nu + 1]];
+            let cones = [SupportedConeT::NonnegativeConeT(4)];
+            Some((DefaultSolver::new(&p, &qp.q, &a, &b, &cones, clarabel_settings)?, b))
+        } else {
+            None
+        };
+        Ok(Self { d: qp, full, screened })
+    }
+
+    /// The sparse QP over inputs and states, with the dynamics as equality rows.
+    fn sparse(
+        mut qp: QpData,
+        ws: &Workspace,
+        first: FirstRate,
+        clarabel_settings: DefaultSettings<f64>,
+    ) -> Result<Self, SolverError> {
+        let (n, nu) = (qp.n, 2 * qp.n);
+        let mut t = Vec::new();
+        let nz = nu + 4 * n;
+        let mut colptr = Vec::with_capacity(nz + 1);
+        colptr.push(0);
+        let mut rowval = Vec::with_capacity(nz);
+        let mut vals = Vec::with_capacity(nz);
+        for k in 0..nz {
+            rowval.push(k);
+            vals.push(if k < nu { qp.r_diag[k % 2] } else { qp.q_diag[(k - nu) % 4] });
+            colptr.push(k + 1);
+        }
+        let p = CscMatrix::new(nz, nz, colptr, rowval, vals);
+        let m_eq = 4 * n;
+        for j in 0..n {
+            // −B_j(3,0) in column a_j, −B_j(2,1) in column δ_j.
+            t.push((2 * j, 4 * j + 3, 0.0));
+            t.push((2 * j + 1, 4 * j + 2, 0.0));
+        }
+        let m_in = qp.input_rows(m_eq, &mut t);
+        for i in 0..n {
+            for s in 0..4 {
+                let col = nu + 4 * i + s;
+                t.push((col, 4 * i + s, 1.0));
+                if i + 1 < n {
+                    // −A_{i+1}(r, s): diagonal −1, and the structural entries of column s.
+                    t.push((col, 4 * (i + 1) + s, -1.0));
+                    for &(r, c) in &A_ENTRIES {
+                        if c == s {
+                            t.push((col, 4 * (i + 1) + r, 0.0));
                         }
                     }
                 }
-                let mut a = csc_from_triplets(m_eq + m_in, nz, t);
-                qp.jac_idx = (0..n)
-                    .map(|i| {
-                        let mut idx = [NONE; 7];
-                        if i > 0 {
-                            for (e, &(r, c)) in A_ENTRIES.iter().enumerate() {
-                                idx[e] = index_of(&a, 4 * i + r, nu + 4 * (i - 1) + c);
-                            }
-                        }
-                        idx[5] = index_of(&a, 4 * i + 2, 2 * i + 1);
-                        idx[6] = index_of(&a, 4 * i + 3, 2 * i);
-                        idx
-                    })
-                    .collect();
-                qp.a_vals = a.nzval.clone();
-                qp.q = vec![0.0; nz];
-                qp.b = vec![0.0; m_eq + m_in];
-                qp.fill_bounds(m_eq, first);
-                qp.fill_sparse(ws);
-                a.nzval.copy_from_slice(&qp.a_vals);
-                let cones = [SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m_in)];
-                let full = DefaultSolver::new(&p, &qp.q, &a, &qp.b, &cones, clarabel_settings)?;
-                Ok(Self { d: qp, full, screened: None })
             }
         }
+        let mut a = csc_from_triplets(m_eq + m_in, nz, t);
+        qp.jac_idx = (0..n)
+            .map(|i| {
+                let mut idx = [NONE; 7];
+                if i > 0 {
+                    for (e, &(r, c)) in A_ENTRIES.iter().enumerate() {
+                        idx[e] = index_of(&a, 4 * i + r, nu + 4 * (i - 1) + c);
+                    }
+                }
+                idx[5] = index_of(&a, 4 * i + 2, 2 * i + 1);
+                idx[6] = index_of(&a, 4 * i + 3, 2 * i);
+                idx
+            })
+            .collect();
+        qp.a_vals = a.nzval.clone();
+        qp.q = vec![0.0; nz];
+        qp.b = vec![0.0; m_eq + m_in];
+        qp.fill_bounds(m_eq, first);
+        qp.fill_sparse(ws);
+        a.nzval.copy_from_slice(&qp.a_vals);
+        let cones = [SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m_in)];
+        let full = DefaultSolver::new(&p, &qp.q, &a, &qp.b, &cones, clarabel_settings)?;
+        Ok(Self { d: qp, full, screened: None })
     }
 
     /// Refresh the QP data from the linearization in `ws` and the first-step rate data; the

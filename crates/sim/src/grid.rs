@@ -374,42 +374,11 @@ pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
             .iter()
             .filter_map(|c| paper_of(c).and_then(|p| p.means))
             .fold(None, |acc, m| Some(min3(acc, m)));
-        let verdict = match (ours_best, paper_best) {
-            (_, None) => "n/a".to_string(),
-            (None, Some(_)) => "no (none completed)".to_string(),
-            (Some(o), Some(p)) => {
-                let names = ["rmse_t", "rmse_p", "ε"];
-                let short: Vec<String> =
-                    (0..3).filter(|&i| o[i] > p[i]).map(|i| format!("{} +{:.3}", names[i], o[i] - p[i])).collect();
-                if short.is_empty() { "yes".to_string() } else { format!("no: {}", short.join(", ")) }
-            }
-        };
+        let verdict = verdict(ours_best, paper_best);
         let _ = writeln!(out, " {verdict} |");
     }
-    let same: Vec<String> = summaries
-        .iter()
-        .filter(|a| a.table.as_deref() == Some("I"))
-        .filter(|a| {
-            summaries.iter().any(|b| {
-                b.table.as_deref() == Some("II")
-                    && b.track == a.track
-                    && b.speed_mps == a.speed_mps
-                    && (b.ref_lap_time_s - a.ref_lap_time_s).abs() <= 1e-9 * a.ref_lap_time_s
-            })
-        })
-        .map(|a| format!("{} {} m/s", a.track, a.speed_mps))
-        .fold(Vec::new(), |mut v, k| {
-            if !v.contains(&k) {
-                v.push(k);
-            }
-            v
-        });
-    if !same.is_empty() {
-        let _ = writeln!(
-            out,
-            "\nTables I and II have the same reference at {}: the feasible profile never reaches the curvature limit there, so it is the constant speed of Table II, and the rows agree.",
-            same.join(", ")
-        );
+    if let Some(note) = shared_reference_note(summaries) {
+        let _ = writeln!(out, "\n{note}");
     }
     if summaries.is_empty() {
         out.clear();
@@ -421,6 +390,44 @@ pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
         out.push_str(&raceline_report(&lines));
     }
     out
+}
+
+/// The last column of the paper-grid report: each metric of our best against the paper's best.
+fn verdict(ours_best: Option<[f64; 3]>, paper_best: Option<[f64; 3]>) -> String {
+    match (ours_best, paper_best) {
+        (_, None) => "n/a".to_string(),
+        (None, Some(_)) => "no (none completed)".to_string(),
+        (Some(o), Some(p)) => {
+            let names = ["rmse_t", "rmse_p", "ε"];
+            let short: Vec<String> =
+                (0..3).filter(|&i| o[i] > p[i]).map(|i| format!("{} +{:.3}", names[i], o[i] - p[i])).collect();
+            if short.is_empty() { "yes".to_string() } else { format!("no: {}", short.join(", ")) }
+        }
+    }
+}
+
+/// The note under the paper-grid report naming the cells where Table I's feasible reference is
+/// Table II's constant-speed one (same reference lap time: the curvature limit never binds).
+fn shared_reference_note(summaries: &[Summary]) -> Option<String> {
+    let mut same: Vec<String> = Vec::new();
+    for a in summaries.iter().filter(|a| a.table.as_deref() == Some("I")) {
+        let twin = summaries.iter().any(|b| {
+            b.table.as_deref() == Some("II")
+                && b.track == a.track
+                && b.speed_mps == a.speed_mps
+                && (b.ref_lap_time_s - a.ref_lap_time_s).abs() <= 1e-9 * a.ref_lap_time_s
+        });
+        let key = format!("{} {} m/s", a.track, a.speed_mps);
+        if twin && !same.contains(&key) {
+            same.push(key);
+        }
+    }
+    (!same.is_empty()).then(|| {
+        format!(
+            "Tables I and II have the same reference at {}: the feasible profile never reaches the curvature limit there, so it is the constant speed of Table II, and the rows agree.",
+            same.join(", ")
+        )
+    })
 }
 
 /// The race-line table R in markdown: per track and speed scale, the reference's lap time and,
