@@ -1082,9 +1082,55 @@ fn walk_records(
     Ok((records, None))
 }
 
+/// One message of a kfc-car log, joined into its tick (or taken as the track).
+fn take_message(
+    path: &Path,
+    topic: &str,
+    data: &[u8],
+    track: &mut Option<json::Track>,
+    ticks: &mut BTreeMap<u64, Joined>,
+    out: &mut LogSummary,
+) -> Result<(), LogError> {
+    let json_err = |topic: &str, source| LogError::Json { path: path.to_path_buf(), topic: topic.to_string(), source };
+    match topic {
+        "/track" => {
+            if track.is_some() {
+                return Err(LogError::BadTrack {
+                    path: path.to_path_buf(),
+                    reason: "more than one /track message".into(),
+                });
+            }
+            *track = Some(serde_json::from_slice(data).map_err(|e| json_err(topic, e))?);
+        }
+        "/car/state" => {
+            let s: json::State = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
+            ticks.entry(s.tick).or_default().state = Some(s.state);
+        }
+        "/reference/sample" => {
+            let s: json::ReferenceSample = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
+            ticks.entry(s.tick).or_default().reference = Some([s.x_m, s.y_m]);
+        }
+        "/controller/status" => {
+            let s: json::ControllerStatus = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
+            let j = ticks.entry(s.tick).or_default();
+            j.brake = s.brake.is_some();
+            j.status = s.status;
+        }
+        "/loop/timing" => {
+            let s: json::TickTiming = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
+            let j = ticks.entry(s.tick).or_default();
+            j.deadline_ns = Some(s.timing.deadline_ns);
+            j.step_ns = Some(s.timing.step_ns);
+            out.deadline_misses = out.deadline_misses.max(s.timing.deadline_misses);
+            out.wake_late_us_max = out.wake_late_us_max.max(s.timing.wake_late_ns as f64 / 1000.0);
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
 /// The body of [`summarize_bytes`], which may panic inside `mcap` on malformed data.
 fn read_summary(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
-    let json_err = |topic: &str, source| LogError::Json { path: path.to_path_buf(), topic: topic.to_string(), source };
     let mut out = LogSummary { file: path.display().to_string(), times_increasing: true, ..LogSummary::default() };
     let mut track: Option<json::Track> = None;
     let mut ticks: BTreeMap<u64, Joined> = BTreeMap::new();
@@ -1118,42 +1164,7 @@ fn read_summary(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
             }
             last_time.insert(topic.to_string(), header.log_time);
         }
-        let data: &[u8] = &data;
-        match topic {
-            "/track" => {
-                if track.is_some() {
-                    return Err(Stop::Log(LogError::BadTrack {
-                        path: path.to_path_buf(),
-                        reason: "more than one /track message".into(),
-                    }));
-                }
-                track = Some(serde_json::from_slice(data).map_err(|e| json_err(topic, e))?)
-            }
-            "/car/state" => {
-                let s: json::State = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
-                ticks.entry(s.tick).or_default().state = Some(s.state);
-            }
-            "/reference/sample" => {
-                let s: json::ReferenceSample = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
-                ticks.entry(s.tick).or_default().reference = Some([s.x_m, s.y_m]);
-            }
-            "/controller/status" => {
-                let s: json::ControllerStatus = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
-                let j = ticks.entry(s.tick).or_default();
-                j.brake = s.brake.is_some();
-                j.status = s.status;
-            }
-            "/loop/timing" => {
-                let s: json::TickTiming = serde_json::from_slice(data).map_err(|e| json_err(topic, e))?;
-                let j = ticks.entry(s.tick).or_default();
-                j.deadline_ns = Some(s.timing.deadline_ns);
-                j.step_ns = Some(s.timing.step_ns);
-                out.deadline_misses = out.deadline_misses.max(s.timing.deadline_misses);
-                out.wake_late_us_max = out.wake_late_us_max.max(s.timing.wake_late_ns as f64 / 1000.0);
-            }
-            _ => {}
-        }
-        Ok(())
+        take_message(path, topic, &data, &mut track, &mut ticks, &mut out).map_err(Stop::Log)
     })
     .map_err(|stop| match stop {
         Stop::Log(e) => e,
