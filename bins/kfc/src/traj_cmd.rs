@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use kfc_trajectory::{FeasibleSettings, FrictionLimit, Kind, NoLimit, Samples, Track, Trajectory};
+use kfc_trajectory::{FeasibleSettings, FrictionLimit, Kind, LateralLimit, NoLimit, Samples, Track, Trajectory};
 use serde::Serialize;
 
 use crate::{CmdResult, Ctx, output};
@@ -62,7 +62,14 @@ impl RefArgs {
 /// Curvature speed limit of feasible trajectories.
 #[derive(Clone, Copy, ValueEnum)]
 pub enum LimitArg {
-    /// Friction circle sqrt(mu g / |kappa|).
+    /// The default of every entry point (`kfc run`, kfc-car, Python): the dynamic car's
+    /// calibrated limit times limit_speed_factor 0.9 (`kfc_sim::experiment::feasible_limit`).
+    Dynamic,
+    /// What `kfc run --plant kinematic` plans with: the friction bound sqrt(mu g / |kappa|) of
+    /// the default car times 0.9.
+    Kinematic,
+    /// Friction circle sqrt(mu g / |kappa|) with --mu (or sqrt(a_lat / |kappa|) with --alat),
+    /// no factor.
     Friction,
     /// No curvature limit (V_max and a_max only).
     None,
@@ -87,12 +94,18 @@ pub struct TrajArgs {
     /// Feasible only: minimum speed u_min, m/s.
     #[arg(long, default_value_t = FeasibleSettings::default().u_min_mps)]
     pub umin: f64,
-    /// Feasible only: friction coefficient of the curvature limit sqrt(mu g / |kappa|).
-    #[arg(long, default_value_t = FrictionLimit::default().mu)]
-    pub mu: f64,
-    /// Feasible only: which curvature speed limit applies.
-    #[arg(long, value_enum, default_value = "friction")]
-    pub limit: LimitArg,
+    /// Feasible only: friction coefficient of the curvature limit sqrt(mu g / |kappa|) (implies
+    /// --limit friction).
+    #[arg(long, conflicts_with = "alat")]
+    pub mu: Option<f64>,
+    /// Feasible only: lateral acceleration limit a_lat, m/s², the curvature limit sqrt(a_lat /
+    /// |kappa|) (implies --limit friction; 0.8 mu g is --alat 8.23 for mu 1.0489).
+    #[arg(long)]
+    pub alat: Option<f64>,
+    /// Feasible only: which curvature speed limit applies (default: dynamic, the calibrated
+    /// limit x0.9 that `kfc run`, kfc-car and Python use; friction with --mu or --alat).
+    #[arg(long, value_enum)]
+    pub limit: Option<LimitArg>,
     /// Sample rate of the written trajectory, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub rate: f64,
@@ -122,6 +135,8 @@ pub struct TrajSummary {
     pub samples: usize,
     /// Waypoints where the curvature limit was below u_min and u_min was used.
     pub floored_waypoints: usize,
+    /// Feasible: the curvature speed limit used and its speed factor.
+    pub limit: Option<String>,
 }
 
 /// Build the trajectory the arguments describe.
@@ -148,13 +163,31 @@ pub fn build(ctx: &Ctx, args: &TrajArgs) -> Result<Trajectory, Box<dyn std::erro
                 u_min_mps: args.umin,
                 ..FeasibleSettings::default()
             };
-            match args.limit {
-                LimitArg::Friction => {
-                    if !(args.mu.is_finite() && args.mu > 0.0) {
-                        return Err(format!("--mu must be finite and > 0, got {}", args.mu).into());
-                    }
-                    Trajectory::feasible(&track, &settings, &FrictionLimit { mu: args.mu })?
+            let given = args.mu.is_some() || args.alat.is_some();
+            let limit = args.limit.unwrap_or(if given { LimitArg::Friction } else { LimitArg::Dynamic });
+            let planned = |plant| -> Result<Trajectory, Box<dyn std::error::Error>> {
+                if given {
+                    return Err("--mu and --alat apply to --limit friction only".into());
                 }
+                let limit = kfc_sim::experiment::feasible_limit(plant, &kfc_sim::SimConfig::default())?;
+                Ok(Trajectory::feasible(&track, &settings, limit.as_ref())?)
+            };
+            match limit {
+                LimitArg::Dynamic => planned(kfc_sim::PlantKind::Dynamic)?,
+                LimitArg::Kinematic => planned(kfc_sim::PlantKind::Kinematic)?,
+                LimitArg::Friction => match args.alat {
+                    Some(a_lat_mps2) => {
+                        let limit = LateralLimit { a_lat_mps2 };
+                        limit.validate()?;
+                        Trajectory::feasible(&track, &settings, &limit)?
+                    }
+                    None => {
+                        let limit = FrictionLimit { mu: args.mu.unwrap_or(FrictionLimit::default().mu) };
+                        limit.validate()?;
+                        Trajectory::feasible(&track, &settings, &limit)?
+                    }
+                },
+                LimitArg::None if given => return Err("--mu and --alat apply to --limit friction only".into()),
                 LimitArg::None => Trajectory::feasible(&track, &settings, &NoLimit)?,
             }
         }
@@ -247,6 +280,7 @@ pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
         v_mean_mps: traj.length_m() / traj.lap_time_s(),
         samples: n,
         floored_waypoints: traj.profile().floored_waypoints().len(),
+        limit: traj.limit().map(|l| l.to_string()),
     };
     if summary.floored_waypoints > 0 {
         eprintln!(
@@ -275,6 +309,10 @@ pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
             summary.samples,
             args.rate
         );
+        let text = match &summary.limit {
+            Some(l) => format!("{text}; limit: {l}"),
+            None => text,
+        };
         if to_stdout { eprintln!("{text}") } else { println!("{text}") }
     }
     Ok(())

@@ -454,3 +454,23 @@ fn calibrate_honours_the_plant_mu_scale() {
     let (nominal, slippery) = (fit(&[]), fit(&["--plant-mu-scale", "0.8"]));
     assert!(slippery < nominal - 1e-3, "{slippery} vs {nominal}");
 }
+
+#[test]
+fn traj_and_run_plan_one_feasible_reference_by_default_and_say_with_which_limit() {
+    let base = ["--kind", "feasible", "--speed", "6", "--json"];
+    let traj = json(&kfc(&[&["traj", "figure8"][..], &base].concat()));
+    let run = json(&kfc(&[&["run", "--track", "figure8", "--runs", "1"][..], &base].concat()));
+    assert_eq!(traj["lap_time_s"], run["ref_lap_time_s"]);
+    assert_eq!(traj["limit"], run["reference_limit"]);
+    assert!(
+        traj["limit"].as_str().unwrap().starts_with("calibrated hyperbola")
+            && traj["limit"].as_str().unwrap().ends_with("x0.9")
+    );
+    // The friction bound as mu or as a lateral acceleration: the same reference.
+    let mu = json(&kfc(&[&["traj", "figure8", "--mu", "0.8"][..], &base].concat()));
+    let alat = json(&kfc(&[&["traj", "figure8", "--alat", "7.848"][..], &base].concat()));
+    assert!((mu["lap_time_s"].as_f64().unwrap() - alat["lap_time_s"].as_f64().unwrap()).abs() < 1e-6);
+    assert_ne!(mu["lap_time_s"], traj["lap_time_s"]);
+    let out = kfc(&[&["traj", "figure8", "--limit", "dynamic", "--mu", "0.8"][..], &base].concat());
+    assert_eq!(out.status.code(), Some(1));
+}

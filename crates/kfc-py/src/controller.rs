@@ -90,11 +90,26 @@ pub struct Controller {
     // reached through `get_mut`.
     inner: Mutex<Inner>,
     cursor: Cursor,
+    /// CG to rear axle of the car it was made for, m (for states given at the CG).
+    lr_m: f64,
+    /// The reference `action` follows.
+    reference: Option<Py<Trajectory>>,
+    /// `reset` (or the first `action`) has placed the controller on its reference.
+    started: bool,
+    /// How the last `action` went.
+    last_status: Option<kfc_core::Status>,
 }
 
 impl Controller {
-    fn new(inner: Inner) -> Self {
-        Self { inner: Mutex::new(inner), cursor: Cursor::default() }
+    fn new(inner: Inner, lr_m: f64) -> Self {
+        Self {
+            inner: Mutex::new(inner),
+            cursor: Cursor::default(),
+            lr_m,
+            reference: None,
+            started: false,
+            last_status: None,
+        }
     }
 
     fn inner(&mut self) -> &mut Inner {
@@ -126,7 +141,79 @@ impl Controller {
     /// (m), `theta_rad` (rad), `v_mps` (m/s): clears integrators and plans.
     fn reset(&mut self, t_s: f64, x_m: f64, y_m: f64, theta_rad: f64, v_mps: f64) {
         self.cursor = Cursor::default();
+        self.started = true;
         self.as_dyn().reset(t_s, &State { x_m, y_m, theta_rad, v_mps });
+    }
+
+    /// The reference `action` follows (a `kfc.Trajectory`, or `None`); setting it makes the next
+    /// `action` reset the controller there.
+    #[getter]
+    fn get_reference(&self, py: Python<'_>) -> Option<Py<Trajectory>> {
+        self.reference.as_ref().map(|r| r.clone_ref(py))
+    }
+
+    #[setter]
+    fn set_reference(&mut self, reference: Option<Py<Trajectory>>) {
+        self.reference = reference;
+        self.started = false;
+    }
+
+    /// CG to rear axle of the car the controller was made for, m (`action` turns the gym's CG
+    /// pose into the rear axle's with it).
+    #[getter]
+    fn lr_m(&self) -> f64 {
+        self.lr_m
+    }
+
+    /// How the last `action` went (`None` before the first).
+    #[getter]
+    fn last_status(&self) -> Option<Status> {
+        self.last_status.map(|inner| Status { inner })
+    }
+
+    /// One control step in the F1tenth gym's conventions: `obs` is the gym's observation dict
+    /// (`poses_x`, `poses_y`, `poses_theta`, `linear_vels_x`, `linear_vels_y`, `ang_vels_z`: the
+    /// centre of gravity's pose and body-frame velocity, one value per agent), `agent` the index
+    /// of the car to drive; the CG state becomes the rear axle's through `kfc.rear_axle_state`
+    /// (the speed `hypot(vx, vy)`, the side slip `atan2(vy, vx)`, the controller's `lr_m`).
+    /// Follows `reference` (or the one set with `ctrl.reference = ...`, kept for the next calls);
+    /// the first call after a new reference resets the controller at `t_s` from the car's state.
+    /// Returns the gym's action for one agent, `numpy.array([[steer_rad, speed_mps]])` (stack
+    /// the rows of several controllers for several agents); `last_status` tells how it went.
+    /// Raises `kfc.SettingsError` for an observation without a key or agent, or without a
+    /// reference; `kfc.StepError` when no safe command exists.
+    #[pyo3(signature = (t_s, obs, agent = crate::convert::Int(0), reference = None))]
+    fn action<'py>(
+        &mut self,
+        py: Python<'py>,
+        t_s: f64,
+        obs: &Bound<'py, PyAny>,
+        agent: crate::convert::Int<usize>,
+        reference: Option<Py<Trajectory>>,
+    ) -> Result<Bound<'py, numpy::PyArray2<f64>>, Error> {
+        if let Some(r) = reference {
+            let same = self.reference.as_ref().is_some_and(|old| old.is(&r));
+            if !same {
+                self.set_reference(Some(r));
+            }
+        }
+        let traj = self.reference.as_ref().map(|r| r.clone_ref(py)).ok_or_else(|| {
+            Error::Settings("action needs a reference: pass `reference=` or set `ctrl.reference`".into())
+        })?;
+        let state = crate::f1tenth::gym_state(obs, agent.0, self.lr_m)?;
+        if !self.started {
+            self.reset(t_s, state.x_m, state.y_m, state.theta_rad, state.v_mps);
+        }
+        let traj = &traj.get().inner;
+        let mut cursor = self.cursor;
+        let out = self.as_dyn().step(t_s, &state, &mut Sampled { traj, cursor: &mut cursor });
+        self.cursor = cursor;
+        let out = out?;
+        self.last_status = Some(out.status);
+        Ok(numpy::IntoPyArray::into_pyarray(
+            numpy::ndarray::arr2(&[[out.command.steer_rad, out.command.speed_mps]]),
+            py,
+        ))
     }
 
     /// One control step at reference time `t_s` (s) from the measured rear-axle state
@@ -185,7 +272,8 @@ impl Kfc {
         let params = crate::params::extract(params)?;
         let settings: Settings = convert::from_py("settings", settings)?;
         let kfc = kfc_core::Kfc::new(params, settings)?;
-        Ok(PyClassInitializer::from(Controller::new(Inner::Kfc(kfc))).add_subclass(Self))
+        let lr_m = params.lr_m;
+        Ok(PyClassInitializer::from(Controller::new(Inner::Kfc(kfc), lr_m)).add_subclass(Self))
     }
 
     /// The tuning in use, as a dict.
@@ -224,7 +312,7 @@ impl Kfc {
 pub fn controller(kind: &str, config: Option<&Bound<'_, PyAny>>) -> Result<Controller, Error> {
     let kind: ControllerKind = kind.parse().map_err(Error::Settings)?;
     let config: SimConfig = convert::from_py("config", config)?;
-    Ok(Controller::new(Inner::Any(config.controller(kind)?)))
+    Ok(Controller::new(Inner::Any(config.controller(kind)?), config.vehicle.lr_m))
 }
 
 /// Names of the controllers the simulator knows.

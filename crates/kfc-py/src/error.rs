@@ -148,3 +148,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LogError", py.get_type::<LogError>())?;
     Ok(())
 }
+
+impl From<kfc_sim::F1tenthParamsError> for Error {
+    fn from(e: kfc_sim::F1tenthParamsError) -> Self {
+        Self::Settings(e.to_string())
+    }
+}

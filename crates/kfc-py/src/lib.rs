@@ -3,6 +3,7 @@
 mod controller;
 mod convert;
 mod error;
+mod f1tenth;
 mod params;
 mod plant;
 mod sim;
@@ -32,6 +33,8 @@ fn _kfc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::default_config, m)?)?;
     m.add_function(wrap_pyfunction!(sim::read_log, m)?)?;
+    m.add_function(wrap_pyfunction!(f1tenth::vehicle_from_f1tenth, m)?)?;
+    m.add_function(wrap_pyfunction!(f1tenth::rear_axle_state, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -28,6 +28,16 @@ pub fn extract(obj: Option<&Bound<'_, PyAny>>) -> Result<Params, Error> {
 
 #[pymethods]
 impl PyParams {
+    /// The controllers' parameters for a car given as a dict of the dynamic car's
+    /// `DynamicParams` (the `vehicle` section; `kfc.vehicle_from_f1tenth` gives one): its
+    /// geometry, limits, μ and top speed (`DynamicParams::controller_params`).
+    #[staticmethod]
+    fn from_vehicle(vehicle: &Bound<'_, PyAny>) -> Result<Self, Error> {
+        let vehicle: kfc_sim::DynamicParams = convert::from_py("vehicle", Some(vehicle))?;
+        vehicle.validate()?;
+        Ok(Self { inner: vehicle.controller_params() })
+    }
+
     #[new]
     #[pyo3(signature = (fields = None))]
     fn new(fields: Option<&Bound<'_, PyAny>>) -> Result<Self, Error> {

@@ -1,7 +1,7 @@
 //! `kfc.Trajectory`: a reference trajectory, sampled at one time or an array of times.
 
 use kfc_bicycle::FlatSample;
-use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit};
+use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit, LateralLimit};
 use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use std::path::PathBuf;
 
@@ -13,19 +13,15 @@ use crate::convert;
 use crate::error::Error;
 use crate::track::Track;
 
-/// A curvature speed limit as a dict: `{"mu": ...}` (friction) or
-/// `{"u0_mps": ..., "kappa0_radpm": ..., "c": ...}` (fitted hyperbola).
+/// A curvature speed limit as a dict: `{"mu": ...}` (friction), `{"a_lat_mps2": ...}` (the
+/// same as a lateral acceleration) or `{"u0_mps": ..., "kappa0_radpm": ..., "c": ...}` (fitted
+/// hyperbola).
 #[derive(Deserialize)]
 #[serde(untagged)]
 enum Limit {
     Friction(FrictionLimit),
+    Lateral(LateralLimit),
     Hyperbola(HyperbolaLimit),
-}
-
-impl Default for Limit {
-    fn default() -> Self {
-        Self::Friction(FrictionLimit::default())
-    }
 }
 
 impl Limit {
@@ -33,6 +29,7 @@ impl Limit {
     fn validate(&self) -> Result<(), kfc_trajectory::TrajectoryError> {
         match self {
             Self::Friction(l) => l.validate(),
+            Self::Lateral(l) => l.validate(),
             Self::Hyperbola(l) => l.validate(),
         }
     }
@@ -40,6 +37,7 @@ impl Limit {
     fn as_dyn(&self) -> &dyn CurvatureSpeedLimit {
         match self {
             Self::Friction(l) => l,
+            Self::Lateral(l) => l,
             Self::Hyperbola(l) => l,
         }
     }
@@ -88,8 +86,12 @@ pub struct Trajectory {
 #[pymethods]
 impl Trajectory {
     /// The feasible, time-optimal trajectory. `settings`: dict of `FeasibleSettings`
-    /// (`v_max_mps`, `a_max_mps2`, `u_min_mps`); `limit`: `{"mu": ...}` (friction, default
-    /// μ = 1.0489) or `{"u0_mps", "kappa0_radpm", "c"}` (a fitted hyperbola, see `calibrate`).
+    /// (`v_max_mps`, `a_max_mps2`, `u_min_mps`, ...); `limit`: the curvature speed limit, by
+    /// default the one `kfc run`, `kfc traj` and kfc-car use (the dynamic car's calibrated
+    /// limit times `limit_speed_factor` 0.9, see `kfc.reference`), or `{"mu": ...}` (friction
+    /// `sqrt(μ g / |κ|)`), `{"a_lat_mps2": ...}` (the same as a lateral acceleration, m/s²) or
+    /// `{"u0_mps", "kappa0_radpm", "c"}` (a fitted hyperbola, see `calibrate`), without a
+    /// factor. The limit used is in `limit`, `to_dict()` and the repr.
     #[staticmethod]
     #[pyo3(signature = (track, settings = None, limit = None))]
     fn feasible(
@@ -98,7 +100,12 @@ impl Trajectory {
         limit: Option<&Bound<'_, PyAny>>,
     ) -> Result<Self, Error> {
         let settings: FeasibleSettings = convert::from_py("settings", settings)?;
-        let limit: Limit = convert::from_py("limit", limit)?;
+        let Some(limit) = limit.filter(|l| !l.is_none()) else {
+            let config = kfc_sim::SimConfig::default();
+            let limit = kfc_sim::experiment::feasible_limit(kfc_sim::PlantKind::Dynamic, &config)?;
+            return Ok(Self { inner: kfc_trajectory::Trajectory::feasible(&track.inner, &settings, limit.as_ref())? });
+        };
+        let limit: Limit = convert::from_py_value("limit", limit)?;
         limit.validate()?;
         Ok(Self { inner: kfc_trajectory::Trajectory::feasible(&track.inner, &settings, limit.as_dyn())? })
     }
@@ -213,9 +220,31 @@ impl Trajectory {
         Ok(out)
     }
 
+    /// Feasible references: the curvature speed limit they were planned with, as a dict
+    /// (`limit`: `"lateral"` with `a_lat_mps2` and `mu`, `"hyperbola"` with `u0_mps`,
+    /// `kappa0_radpm`, `c`, or `"none"`; and `factor`, the speed factor on it); `None` for the
+    /// other kinds.
+    #[getter]
+    fn limit<'py>(&self, py: Python<'py>) -> Result<Option<Bound<'py, PyAny>>, Error> {
+        self.inner.limit().map(|l| convert::to_py(py, &l)).transpose()
+    }
+
+    /// `name`, `kind`, `lap_time_s`, `length_m`, `limit` (the limit's text, as in the run
+    /// records' `reference_limit`; `None` unless feasible) as a dict.
+    fn to_dict<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>, Error> {
+        let out = PyDict::new(py);
+        out.set_item("name", self.inner.name())?;
+        out.set_item("kind", self.inner.kind().as_str())?;
+        out.set_item("lap_time_s", self.inner.lap_time_s())?;
+        out.set_item("length_m", self.inner.length_m())?;
+        out.set_item("limit", self.inner.limit().map(|l| l.to_string()))?;
+        Ok(out)
+    }
+
     fn __repr__(&self) -> String {
+        let limit = self.inner.limit().map(|l| format!(", limit {l}")).unwrap_or_default();
         format!(
-            "Trajectory({:?}, {}, lap {:.2} s, {:.1} m)",
+            "Trajectory({:?}, {}, lap {:.2} s, {:.1} m{limit})",
             self.inner.name(),
             self.inner.kind(),
             self.inner.lap_time_s(),

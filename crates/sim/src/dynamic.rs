@@ -100,6 +100,23 @@ pub const MAX_STEP_S: f64 = 1e-3;
 /// branch, s (see the module doc).
 pub const KINEMATIC_RELAX_S: f64 = 0.02;
 
+/// The state the controllers track (the rear axle's) from the centre of gravity's, as F1tenth
+/// simulators and this plant give it:
+///
+/// ```text
+/// x = sx − lr cos ψ      y = sy − lr sin ψ      θ = ψ      u = v cos β
+/// ```
+///
+/// `sx_m`, `sy_m`: CG position, m; `psi_rad`: yaw ψ, rad; `v_mps`: CG speed `v` (along the
+/// velocity, which points at `ψ + β`), m/s; `beta_rad`: side slip β at the CG, rad (0 when not
+/// known: the forward speed is then `v`); `lr_m`: CG to rear axle, m. `u = v cos β` is the
+/// rear axle's forward speed: the body-frame longitudinal velocity is the same at every point of
+/// a rigid body, so a simulator's body-frame `vx` at the CG is `u` as it is.
+pub fn rear_axle_state(sx_m: f64, sy_m: f64, psi_rad: f64, v_mps: f64, beta_rad: f64, lr_m: f64) -> State {
+    let (s, c) = psi_rad.sin_cos();
+    State { x_m: sx_m - lr_m * c, y_m: sy_m - lr_m * s, theta_rad: psi_rad, v_mps: v_mps * beta_rad.cos() }
+}
+
 /// Constants of the dynamic single-track car and of its low-level loop.
 ///
 /// Defaults are the public f1tenth_gym "ST" vehicle (the 1/10-scale F1tenth car).
@@ -269,9 +286,9 @@ impl DynamicParams {
     }
 
     /// The kinematic-bicycle [`Params`] the controllers should use for this car: its `lf`, `lr`,
-    /// steering and steering-rate limits and acceleration limit, with the controllers' own speed
-    /// range (`Params::default()`, 0 to 15 m/s, the paper's simulator) capped at this car's
-    /// `v_max`.
+    /// steering and steering-rate limits, acceleration limit, μ and top speed `v_max` (the
+    /// speed command's cap: a car allowed 20 m/s may be commanded 20 m/s), with the controllers'
+    /// own lowest speed (`Params::default()`, 0: they never command reverse).
     pub fn controller_params(&self) -> Params {
         let base = Params::default();
         Params {
@@ -280,7 +297,7 @@ impl DynamicParams {
             steer_max_rad: self.steer_max_rad,
             steer_rate_max_radps: self.steer_rate_max_radps,
             accel_max_mps2: self.accel_max_mps2,
-            speed_max_mps: base.speed_max_mps.min(self.speed_max_mps),
+            speed_max_mps: self.speed_max_mps,
             speed_min_mps: base.speed_min_mps,
             mu: self.mu,
         }
@@ -558,15 +575,9 @@ impl SimPlant for DynamicPlant {
         }
     }
 
-    /// Rear axle: position `CG − lr (cos ψ, sin ψ)`, `θ = ψ`, `v = v_CG cos β` (forward speed).
+    /// Rear axle: [`rear_axle_state`] of the CG state.
     fn state(&self) -> State {
-        let (s, c) = self.x.psi_rad.sin_cos();
-        State {
-            x_m: self.x.sx_m - self.params.lr_m * c,
-            y_m: self.x.sy_m - self.params.lr_m * s,
-            theta_rad: self.x.psi_rad,
-            v_mps: self.rear_forward_speed_mps(),
-        }
+        rear_axle_state(self.x.sx_m, self.x.sy_m, self.x.psi_rad, self.x.v_mps, self.x.beta_rad, self.params.lr_m)
     }
 
     fn steer_rad(&self) -> f64 {
@@ -589,9 +600,17 @@ mod tests {
         let c = p.controller_params();
         assert_eq!(c.validate(), Ok(()));
         assert!((c.wheelbase_m() - 0.3302).abs() < 1e-12);
-        assert_eq!(c.speed_max_mps, 15.0);
+        assert_eq!(c.speed_max_mps, p.speed_max_mps);
         assert!((p.speed_gain_up_per_s - 4.755).abs() < 1e-12);
         assert!((p.speed_gain_down_per_s - 19.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_rear_axle_is_lr_behind_the_cg_and_moves_at_v_cos_beta() {
+        let s = rear_axle_state(1.0, 2.0, core::f64::consts::FRAC_PI_2, 4.0, 0.1, 0.17);
+        assert!((s.x_m - 1.0).abs() < 1e-12 && (s.y_m - 1.83).abs() < 1e-12);
+        assert!((s.v_mps - 4.0 * 0.1f64.cos()).abs() < 1e-12);
+        assert_eq!(s.theta_rad, core::f64::consts::FRAC_PI_2);
     }
 
     #[test]

@@ -480,6 +480,10 @@ pub struct Summary {
     pub speed_scale: Option<f64>,
     /// The file of a race line or of timed samples (`None` for planned references).
     pub reference: Option<String>,
+    /// Feasible references: the curvature speed limit they were planned with and its factor
+    /// ([`kfc_trajectory::LimitInfo`]'s text, e.g. `calibrated hyperbola ... x0.9`).
+    #[serde(default)]
+    pub reference_limit: Option<String>,
     /// Start of the runs.
     pub start: Start,
     /// NMPC horizon N (NMPC cells only).
@@ -571,16 +575,28 @@ pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Traje
                 kappa_max_radpm: config.params().full_lock_curvature_radpm(),
                 ..FeasibleSettings::default()
             };
-            let factor = config.limit_speed_factor;
-            if !(factor.is_finite() && factor > 0.0 && factor <= 1.0) {
-                return Err(SimError::Grid(format!("limit_speed_factor must be in (0, 1], got {factor}")));
-            }
-            let limit: Box<dyn CurvatureSpeedLimit> = match cell.plant {
-                PlantKind::Kinematic => Box::new(Scaled { inner: FrictionLimit { mu: config.vehicle.mu }, factor }),
-                PlantKind::Dynamic => Box::new(Scaled { inner: calibrated(&config.vehicle)?, factor }),
-            };
-            Trajectory::feasible(track, &settings, limit.as_ref())?
+            Trajectory::feasible(track, &settings, feasible_limit(cell.plant, config)?.as_ref())?
         }
+    })
+}
+
+/// The curvature speed limit of feasible references, the one place that decides it for `kfc
+/// run`/`grid`/`compare`, `kfc traj` (by default), `kfc-car` and Python (`kfc.reference`,
+/// `kfc.Trajectory.feasible` without a `limit`): on the dynamic plant the calibrated hyperbola
+/// of `config.vehicle`, on the kinematic plant the friction bound `sqrt(μ g / |κ|)`, both
+/// scaled by `config.limit_speed_factor` (default 0.9). The reference records it
+/// ([`Trajectory::limit`]).
+///
+/// # Errors
+/// [`SimError`] for a `limit_speed_factor` outside (0, 1] or a failed calibration.
+pub fn feasible_limit(plant: PlantKind, config: &SimConfig) -> Result<Box<dyn CurvatureSpeedLimit>, SimError> {
+    let factor = config.limit_speed_factor;
+    if !(factor.is_finite() && factor > 0.0 && factor <= 1.0) {
+        return Err(SimError::Grid(format!("limit_speed_factor must be in (0, 1], got {factor}")));
+    }
+    Ok(match plant {
+        PlantKind::Kinematic => Box::new(Scaled { inner: FrictionLimit { mu: config.vehicle.mu }, factor }),
+        PlantKind::Dynamic => Box::new(Scaled { inner: calibrated(&config.vehicle)?, factor }),
     })
 }
 
@@ -709,6 +725,7 @@ fn summarize(
         a_max_mps2: (traj.kind() == Kind::Feasible).then_some(cell.a_max_mps2),
         speed_scale: (traj.kind() == Kind::Raceline).then_some(cell.speed_scale),
         reference: cell.reference.as_ref().map(|p| p.display().to_string()),
+        reference_limit: traj.limit().map(|l| l.to_string()),
         start: cell.start,
         nmpc_horizon: is_nmpc.then_some(config.nmpc.horizon),
         nmpc_dt_s: is_nmpc.then_some(config.nmpc.dt_s),

@@ -7,6 +7,7 @@ pub mod config_file;
 pub mod dynamic;
 mod error;
 pub mod experiment;
+pub mod f1tenth;
 pub mod grid;
 pub mod kinematic;
 pub mod log;
@@ -20,9 +21,10 @@ pub use calibrate::{
     default_hyperbola, fit_hyperbola,
 };
 pub use config_file::{ConfigFileError, SectionError};
-pub use dynamic::{DynamicParams, DynamicParamsError, DynamicPlant, DynamicState};
+pub use dynamic::{DynamicParams, DynamicParamsError, DynamicPlant, DynamicState, rear_axle_state};
 pub use error::SimError;
 pub use experiment::{Cell, ControllerKind, PlantKind, Sensing, SimConfig, Summary};
+pub use f1tenth::{F1tenthParams, F1tenthParamsError};
 pub use kinematic::KinematicPlant;
 pub use metrics::RunMetrics;
 pub use noise::NoiseSettings;

@@ -12,7 +12,7 @@ mod track;
 mod trajectory;
 
 pub use error::{TrackError, TrackErrorKind, TrajectoryError};
-pub use limit::{CurvatureSpeedLimit, FrictionLimit, HyperbolaLimit, NoLimit, Scaled};
+pub use limit::{CurvatureSpeedLimit, FrictionLimit, HyperbolaLimit, LateralLimit, LimitInfo, NoLimit, Scaled};
 pub use profile::{FeasibleSettings, Profile};
 pub use samples::{CLOSE_TOLERANCE_M, MAX_SAMPLE_SPEED_MPS, Samples};
 pub use spline::{PathPoint, PeriodicSpline};

@@ -11,6 +11,79 @@ use crate::TrajectoryError;
 pub trait CurvatureSpeedLimit {
     /// Maximum speed at curvature `kappa_radpm`, m/s (may be `f64::INFINITY`).
     fn u_max(&self, kappa_radpm: f64) -> f64;
+
+    /// What this limit is, for the record of the reference planned with it (shown by its
+    /// `Display`, its dict and the run records). Limits defined elsewhere are `Custom`.
+    fn describe(&self) -> LimitInfo {
+        LimitInfo::Custom { factor: 1.0 }
+    }
+}
+
+/// The curvature speed limit a feasible reference was planned with: its kind and parameters and
+/// the speed factor applied to it (`u_max = factor · limit(κ)`, so at most `factor²` of the
+/// limit's lateral acceleration).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "limit", rename_all = "snake_case"))]
+#[non_exhaustive]
+pub enum LimitInfo {
+    /// No curvature limit.
+    None,
+    /// Lateral acceleration at most `a_lat_mps2` (μ g for a friction limit of μ).
+    Lateral {
+        /// The lateral acceleration limit, m/s².
+        a_lat_mps2: f64,
+        /// Its friction coefficient `a_lat / g`.
+        mu: f64,
+        /// Speed factor.
+        factor: f64,
+    },
+    /// A fitted hyperbola (`HyperbolaLimit`).
+    Hyperbola {
+        /// `u0`, m/s.
+        u0_mps: f64,
+        /// `κ0`, rad/m.
+        kappa0_radpm: f64,
+        /// `c`, (m/s)(rad/m).
+        c: f64,
+        /// Speed factor.
+        factor: f64,
+    },
+    /// A limit defined outside this crate.
+    Custom {
+        /// Speed factor.
+        factor: f64,
+    },
+}
+
+impl LimitInfo {
+    /// The same limit with its speed factor multiplied by `f`.
+    fn scaled(self, f: f64) -> Self {
+        match self {
+            Self::None => Self::None,
+            Self::Lateral { a_lat_mps2, mu, factor } => Self::Lateral { a_lat_mps2, mu, factor: factor * f },
+            Self::Hyperbola { u0_mps, kappa0_radpm, c, factor } => {
+                Self::Hyperbola { u0_mps, kappa0_radpm, c, factor: factor * f }
+            }
+            Self::Custom { factor } => Self::Custom { factor: factor * f },
+        }
+    }
+}
+
+impl core::fmt::Display for LimitInfo {
+    /// `lateral 10.29 m/s² (mu 1.0489) x0.9`, `hyperbola u0 1.20 m/s kappa0 0.10 1/m c 2.00 x0.9`.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::None => write!(f, "no curvature limit"),
+            Self::Lateral { a_lat_mps2, mu, factor } => {
+                write!(f, "lateral {a_lat_mps2:.2} m/s² (mu {mu:.4}) x{factor}")
+            }
+            Self::Hyperbola { u0_mps, kappa0_radpm, c, factor } => {
+                write!(f, "calibrated hyperbola u0 {u0_mps:.3} m/s kappa0 {kappa0_radpm:.3} 1/m c {c:.3} x{factor}")
+            }
+            Self::Custom { factor } => write!(f, "custom x{factor}"),
+        }
+    }
 }
 
 /// No curvature limit: only `V_max` applies.
@@ -20,6 +93,41 @@ pub struct NoLimit;
 impl CurvatureSpeedLimit for NoLimit {
     fn u_max(&self, _kappa_radpm: f64) -> f64 {
         f64::INFINITY
+    }
+    fn describe(&self) -> LimitInfo {
+        LimitInfo::None
+    }
+}
+
+/// Lateral-acceleration bound `u_max(κ) = sqrt(a_lat / |κ|)`: the friction bound given as an
+/// acceleration (`0.8 μ g` is `a_lat_mps2 = 0.8 * 9.81 * μ`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct LateralLimit {
+    /// Largest lateral acceleration, m/s².
+    pub a_lat_mps2: f64,
+}
+
+impl LateralLimit {
+    /// Check the limit: `a_lat_mps2` finite and > 0.
+    ///
+    /// # Errors
+    /// [`TrajectoryError::NotPositive`] naming `a_lat_mps2`.
+    pub fn validate(&self) -> Result<(), TrajectoryError> {
+        if self.a_lat_mps2.is_finite() && self.a_lat_mps2 > 0.0 {
+            Ok(())
+        } else {
+            Err(TrajectoryError::NotPositive("a_lat_mps2"))
+        }
+    }
+}
+
+impl CurvatureSpeedLimit for LateralLimit {
+    fn u_max(&self, kappa_radpm: f64) -> f64 {
+        (self.a_lat_mps2 / kappa_radpm.abs()).sqrt()
+    }
+    fn describe(&self) -> LimitInfo {
+        LimitInfo::Lateral { a_lat_mps2: self.a_lat_mps2, mu: self.a_lat_mps2 / GRAVITY_MPS2, factor: 1.0 }
     }
 }
 
@@ -52,6 +160,9 @@ impl FrictionLimit {
 impl CurvatureSpeedLimit for FrictionLimit {
     fn u_max(&self, kappa_radpm: f64) -> f64 {
         (self.mu * GRAVITY_MPS2 / kappa_radpm.abs()).sqrt()
+    }
+    fn describe(&self) -> LimitInfo {
+        LimitInfo::Lateral { a_lat_mps2: self.mu * GRAVITY_MPS2, mu: self.mu, factor: 1.0 }
     }
 }
 
@@ -95,6 +206,9 @@ impl CurvatureSpeedLimit for HyperbolaLimit {
         let k = kappa_radpm.abs() - self.kappa0_radpm;
         if k <= 0.0 { f64::INFINITY } else { (self.u0_mps + self.c / k).max(0.0) }
     }
+    fn describe(&self) -> LimitInfo {
+        LimitInfo::Hyperbola { u0_mps: self.u0_mps, kappa0_radpm: self.kappa0_radpm, c: self.c, factor: 1.0 }
+    }
 }
 
 /// Another limit scaled by a factor: `u_max(κ) = factor · inner.u_max(κ)`, a safety margin
@@ -111,11 +225,26 @@ impl<L: CurvatureSpeedLimit> CurvatureSpeedLimit for Scaled<L> {
     fn u_max(&self, kappa_radpm: f64) -> f64 {
         self.factor * self.inner.u_max(kappa_radpm)
     }
+    fn describe(&self) -> LimitInfo {
+        self.inner.describe().scaled(self.factor)
+    }
 }
 
 impl<T: CurvatureSpeedLimit + ?Sized> CurvatureSpeedLimit for &T {
     fn u_max(&self, kappa_radpm: f64) -> f64 {
         (**self).u_max(kappa_radpm)
+    }
+    fn describe(&self) -> LimitInfo {
+        (**self).describe()
+    }
+}
+
+impl<T: CurvatureSpeedLimit + ?Sized> CurvatureSpeedLimit for Box<T> {
+    fn u_max(&self, kappa_radpm: f64) -> f64 {
+        (**self).u_max(kappa_radpm)
+    }
+    fn describe(&self) -> LimitInfo {
+        (**self).describe()
     }
 }
 
@@ -130,6 +259,20 @@ mod tests {
         assert!((u * u * 0.5 - GRAVITY_MPS2).abs() < 1e-9);
         assert_eq!(l.u_max(0.5), l.u_max(-0.5));
         assert!(l.u_max(0.0).is_infinite());
+    }
+
+    #[test]
+    fn a_lateral_limit_of_mu_g_is_the_friction_limit_and_describes_itself() {
+        let f = FrictionLimit { mu: 0.8 };
+        let l = LateralLimit { a_lat_mps2: 0.8 * GRAVITY_MPS2 };
+        for k in [0.01, 0.3, -1.2] {
+            assert!((f.u_max(k) - l.u_max(k)).abs() < 1e-12);
+        }
+        assert_eq!(f.describe(), l.describe());
+        let s = Scaled { inner: l, factor: 0.9 };
+        assert_eq!(s.describe(), LimitInfo::Lateral { a_lat_mps2: 0.8 * GRAVITY_MPS2, mu: 0.8, factor: 0.9 });
+        assert_eq!(LateralLimit { a_lat_mps2: 0.0 }.validate(), Err(TrajectoryError::NotPositive("a_lat_mps2")));
+        assert_eq!(NoLimit.describe(), LimitInfo::None);
     }
 
     #[test]

@@ -5,7 +5,9 @@ use core::str::FromStr;
 
 use kfc_bicycle::{FlatSample, Reference};
 
-use crate::{CurvatureSpeedLimit, FeasibleSettings, PeriodicSpline, Profile, Samples, Track, TrajectoryError};
+use crate::{
+    CurvatureSpeedLimit, FeasibleSettings, LimitInfo, PeriodicSpline, Profile, Samples, Track, TrajectoryError,
+};
 
 /// Which time law a trajectory follows (SPEC section 3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -94,6 +96,8 @@ pub struct Trajectory {
     kind: Kind,
     path: PeriodicSpline,
     profile: Profile,
+    /// The curvature speed limit a feasible reference was planned with (`None` otherwise).
+    limit: Option<LimitInfo>,
 }
 
 impl Trajectory {
@@ -105,7 +109,7 @@ impl Trajectory {
         let path = track.spline();
         let d = segment_lengths(&path);
         let profile = Profile::uniform(d, speed_mps)?;
-        Ok(Self { name: track.name.clone(), kind: Kind::Infeasible, path, profile })
+        Ok(Self { name: track.name.clone(), kind: Kind::Infeasible, path, profile, limit: None })
     }
 
     /// The constant-speed trajectory that laps `track` in `lap_time_s`.
@@ -120,7 +124,7 @@ impl Trajectory {
         let d = segment_lengths(&path);
         let total: f64 = d.iter().sum();
         let profile = Profile::uniform(d, total / lap_time_s)?;
-        Ok(Self { name: track.name.clone(), kind: Kind::Infeasible, path, profile })
+        Ok(Self { name: track.name.clone(), kind: Kind::Infeasible, path, profile, limit: None })
     }
 
     /// The feasible, time-optimal trajectory along `track`.
@@ -135,7 +139,7 @@ impl Trajectory {
         let path = track.spline();
         let d = segment_lengths(&path);
         let profile = Profile::feasible(&path, d, settings, limit)?;
-        Ok(Self { name: track.name.clone(), kind: Kind::Feasible, path, profile })
+        Ok(Self { name: track.name.clone(), kind: Kind::Feasible, path, profile, limit: Some(limit.describe()) })
     }
 
     /// The trajectory through timed samples (see [`Samples`]): the periodic spline through the
@@ -162,7 +166,7 @@ impl Trajectory {
             }
         };
         let kind = if samples.speeds_mps.is_some() { Kind::Raceline } else { Kind::Samples };
-        Ok(Self { name: name.to_string(), kind, path, profile })
+        Ok(Self { name: name.to_string(), kind, path, profile, limit: None })
     }
 
     /// The race line `line` driven at its own speed profile times `speed_scale`.
@@ -199,6 +203,12 @@ impl Trajectory {
     /// Which time law it follows.
     pub fn kind(&self) -> Kind {
         self.kind
+    }
+
+    /// The curvature speed limit a feasible reference was planned with, with its speed factor
+    /// (`None` for the other kinds).
+    pub fn limit(&self) -> Option<LimitInfo> {
+        self.limit
     }
 
     /// The path.

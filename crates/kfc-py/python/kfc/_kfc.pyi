@@ -38,6 +38,8 @@ __all__ = [
     "calibrate",
     "default_config",
     "read_log",
+    "vehicle_from_f1tenth",
+    "rear_axle_state",
     "__version__",
 ]
 
@@ -103,7 +105,9 @@ class Trajectory:
     @staticmethod
     def feasible(track: Track, settings: Optional[_Dict] = None, limit: Optional[_Dict] = None) -> Trajectory:
         """Time-optimal within ``settings`` (``v_max_mps``, ``a_max_mps2``, ``u_min_mps``) and the
-        curvature limit ``{"mu": ...}`` (friction, default) or ``{"u0_mps", "kappa0_radpm", "c"}``."""
+        curvature limit: by default the one ``kfc run``, ``kfc traj`` and kfc-car use (the
+        dynamic car's calibrated limit x0.9); or ``{"mu": ...}`` (friction), ``{"a_lat_mps2":
+        ...}`` (lateral acceleration, m/s²), ``{"u0_mps", "kappa0_radpm", "c"}`` (hyperbola)."""
     @staticmethod
     def infeasible(track: Track, speed_mps: float) -> Trajectory:
         """Constant speed ``speed_mps`` (m/s) along the path."""
@@ -135,12 +139,22 @@ class Trajectory:
     def profile(self) -> Dict[str, npt.NDArray[np.float64]]:
         """``speeds_mps``, ``times_s``, ``bounds_mps`` per waypoint; ``accels_mps2``,
         ``segment_lengths_m`` per segment."""
+    @property
+    def limit(self) -> Optional[Dict[str, Any]]:
+        """Feasible: the curvature speed limit used (``limit``: ``"lateral"``, ``"hyperbola"``,
+        ``"none"`` or ``"custom"``, its parameters, ``factor``); ``None`` otherwise."""
+    def to_dict(self) -> Dict[str, Any]:
+        """``name``, ``kind``, ``lap_time_s``, ``length_m``, ``limit`` (text)."""
 
 @final
 class Params:
     """Vehicle constants of the kinematic bicycle from a dict of the core's fields."""
 
     def __new__(cls, fields: Optional[_Dict] = None) -> Self: ...
+    @staticmethod
+    def from_vehicle(vehicle: _Dict) -> Params:
+        """The controllers' parameters for a ``vehicle`` dict (``DynamicParams``; see
+        :func:`vehicle_from_f1tenth`): its geometry, limits, μ and top speed."""
     def to_dict(self) -> Dict[str, float]: ...
     def validate(self) -> None:
         """Raise :class:`SettingsError` naming the first bad field."""
@@ -179,6 +193,25 @@ class Controller:
     ) -> Tuple[float, float, Status]:
         """``(speed_mps, steer_rad, status)`` for the measured rear-axle state at reference time
         ``t_s``; raises :class:`StepError` when no safe command exists."""
+    @property
+    def reference(self) -> Optional[Trajectory]:
+        """The reference :meth:`action` follows; setting it resets the controller at the next
+        :meth:`action`."""
+    @reference.setter
+    def reference(self, value: Optional[Trajectory]) -> None: ...
+    @property
+    def lr_m(self) -> float:
+        """CG to rear axle of the car it was made for, m."""
+    @property
+    def last_status(self) -> Optional[Status]:
+        """How the last :meth:`action` went."""
+    def action(
+        self, t_s: float, obs: Mapping[str, Any], agent: int = ..., reference: Optional[Trajectory] = None  # agent: default 0
+    ) -> npt.NDArray[np.float64]:
+        """The F1tenth gym's action ``numpy.array([[steer_rad, speed_mps]])`` for ``agent`` of the
+        gym's observation dict (``poses_x``, ``poses_y``, ``poses_theta``, ``linear_vels_x``,
+        ``linear_vels_y``: the centre of gravity's, turned into the rear axle's by
+        :func:`rear_axle_state`); the first call after a new reference resets the controller."""
 
 @final
 class Kfc(Controller):
@@ -313,3 +346,14 @@ def default_config() -> Dict[str, Any]:
 
 def read_log(path: _Path) -> Dict[str, Any]:
     """Summary and the paper's metrics of an MCAP control-loop log."""
+
+def vehicle_from_f1tenth(params: _Dict) -> Dict[str, Any]:
+    """The ``vehicle`` section (``DynamicParams``) for the F1tenth gym's parameter dict (``mu``,
+    ``C_Sf``, ``C_Sr``, ``lf``, ``lr``, ``h``, ``m``, ``I``, ``s_min``, ``s_max``, ``sv_min``,
+    ``sv_max``, ``v_switch``, ``a_max``, ``v_min``, ``v_max``, ``width``, ``length``)."""
+
+def rear_axle_state(
+    x_m: float, y_m: float, yaw_rad: float, v_mps: float, beta_rad: float = 0.0, lr_m: Optional[float] = None
+) -> Tuple[float, float, float, float]:
+    """The rear axle's ``(x_m, y_m, theta_rad, v_mps)`` from the centre of gravity's pose, speed
+    and side slip: ``x − lr cos ψ``, ``y − lr sin ψ``, ``ψ``, ``v cos β``."""
