@@ -16,7 +16,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use kfc_car::clock::{Pacer, monotonic_ns};
 use kfc_car::config::CarConfig;
-use kfc_car::transport::Services;
+use kfc_car::transport::{BridgeLink, Services};
 use kfc_car::wire::{STATE_HAS_STEER, STATE_HAS_YAW_RATE, StateMsg};
 use kfc_core::{Command, DriveMode, State};
 use kfc_sim::runner::Start;
@@ -90,48 +90,19 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     );
     let mut pacer = Pacer::new(STEP_NS);
     let end_index = args.duration.map(|d| (d * 1e9 / STEP_NS as f64) as u64);
-    let mut applied = Command::brake(0.0);
-    let mut last_rx_ns: Option<u64> = None;
-    let mut watchdog = false;
-    let mut commanded = false;
+    let mut commands = CommandWatch::new(timeout_ns);
     let mut last_index = 0;
     loop {
         let Some(wake) = pacer.wait(|| link.services().termination_requested()) else {
             eprintln!("kfc-bridge-sim: SIGINT/SIGTERM: stopping");
             break;
         };
-        let now = monotonic_ns();
-        match link.receive() {
-            Ok(Some(msg)) => {
-                let c = msg.command();
-                applied = if c.mode == DriveMode::Drive { c } else { Command::brake(c.steer_rad) };
-                last_rx_ns = Some(now);
-                commanded = true;
-                if watchdog {
-                    watchdog = false;
-                    eprintln!("kfc-bridge-sim: commands again: watchdog released");
-                }
-            }
-            Ok(None) => {}
-            Err(e) => eprintln!("kfc-bridge-sim: command receive: {e}"),
-        }
-        if let Some(rx) = last_rx_ns {
-            let silent = now.saturating_sub(rx);
-            if silent > timeout_ns && !watchdog {
-                watchdog = true;
-                applied = Command::brake(applied.steer_rad);
-                eprintln!("kfc-bridge-sim: WATCHDOG: no command for {:.1} ms: braking", silent as f64 * 1e-6);
-            }
-            if watchdog {
-                // Removes a killed loop's resources so a restarted one connects cleanly.
-                let _ = link.peer_gone();
-            }
-        }
+        commands.poll(&mut link, monotonic_ns());
         // Integrate the time since the last step (1 ms, or more after a stall).
-        let steps = if commanded { wake.index.saturating_sub(last_index).max(1) } else { 1 };
+        let steps = if commands.commanded { wake.index.saturating_sub(last_index).max(1) } else { 1 };
         last_index = wake.index;
-        if commanded {
-            plant.advance(&applied, steps as f64 * STEP_NS as f64 * 1e-9);
+        if commands.commanded {
+            plant.advance(&commands.applied, steps as f64 * STEP_NS as f64 * 1e-9);
         }
         if wake.index % publish_every == 0 {
             let s = plant.state();
@@ -156,4 +127,51 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
+}
+
+/// The bridge's command side: the newest command applied, and braking by itself when commands
+/// stop for longer than the timeout (a real car's bridge must do the same).
+struct CommandWatch {
+    /// What the car does now.
+    applied: Command,
+    /// A command has arrived since the start (until then the car is held).
+    commanded: bool,
+    last_rx_ns: Option<u64>,
+    tripped: bool,
+    timeout_ns: u64,
+}
+
+impl CommandWatch {
+    fn new(timeout_ns: u64) -> Self {
+        Self { applied: Command::brake(0.0), commanded: false, last_rx_ns: None, tripped: false, timeout_ns }
+    }
+
+    /// Take the newest command, if any, and run the watchdog at `now`.
+    fn poll(&mut self, link: &mut BridgeLink, now: u64) {
+        match link.receive() {
+            Ok(Some(msg)) => {
+                let c = msg.command();
+                self.applied = if c.mode == DriveMode::Drive { c } else { Command::brake(c.steer_rad) };
+                self.last_rx_ns = Some(now);
+                self.commanded = true;
+                if self.tripped {
+                    self.tripped = false;
+                    eprintln!("kfc-bridge-sim: commands again: watchdog released");
+                }
+            }
+            Ok(None) => {}
+            Err(e) => eprintln!("kfc-bridge-sim: command receive: {e}"),
+        }
+        let Some(rx) = self.last_rx_ns else { return };
+        let silent = now.saturating_sub(rx);
+        if silent > self.timeout_ns && !self.tripped {
+            self.tripped = true;
+            self.applied = Command::brake(self.applied.steer_rad);
+            eprintln!("kfc-bridge-sim: WATCHDOG: no command for {:.1} ms: braking", silent as f64 * 1e-6);
+        }
+        if self.tripped {
+            // Removes a killed loop's resources so a restarted one connects cleanly.
+            let _ = link.peer_gone();
+        }
+    }
 }
