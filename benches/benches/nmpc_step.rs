@@ -72,7 +72,7 @@ fn nmpc_step(c: &mut Criterion) {
         let (med, p99, max) = (q(0.5), q(0.99), q(1.0));
         let over = times.iter().filter(|&&t| t > kfc_benches::BUDGET_NS).count();
         println!(
-            "  {name:<27} median {:>8.1} us  p99 {:>8.1} us  max {:>8.1} us  = {:.3} % / {:.3} % of 10 ms; {over} steps over budget; SQP iterations/step {:.2}; full QPs {full}; failures {failures}",
+            "  {name:<27} median {:>8.1} us  p99 (nearest rank) {:>8.1} us  max {:>8.1} us  = {:.3} % / {:.3} % of 10 ms; {over} steps over budget; SQP iterations/step {:.2}; full QPs {full}; failures {failures}",
             med / 1e3,
             p99 / 1e3,
             max / 1e3,
