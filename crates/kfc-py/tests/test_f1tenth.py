@@ -40,16 +40,20 @@ def gym_obs(poses, speeds, yaw_rates=None):
     }
 
 
-def test_the_gym_defaults_are_the_project_default_car():
+def test_the_gym_defaults_are_the_project_default_car_commanded_up_to_its_top_speed():
     v = kfc.vehicle_from_f1tenth(GYM)
     default = kfc.default_config()["vehicle"]
-    assert v == default
+    assert dict(v, command_speed_max_mps=default["command_speed_max_mps"]) == default
+    assert v["command_speed_max_mps"] == 20.0 and default["command_speed_max_mps"] == 15.0
     assert kfc.Params.from_vehicle(v).to_dict()["speed_max_mps"] == 20.0
+    assert kfc.Params.from_vehicle(default).to_dict()["speed_max_mps"] == 15.0
 
 
 def test_the_speed_cap_is_the_vehicle_s_top_speed():
     v = kfc.vehicle_from_f1tenth(dict(GYM, v_max=25.0))
-    assert v["speed_max_mps"] == 25.0
+    assert v["speed_max_mps"] == 25.0 and v["command_speed_max_mps"] == 25.0
+    # Any vehicle: the cap is its command_speed_max_mps, never above its v_max.
+    assert kfc.Params.from_vehicle(dict(v, command_speed_max_mps=30.0)).to_dict()["speed_max_mps"] == 25.0
     assert kfc.Params.from_vehicle(v).to_dict()["speed_max_mps"] == 25.0
     ctrl = kfc.Kfc(params=kfc.Params.from_vehicle(v))
     assert ctrl.params.to_dict()["speed_max_mps"] == 25.0

@@ -153,6 +153,11 @@ pub struct DynamicParams {
     pub speed_min_mps: f64,
     /// Highest speed `v_max`, m/s (default 20).
     pub speed_max_mps: f64,
+    /// Highest speed the controllers command, m/s: their speed cap is the lower of this and
+    /// `speed_max_mps` (default 15, the paper's simulator, so that the paper's grid is run as
+    /// the paper ran it; `kfc.vehicle_from_f1tenth` sets it to the gym's `v_max`, and a car
+    /// allowed 20 m/s is commanded up to 20 with `command_speed_max_mps = 20`).
+    pub command_speed_max_mps: f64,
     /// Below this `v` (and whenever reversing) the kinematic branch alone is used, m/s (default
     /// 0.5; > 0).
     pub kinematic_below_mps: f64,
@@ -197,6 +202,7 @@ impl Default for DynamicParams {
             accel_max_mps2,
             speed_min_mps,
             speed_max_mps,
+            command_speed_max_mps: car.speed_max_mps,
             kinematic_below_mps: 0.5,
             dynamic_above_mps: 1.0,
             speed_gain_up_per_s: 10.0 * accel_max_mps2 / speed_max_mps,
@@ -256,6 +262,7 @@ impl DynamicParams {
             ("v_switch_mps", self.v_switch_mps),
             ("accel_max_mps2", self.accel_max_mps2),
             ("speed_max_mps", self.speed_max_mps),
+            ("command_speed_max_mps", self.command_speed_max_mps),
             ("kinematic_below_mps", self.kinematic_below_mps),
             ("dynamic_above_mps", self.dynamic_above_mps),
             ("speed_gain_up_per_s", self.speed_gain_up_per_s),
@@ -286,9 +293,9 @@ impl DynamicParams {
     }
 
     /// The kinematic-bicycle [`Params`] the controllers should use for this car: its `lf`, `lr`,
-    /// steering and steering-rate limits, acceleration limit, μ and top speed `v_max` (the
-    /// speed command's cap: a car allowed 20 m/s may be commanded 20 m/s), with the controllers'
-    /// own lowest speed (`Params::default()`, 0: they never command reverse).
+    /// steering and steering-rate limits, acceleration limit, μ and speed cap
+    /// `min(command_speed_max_mps, speed_max_mps)`, with the controllers' own lowest speed
+    /// (`Params::default()`, 0: they never command reverse).
     pub fn controller_params(&self) -> Params {
         let base = Params::default();
         Params {
@@ -297,7 +304,7 @@ impl DynamicParams {
             steer_max_rad: self.steer_max_rad,
             steer_rate_max_radps: self.steer_rate_max_radps,
             accel_max_mps2: self.accel_max_mps2,
-            speed_max_mps: self.speed_max_mps,
+            speed_max_mps: self.command_speed_max_mps.min(self.speed_max_mps),
             speed_min_mps: base.speed_min_mps,
             mu: self.mu,
         }
@@ -600,7 +607,10 @@ mod tests {
         let c = p.controller_params();
         assert_eq!(c.validate(), Ok(()));
         assert!((c.wheelbase_m() - 0.3302).abs() < 1e-12);
-        assert_eq!(c.speed_max_mps, p.speed_max_mps);
+        assert_eq!(c.speed_max_mps, 15.0);
+        let fast = DynamicParams { command_speed_max_mps: 20.0, ..p };
+        assert_eq!(fast.controller_params().speed_max_mps, 20.0);
+        assert_eq!(DynamicParams { speed_max_mps: 10.0, ..p }.controller_params().speed_max_mps, 10.0);
         assert!((p.speed_gain_up_per_s - 4.755).abs() < 1e-12);
         assert!((p.speed_gain_down_per_s - 19.02).abs() < 1e-12);
     }

@@ -534,7 +534,10 @@ pub struct Summary {
 
 /// The calibrated curvature speed limit of the dynamic car (cached for the default car).
 fn calibrated(vehicle: &DynamicParams) -> Result<HyperbolaLimit, SimError> {
-    let fit = if *vehicle == DynamicParams::default() {
+    // The command cap does not change the car's physics: the cached fit holds for any cap.
+    let default = DynamicParams::default();
+    let physics = DynamicParams { command_speed_max_mps: default.command_speed_max_mps, ..*vehicle };
+    let fit = if physics == default {
         crate::calibrate::default_hyperbola()
     } else {
         crate::calibrate::calibrate(vehicle, &crate::calibrate::CalibrationSettings::default()).map(|r| r.fit)

@@ -75,7 +75,8 @@ pub enum F1tenthParamsError {
 impl F1tenthParams {
     /// The project's dynamic car with these parameters: `mu`, `C_Sf`, `C_Sr`, `lf`, `lr`, `h`,
     /// `m`, `I` as they are; `s_max` and `sv_max` as the steering and steering-rate limits;
-    /// `v_switch`, `a_max`, `v_min`, `v_max`; the speed-loop gains re-derived from them as
+    /// `v_switch`, `a_max`, `v_min`, `v_max` (also the controllers' speed cap,
+    /// `command_speed_max_mps`: the gym's car is commanded up to its own top speed); the speed-loop gains re-derived from them as
     /// [`DynamicParams::default`] does (`10 a_max / v_max`, `10 a_max / −v_min`); the
     /// low-level loop's other settings and the friction limit at their defaults.
     ///
@@ -105,6 +106,7 @@ impl F1tenthParams {
             accel_max_mps2: self.a_max,
             speed_min_mps: self.v_min,
             speed_max_mps: self.v_max,
+            command_speed_max_mps: self.v_max,
             speed_gain_up_per_s: 10.0 * self.a_max / self.v_max,
             speed_gain_down_per_s: 10.0 * self.a_max / -self.v_min,
             ..DynamicParams::default()
@@ -143,9 +145,10 @@ mod tests {
     }
 
     #[test]
-    fn the_gym_defaults_are_the_default_car() {
+    fn the_gym_defaults_are_the_default_car_commanded_up_to_its_top_speed() {
         let d = gym_defaults().to_dynamic().unwrap();
         let def = DynamicParams::default();
+        assert_eq!(DynamicParams { command_speed_max_mps: def.command_speed_max_mps, ..d }, def);
         assert_eq!(d.mu, def.mu);
         assert_eq!(d.lr_m, def.lr_m);
         assert!((d.speed_gain_up_per_s - def.speed_gain_up_per_s).abs() < 1e-12);
