@@ -78,3 +78,10 @@ def test_a_two_worker_dask_local_cluster_gives_the_serial_records():
             dask_s = time.perf_counter() - t0
     print(f"{len(grid)} cells: serial (1 thread) {serial_s:.2f} s, Dask LocalCluster (2 worker processes) {dask_s:.2f} s")
     assert on_dask == serial
+
+
+def test_an_error_in_a_worker_arrives_as_its_kfc_error():
+    bad = dict(kfc.paper_cells(tables=["III"], runs=1)[0], track="nowhere")
+    with concurrent.futures.ProcessPoolExecutor(1) as pool:
+        with pytest.raises(kfc.TrackError, match="nowhere"):
+            kfc.run_grid([bad], executor=pool)
