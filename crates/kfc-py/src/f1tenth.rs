@@ -42,8 +42,7 @@ pub fn rear_axle_state(
 
 /// The rear-axle state of `agent` in an F1tenth gym observation dict (`poses_x`, `poses_y`,
 /// `poses_theta`, `linear_vels_x`, `linear_vels_y`: the CG's pose and body-frame velocity, one
-/// value per agent): speed `hypot(vx, vy)` and side slip `atan2(vy, vx)` into
-/// [`kfc_sim::rear_axle_state`].
+/// value per agent), by [`kfc_sim::rear_axle_state_from_body_velocity`].
 ///
 /// # Errors
 /// [`Error::Settings`] naming a missing key, an agent out of range or a value that is no number.
@@ -59,5 +58,5 @@ pub fn gym_state(obs: &Bound<'_, PyAny>, agent: usize, lr_m: f64) -> Result<kfc_
     };
     let (x, y, yaw, vx) = (get("poses_x")?, get("poses_y")?, get("poses_theta")?, get("linear_vels_x")?);
     let vy = get("linear_vels_y")?;
-    Ok(kfc_sim::rear_axle_state(x, y, yaw, vx.hypot(vy), vy.atan2(vx), lr_m))
+    Ok(kfc_sim::rear_axle_state_from_body_velocity(x, y, yaw, vx, vy, lr_m))
 }

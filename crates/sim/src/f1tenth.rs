@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::dynamic::{DynamicParams, DynamicParamsError};
+use crate::dynamic::{DynamicParams, DynamicParamsError, rear_axle_state};
 
 /// The f1tenth_gym's vehicle parameter dict, field for field (SI units, its defaults: the
 /// 1/10-scale F1tenth car, the same as [`DynamicParams::default`]).
@@ -116,6 +116,22 @@ impl F1tenthParams {
     }
 }
 
+/// The rear-axle state from an F1tenth gym observation of one agent: the CG pose (`x_m`,
+/// `y_m`, `yaw_rad`) and the CG's body-frame velocity (`vx_mps` forward, `vy_mps` left; the gym
+/// puts its speed in `linear_vels_x` and 0 in `linear_vels_y`), so speed `hypot(vx, vy)` and
+/// side slip `β = atan2(vy, vx)` into [`rear_axle_state`] (whose forward speed `v cos β` is
+/// then `vx`).
+pub fn rear_axle_state_from_body_velocity(
+    x_m: f64,
+    y_m: f64,
+    yaw_rad: f64,
+    vx_mps: f64,
+    vy_mps: f64,
+    lr_m: f64,
+) -> kfc_core::State {
+    rear_axle_state(x_m, y_m, yaw_rad, vx_mps.hypot(vy_mps), vy_mps.atan2(vx_mps), lr_m)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -153,6 +169,14 @@ mod tests {
         assert_eq!(d.lr_m, def.lr_m);
         assert!((d.speed_gain_up_per_s - def.speed_gain_up_per_s).abs() < 1e-12);
         assert_eq!(d.controller_params().speed_max_mps, 20.0);
+    }
+
+    #[test]
+    fn a_body_velocity_gives_its_forward_component_as_the_rear_axle_speed() {
+        let s = rear_axle_state_from_body_velocity(1.0, 0.0, 0.0, 3.0, 0.4, 0.17);
+        assert!((s.v_mps - 3.0).abs() < 1e-12 && (s.x_m - 0.83).abs() < 1e-12);
+        let back = rear_axle_state_from_body_velocity(0.0, 0.0, 0.0, -1.0, 0.0, 0.17);
+        assert!((back.v_mps + 1.0).abs() < 1e-12);
     }
 
     #[test]

@@ -24,7 +24,7 @@ pub use config_file::{ConfigFileError, SectionError};
 pub use dynamic::{DynamicParams, DynamicParamsError, DynamicPlant, DynamicState, rear_axle_state};
 pub use error::SimError;
 pub use experiment::{Cell, ControllerKind, PlantKind, Sensing, SimConfig, Summary};
-pub use f1tenth::{F1tenthParams, F1tenthParamsError};
+pub use f1tenth::{F1tenthParams, F1tenthParamsError, rear_axle_state_from_body_velocity};
 pub use kinematic::KinematicPlant;
 pub use metrics::RunMetrics;
 pub use noise::NoiseSettings;
