@@ -71,6 +71,10 @@ pub struct Report {
     pub track: String,
     /// Loop rate, Hz.
     pub rate_hz: f64,
+    /// Feasible references: the curvature speed limit they were planned with (the simulator's
+    /// `reference_limit`; `None` for other kinds).
+    #[serde(default)]
+    pub reference_limit: Option<String>,
     /// Control ticks run (the stop brakes not counted).
     pub ticks: u64,
     /// Ticks that ended after their successor's deadline.

@@ -268,6 +268,9 @@ impl<'a> Loop<'a> {
             config.transport.prefix,
             config.transport.prefix
         );
+        if let Some(limit) = traj.limit() {
+            eprintln!("kfc-car: feasible reference planned with {limit}");
+        }
         Ok(Self {
             args,
             traj,
@@ -300,6 +303,7 @@ impl<'a> Loop<'a> {
                 controller: kind.as_str().into(),
                 track: track.name.clone(),
                 rate_hz: config.controller.rate_hz,
+                reference_limit: traj.limit().map(|l| l.to_string()),
                 realtime,
                 ..Report::default()
             },
