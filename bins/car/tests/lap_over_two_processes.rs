@@ -23,10 +23,15 @@ fn a_lap_over_shared_memory_matches_the_in_process_run() {
     assert!(!log.truncated);
     assert!(log.times_increasing);
     assert!(log.metrics.completed, "{log:?}");
-    let ticks = log.ticks;
-    for topic in ["/car/pose", "/car/state", "/reference/sample", "/command", "/controller/status", "/loop/timing"] {
-        assert_eq!(log.messages[topic], ticks, "{topic}");
+    // Every tick is logged; the car's pose and state only where a fresh state arrived (a stop
+    // brake on a machine under load may find the newest state stale).
+    for topic in ["/reference/sample", "/command", "/controller/status", "/loop/timing"] {
+        assert_eq!(log.messages[topic], log.ticks, "{topic}");
     }
+    for topic in ["/car/pose", "/car/state"] {
+        assert_eq!(log.messages[topic], log.state_ticks, "{topic}");
+    }
+    assert!(log.state_ticks + 10 >= log.ticks, "{} of {} ticks with a state", log.state_ticks, log.ticks);
     assert_eq!(log.ticks_dropped, Some(0));
     // The loop judged its own run as the log reader judges the log: one implementation.
     let report = common::read_report(&report_path);

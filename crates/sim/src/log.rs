@@ -298,7 +298,7 @@ fn schema_of(name: &str) -> &'static str {
             r#"{"title":"kfc.Command","type":"object","properties":{"tick":{"type":"integer"},"speed_mps":{"type":"number"},"steer_rad":{"type":"number"},"accel_mps2":{"type":"number"},"mode":{"type":"string","enum":["drive","brake","idle"]}}}"#
         }
         "kfc.ControllerStatus" => {
-            r#"{"title":"kfc.ControllerStatus","type":"object","properties":{"tick":{"type":"integer"},"speed_saturated":{"type":"boolean"},"steer_saturated":{"type":"boolean"},"threshold_active":{"type":"boolean"},"solver_failed":{"type":"boolean"},"fallback_active":{"type":"boolean"},"iterations":{"type":"integer"},"brake":{"type":["string","null"]}}}"#
+            r#"{"title":"kfc.ControllerStatus","type":"object","properties":{"tick":{"type":"integer"},"speed_saturated":{"type":"boolean"},"steer_saturated":{"type":"boolean"},"threshold_active":{"type":"boolean"},"solver_failed":{"type":"boolean"},"fallback_active":{"type":"boolean"},"iterations":{"type":"integer"},"qp_iterations":{"type":"integer"},"brake":{"type":["string","null"]}}}"#
         }
         "kfc.TickTiming" => {
             r#"{"title":"kfc.TickTiming","type":"object","properties":{"tick":{"type":"integer"},"deadline_ns":{"type":"integer"},"wake_late_ns":{"type":"integer"},"step_ns":{"type":"integer"},"deadline_misses":{"type":"integer"}}}"#

@@ -220,14 +220,6 @@ pub fn goal_m(path: &PeriodicSpline, laps: u32) -> f64 {
     }
 }
 
-/// Root mean square; 0 for an empty slice.
-pub fn rms(values: &[f64]) -> f64 {
-    if values.is_empty() {
-        return 0.0;
-    }
-    (values.iter().map(|v| v * v).sum::<f64>() / values.len() as f64).sqrt()
-}
-
 /// Mean and sample standard deviation (0 for fewer than two values); `(NaN, NaN)` when empty.
 pub fn mean_std(values: &[f64]) -> (f64, f64) {
     let n = values.len();
@@ -418,7 +410,6 @@ mod tests {
 
     #[test]
     fn statistics_of_known_samples() {
-        assert!((rms(&[3.0, 4.0]) - (12.5f64).sqrt()).abs() < 1e-12);
         let (m, s) = mean_std(&[1.0, 2.0, 3.0]);
         assert!((m - 2.0).abs() < 1e-12 && (s - 1.0).abs() < 1e-12);
         let sorted: Vec<f64> = (1..=100).map(f64::from).collect();

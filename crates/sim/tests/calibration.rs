@@ -60,22 +60,9 @@ fn the_calibration_table_is_complete_and_finite() {
     assert_eq!(r.points.len(), settings.speeds_mps.len());
     for (p, &cmd) in r.points.iter().zip(&settings.speeds_mps) {
         assert_eq!(p.command_speed_mps, cmd);
-        let numbers = [
-            p.steer_rad,
-            p.speed_mps,
-            p.kappa_radpm,
-            p.radius_m,
-            p.circle_fit_radius_m,
-            p.kappa_spread_radpm,
-            p.slip_drift_radps,
-            p.slip_angle_rad,
-            p.lateral_accel_mps2,
-            p.cg_lateral_accel_mps2,
-            p.fitted_speed_mps,
-            p.residual_mps,
-            p.friction_speed_mps,
-        ];
-        assert!(numbers.iter().all(|v| v.is_finite()), "{p:?}");
+        // Every field is a number: serde_json writes a NaN or an infinity as null.
+        let fields = serde_json::to_value(p).unwrap();
+        assert!(fields.as_object().unwrap().values().all(|v| !v.is_null()), "{p:?}");
     }
     r.fit.validate().unwrap();
 }

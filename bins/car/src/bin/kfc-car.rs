@@ -33,7 +33,7 @@ use kfc_car::realtime::{self, RealtimeReport};
 use kfc_car::reference;
 use kfc_car::report::{Episodes, Report};
 use kfc_car::transport::{CarLink, LinkStats, Services};
-use kfc_core::{BrakeReason, Command, Controller, Output, Plant, Status, TickOutcome, TickSettings, tick};
+use kfc_core::{BrakeReason, Command, Controller, FlatSample, Output, Plant, Status, TickOutcome, TickSettings, tick};
 use kfc_sim::experiment::ControllerKind;
 use kfc_sim::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
 use kfc_sim::metrics::{LapMeter, LatencyHistogram};
@@ -366,12 +366,15 @@ impl<'a> Loop<'a> {
             !matches!(outcome.brake, Some(BrakeReason::Stale | BrakeReason::Disconnected | BrakeReason::Transport))
         });
         self.brake_transitions(&outcome, begin);
-        let finished = fresh_state
-            .is_some_and(|m| self.lap_progress([m.state.x_m, m.state.y_m], begin, &outcome.output, outcome.brake));
+        // Where the reference is on this tick, once, for the metrics and the log.
+        let reference = self.traj.sample(self.t_ref);
+        let finished = fresh_state.is_some_and(|m| {
+            self.lap_progress([m.state.x_m, m.state.y_m], &reference, begin, &outcome.output, outcome.brake)
+        });
         self.report.brake_ticks += u64::from(outcome.brake.is_some());
         self.step_ns.record(end.saturating_sub(begin));
         self.wake_late_ns.record(wake.late_ns);
-        self.record(&outcome.output, outcome.brake, fresh_state.is_some(), wake, end.saturating_sub(begin));
+        self.record(&outcome.output, outcome.brake, fresh_state.is_some(), reference, wake, end.saturating_sub(begin));
         self.tick_no += 1;
         if finished {
             eprintln!("kfc-car: lap(s) done in {:.2} s: braking", self.report.lap_time_s.unwrap_or(0.0));
@@ -416,10 +419,16 @@ impl<'a> Loop<'a> {
     /// The car at `p` on this tick, judged against where the reference is now (rmse_t), its
     /// path (rmse_p) and the centre line (ε); true when the lap(s) are done (the lap time is
     /// interpolated between the two ticks around the goal).
-    fn lap_progress(&mut self, p: [f64; 2], begin: u64, output: &Output, brake: Option<BrakeReason>) -> bool {
+    fn lap_progress(
+        &mut self,
+        p: [f64; 2],
+        r: &FlatSample,
+        begin: u64,
+        output: &Output,
+        brake: Option<BrakeReason>,
+    ) -> bool {
         let Some(meter) = self.meter.as_mut() else { return false };
         let run_t = begin.saturating_sub(self.wall0) as f64 * 1e-9;
-        let r = self.traj.sample(self.t_ref);
         meter.record(run_t, p, [r.x_m, r.y_m]);
         meter.count(&output.status, brake.is_some());
         if meter.finished() {
@@ -430,10 +439,18 @@ impl<'a> Loop<'a> {
     }
 
     /// Hand the tick to the recorder (never blocks), and report a log fault once, at once.
-    fn record(&mut self, output: &Output, brake: Option<BrakeReason>, with_state: bool, wake: Wake, step_ns: u64) {
+    fn record(
+        &mut self,
+        output: &Output,
+        brake: Option<BrakeReason>,
+        with_state: bool,
+        reference: FlatSample,
+        wake: Wake,
+        step_ns: u64,
+    ) {
         let Some(rec) = self.recorder.as_ref() else { return };
         let msg = self.link.last_message();
-        let state = self.link.last_message().filter(|_| with_state).map(|s| StateRecord {
+        let state = msg.filter(|_| with_state).map(|s| StateRecord {
             seq: s.seq,
             stamp_ns: s.stamp_ns,
             x_m: s.x_m,
@@ -447,7 +464,7 @@ impl<'a> Loop<'a> {
             tick: self.tick_no,
             t_ref_s: self.t_ref,
             state,
-            reference: self.traj.sample(self.t_ref),
+            reference,
             output: *output,
             brake,
             timing: TimingRecord {
@@ -476,7 +493,8 @@ impl<'a> Loop<'a> {
             let _ = self.link.write_command(&command);
             let step = monotonic_ns().saturating_sub(begin);
             if self.wall0 > 0 {
-                self.record(&Output { command, status: Status::default() }, None, fresh, wake, step);
+                let reference = self.traj.sample(self.t_ref);
+                self.record(&Output { command, status: Status::default() }, None, fresh, reference, wake, step);
                 self.tick_no += 1;
             }
             self.report.stop_brake_ticks += 1;
