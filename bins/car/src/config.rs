@@ -26,6 +26,10 @@
 //! start = "rest"       # where the simulated bridge puts the car: "rest" or "flying"
 //! laps = 1             # the loop brakes and stops after this many laps; 0 = until stopped
 //!
+//! [monitor]          # kfc_core::MonitorSettings: how every state is judged before use
+//! # clear_after_states = 3  # good new states that clear a fault
+//! # speed_max_mps = 23.5    # plausibility bounds; unset: derived from [vehicle]
+//!
 //! [transport]
 //! prefix = "kfc"             # services <prefix>/state and <prefix>/command
 //! use_sender_stamp = true    # judge staleness by the bridge's stamp_ns (same CLOCK_MONOTONIC)
@@ -301,6 +305,9 @@ pub struct CarConfig {
     pub nmpc: kfc_nmpc::Settings,
     /// The reference.
     pub trajectory: TrajectorySection,
+    /// How the loop judges each state (bounds from `[vehicle]` where unset; a loop pause is a
+    /// stall longer than `[transport] command_timeout_s` unless `pause_after_s` says otherwise).
+    pub monitor: kfc_core::MonitorSettings,
     /// Service names and timeouts.
     pub transport: TransportSection,
     /// The MCAP log.
@@ -444,6 +451,9 @@ impl CarConfig {
         }
         self.validate_log()?;
         self.validate_realtime()?;
+        self.tick_settings()
+            .monitor_for(&self.vehicle.controller_params(), 1.0 / c.rate_hz)
+            .map_err(|e| self.err_at("monitor", e.0, format!("[monitor] {e}")))?;
         self.vehicle.validate().map_err(|e| self.err_in("vehicle", e))?;
         DynamicPlant::new(self.vehicle).map_err(|e| self.err_in("vehicle", e))?;
         self.kfc.validate().map_err(|e| self.err_in("kfc", e))?;
@@ -459,6 +469,14 @@ impl CarConfig {
             self.err_in(section, format!("for controller {}: {e}", c.kind))
         })?;
         Ok(())
+    }
+
+    /// The shared tick's settings: `[controller] stale_after_s` and `[monitor]`, whose loop-pause
+    /// limit defaults to the bridge's command timeout.
+    pub fn tick_settings(&self) -> TickSettings {
+        let mut monitor = self.monitor;
+        monitor.pause_after_s = monitor.pause_after_s.or(Some(self.transport.command_timeout_s));
+        TickSettings { stale_after_s: self.controller.stale_after_s, monitor }
     }
 
     fn validate_log(&self) -> Result<(), ConfigError> {

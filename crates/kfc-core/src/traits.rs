@@ -63,6 +63,8 @@ pub enum TransportError {
     Stale,
     /// The other side is gone.
     Disconnected,
+    /// More than one source publishes states, or the source changed mid-run.
+    MultipleSources,
     /// Anything else (resource exhausted, bad message).
     Other,
 }
@@ -72,6 +74,7 @@ impl fmt::Display for TransportError {
         f.write_str(match self {
             Self::Stale => "no fresh state",
             Self::Disconnected => "peer disconnected",
+            Self::MultipleSources => "more than one state source",
             Self::Other => "transport error",
         })
     }

@@ -550,6 +550,10 @@ impl SimPlant for DynamicPlant {
         "dynamic"
     }
 
+    fn vehicle(&self) -> Params {
+        self.params.controller_params()
+    }
+
     /// Rear axle at `state` (position, heading `θ = ψ`, forward speed), CG `lr` ahead of it,
     /// `δ = 0`, `β = 0`, `r = 0`.
     fn reset(&mut self, state: &State) {

@@ -27,6 +27,10 @@ impl SimPlant for KinematicPlant {
         "kinematic"
     }
 
+    fn vehicle(&self) -> Params {
+        self.params
+    }
+
     fn reset(&mut self, state: &State) {
         self.state = *state;
         self.steer_rad = 0.0;

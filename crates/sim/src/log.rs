@@ -168,6 +168,11 @@ pub struct TickRecord {
     pub output: Output,
     /// Why the tick braked, if it did.
     pub brake: Option<BrakeReason>,
+    /// The state monitor accepted `state` and the controller acted on it (metrics take only
+    /// such states; a refused state is logged as it came, for the post-mortem).
+    pub state_accepted: bool,
+    /// A brake tick sent after the run ended (SIGTERM, lap done): not a run tick.
+    pub stopping: bool,
     /// Timing.
     pub timing: TimingRecord,
 }
@@ -1303,6 +1308,8 @@ mod tests {
             reference: FlatSample { x_m: x, vx_mps: 1.0, ..FlatSample::default() },
             output: Output { command: Command { speed_mps: 1.0, ..Command::default() }, status: Status::default() },
             brake: None,
+            state_accepted: true,
+            stopping: false,
             timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
         }
     }

@@ -1,6 +1,6 @@
 //! The simulated car behind the control loop.
 
-use kfc_core::{Command, State};
+use kfc_core::{Command, Params, State};
 
 /// A simulated car: physics plus the low-level loop that turns the commanded speed and steering
 /// angle into actuator inputs, as on a real car.
@@ -24,6 +24,10 @@ pub trait SimPlant: Send {
 
     /// Actual yaw rate, rad/s.
     fn yaw_rate_radps(&self) -> f64;
+
+    /// The vehicle's limits as the controllers know them (the state monitor's plausibility
+    /// bounds derive from them).
+    fn vehicle(&self) -> Params;
 }
 
 /// A step of a plant out of range: a time step or a count of them that is not a physical one,

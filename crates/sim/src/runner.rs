@@ -61,7 +61,7 @@ pub struct RunSettings {
     pub seed: u64,
     /// Keep the per-step trace (default false: metrics only).
     pub record_trace: bool,
-    /// Staleness check of the shared tick.
+    /// The shared tick's staleness limit and state monitor (bounds from the plant's vehicle).
     pub tick: TickSettings,
 }
 
@@ -98,6 +98,14 @@ pub enum RunError {
         /// The value given.
         value: f64,
         /// The range and its reason.
+        range: &'static str,
+    },
+    /// A setting of the state monitor (`[run.tick.monitor]`) out of range.
+    #[error("run setting `tick.monitor.{field}` is out of range: {range}")]
+    Monitor {
+        /// The monitor's field.
+        field: &'static str,
+        /// Its range.
         range: &'static str,
     },
     /// The run would take more control steps than a simulation holds.
@@ -158,6 +166,16 @@ impl RunSettings {
                     range: "finite and >= 0 (0: no noise of this kind)",
                 });
             }
+        }
+        if !(self.tick.stale_after_s.is_finite() && (1e-4..=60.0).contains(&self.tick.stale_after_s)) {
+            return Err(RunError::OutOfRange {
+                field: "tick.stale_after_s",
+                value: self.tick.stale_after_s,
+                range: "0.1 ms to 60 s",
+            });
+        }
+        if let Err(e) = self.tick.monitor.validate() {
+            return Err(RunError::Monitor { field: e.0, range: e.range() });
         }
         let tau = self.noise.bias_time_constant_s;
         if self.noise.bias_position_m > 0.0 && !(tau.is_finite() && tau > 0.0) {
@@ -259,6 +277,10 @@ pub fn run(
     let start = State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 };
     plant.reset(&start);
     controller.reset(0.0, &start);
+    let mut monitor = settings
+        .tick
+        .monitor_for(&plant.vehicle(), dt)
+        .map_err(|e| RunError::Monitor { field: e.0, range: e.range() })?;
     let mut noise = Noise::new(settings.noise, dt, settings.seed);
     let mut delay = Delay::new(settings.delay_steps as usize, Command::brake(0.0));
     let mut sampler = reference.sampler();
@@ -285,7 +307,7 @@ pub fn run(
             command: None,
         };
         let started = Instant::now();
-        let outcome = tick(controller, &mut link, &mut sampler, t, t, last_steer, &settings.tick);
+        let outcome = tick(controller, &mut link, &mut sampler, &mut monitor, t, t, last_steer);
         let elapsed = started.elapsed().as_nanos() as u64;
         let command = link.command.unwrap_or(outcome.output.command);
         last_steer = command.steer_rad;

@@ -20,6 +20,8 @@ fn record(tick: u64) -> TickRecord {
         reference: FlatSample { x_m: x, vx_mps: 1.0, ..FlatSample::default() },
         output: Output { command: Command { speed_mps: 1.0, ..Command::default() }, status: Status::default() },
         brake: None,
+        state_accepted: true,
+        stopping: false,
         timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
     }
 }
