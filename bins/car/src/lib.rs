@@ -14,7 +14,7 @@
 
 pub mod clock;
 pub mod config;
-pub mod prefix_lock;
+pub mod fault;
 pub mod realtime;
 pub mod reference;
 pub mod report;

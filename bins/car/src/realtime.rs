@@ -71,6 +71,24 @@ pub fn apply(settings: &RealtimeSection) -> Result<RealtimeReport, RealtimeError
 }
 
 /// `mlockall(MCL_CURRENT | MCL_FUTURE)`.
+/// Try `settings` on a short-lived probe thread, before anything is written: with
+/// `required = true` a refusal is the error [`apply`] would give later; otherwise nothing. (The
+/// loop applies the settings for real after its logger thread started; `mlockall` from the
+/// probe already holds for the whole process, as the loop's would.)
+///
+/// # Errors
+/// [`RealtimeError`] when `required` and the OS refuses a setting.
+pub fn probe(settings: &RealtimeSection) -> Result<(), RealtimeError> {
+    if !settings.required {
+        return Ok(());
+    }
+    let s = settings.clone();
+    match std::thread::Builder::new().name("kfc-rt-probe".into()).spawn(move || apply(&s).map(|_| ())) {
+        Ok(handle) => handle.join().unwrap_or_else(|_| Err(RealtimeError(vec!["probe thread failed".into()]))),
+        Err(e) => Err(RealtimeError(vec![format!("probe thread: {e}")])),
+    }
+}
+
 #[allow(unsafe_code)]
 fn lock_memory() -> std::io::Result<()> {
     // SAFETY: mlockall takes flags only, touches no memory of ours and has no preconditions.

@@ -4,7 +4,9 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use kfc_core::BrakeReason;
+use std::collections::BTreeMap;
+
+use kfc_core::{BrakeReason, FaultCount};
 use serde::{Deserialize, Serialize};
 
 use crate::realtime::RealtimeReport;
@@ -123,6 +125,25 @@ pub struct Report {
     /// Brake episodes beyond the first [`MAX_EPISODES`], counted only.
     #[serde(default)]
     pub episodes_dropped: u64,
+    /// State faults by name (`kfc_core::StateFault::as_str`: `stale`, `jump`, `two_sources`,
+    /// ...): the episodes each started and the ticks it braked.
+    #[serde(default)]
+    pub faults: BTreeMap<String, FaultCount>,
+    /// States that cleared a fault (the reference re-synced to the car each time).
+    #[serde(default)]
+    pub resumes: u64,
+    /// Ticks whose speed command the catch-up cap lowered after a resume.
+    #[serde(default)]
+    pub speed_capped_ticks: u64,
+    /// Median interval between new states, ms (the newest 64).
+    #[serde(default)]
+    pub state_interval_median_ms: Option<f64>,
+    /// Said when that median is within 20 % of `stale_after_s`.
+    #[serde(default)]
+    pub state_rate_warning: Option<String>,
+    /// Times the state publisher changed (a restarted bridge, or a second source).
+    #[serde(default)]
+    pub state_source_changes: u64,
     /// State messages received.
     pub states_received: u64,
     /// State messages lost (gaps in `seq`).
@@ -207,10 +228,10 @@ mod tests {
     fn episodes_beyond_the_cap_are_counted_not_kept() {
         let mut e = Episodes::default();
         for k in 0..(MAX_EPISODES + 50) {
-            e.start(BrakeReason::Stale, Some(k as f64));
+            e.start(BrakeReason::State(kfc_core::StateFault::Stale), Some(k as f64));
             e.end(10.0);
         }
-        e.start(BrakeReason::Disconnected, None);
+        e.start(BrakeReason::State(kfc_core::StateFault::Disconnected), None);
         let (list, dropped) = e.into_parts();
         assert_eq!(list.len(), MAX_EPISODES);
         assert_eq!(dropped, 51);

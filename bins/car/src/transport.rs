@@ -10,9 +10,18 @@
 //! `try_remove_stale_resources`) and then sees the service without a publisher: the error is
 //! then [`TransportError::Disconnected`] instead of [`TransportError::Stale`]. A restarted peer
 //! reconnects on its own.
+//!
+//! One of each, whatever the environment: the exclusion follows the services themselves, not a
+//! lock file. A loop creates its command publisher and then refuses to start when the command
+//! service has another publisher (another loop on the prefix); a bridge refuses to start when the
+//! state service already has a publisher (another bridge). Dead nodes are removed first, so a
+//! killed loop or bridge never blocks its restart. While running, the loop reads a second state
+//! publisher, or a sample from a publisher other than the one it has been reading, as
+//! [`TransportError::MultipleSources`].
 
 use core::time::Duration;
 
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -64,6 +73,7 @@ pub struct Services {
     node: Node<ipc::Service>,
     state: PubSub<ipc::Service, StateMsg, ()>,
     command: PubSub<ipc::Service, CommandMsg, ()>,
+    prefix: String,
     terminate: bool,
 }
 
@@ -107,7 +117,7 @@ impl Services {
             .max_nodes(8)
             .open_or_create()
             .map_err(setup(format!("service `{command_name}`")))?;
-        Ok(Self { node, state, command, terminate })
+        Ok(Self { node, state, command, prefix: prefix.to_string(), terminate })
     }
 
     /// True once SIGINT or SIGTERM arrived (sticky).
@@ -136,13 +146,31 @@ impl Services {
     ///
     /// # Errors
     /// [`SetupError`] when iceoryx2 cannot create the ports.
+    ///
+    /// One loop per prefix: after removing dead nodes it creates its command publisher and
+    /// refuses to start when the command service has another one (a second loop), before any
+    /// command is sent.
+    ///
+    /// # Errors
+    /// [`SetupError`] when another loop publishes commands on the prefix, or iceoryx2 cannot
+    /// create the ports.
     pub fn car_link(self, stale_after_s: f64, use_sender_stamp: bool) -> Result<CarLink, SetupError> {
-        let sub = self.state.subscriber_builder().buffer_size(1).create().map_err(setup("state subscriber"))?;
+        self.clean_dead_nodes();
+        let others = self.command.dynamic_config().number_of_publishers();
+        if others > 0 {
+            return Err(self.in_use("command", others, "loop"));
+        }
         let publ = self.command.publisher_builder().create().map_err(setup("command publisher"))?;
+        let publishers = self.command.dynamic_config().number_of_publishers();
+        if publishers > 1 {
+            return Err(self.in_use("command", publishers - 1, "loop"));
+        }
+        let sub = self.state.subscriber_builder().buffer_size(1).create().map_err(setup("state subscriber"))?;
         Ok(CarLink {
             sub,
             publ,
             last: None,
+            source: None,
             last_rx_ns: 0,
             last_check_ns: 0,
             cmd_seq: 0,
@@ -157,10 +185,66 @@ impl Services {
     ///
     /// # Errors
     /// [`SetupError`] when iceoryx2 cannot create the ports.
+    ///
+    /// A bridge refuses to start on a prefix whose state service already has a live publisher
+    /// (two bridges would interleave two cars' states).
+    ///
+    /// # Errors
+    /// [`SetupError`] when another state publisher is there, or iceoryx2 cannot create the ports.
     pub fn bridge_link(self) -> Result<BridgeLink, SetupError> {
+        self.clean_dead_nodes();
+        let others = self.state.dynamic_config().number_of_publishers();
+        if others > 0 {
+            return Err(self.in_use("state", others, "bridge"));
+        }
+        let link = self.bridge_link_unchecked()?;
+        let publishers = link.services.state.dynamic_config().number_of_publishers();
+        if publishers > 1 {
+            return Err(link.services.in_use("state", publishers - 1, "bridge"));
+        }
+        Ok(link)
+    }
+
+    /// [`Self::bridge_link`] without the one-bridge check: for fault injection (a second state
+    /// source on purpose) only.
+    ///
+    /// # Errors
+    /// [`SetupError`] when iceoryx2 cannot create the ports.
+    pub fn bridge_link_unchecked(self) -> Result<BridgeLink, SetupError> {
         let sub = self.command.subscriber_builder().buffer_size(1).create().map_err(setup("command subscriber"))?;
         let publ = self.state.publisher_builder().create().map_err(setup("state publisher"))?;
         Ok(BridgeLink { sub, publ, seq: 0, last_check_ns: 0, stats: LinkStats::default(), services: self })
+    }
+
+    /// The refusal when `others` publishers already serve `<prefix>/<service>`, with their
+    /// processes' pids.
+    fn in_use(&self, service: &str, others: usize, role: &str) -> SetupError {
+        let (what, hint) = match role {
+            "loop" => ("another kfc-car loop", "stop it or choose another [transport] prefix"),
+            _ => ("another bridge", "stop it, or give this bridge another [transport] prefix"),
+        };
+        let me = std::process::id();
+        let mut pids = Vec::new();
+        let mut note = |d: &iceoryx2::service::dynamic_config::publish_subscribe::PublisherDetails| {
+            if let Ok(pid) = d.node_id.pid::<ipc::Service>()
+                && u32::try_from(pid.value()).ok() != Some(me)
+            {
+                pids.push(pid.value().to_string());
+            }
+            CallbackProgression::Continue
+        };
+        match service {
+            "state" => self.state.dynamic_config().list_publishers(&mut note),
+            _ => self.command.dynamic_config().list_publishers(&mut note),
+        }
+        let by = if pids.is_empty() { String::new() } else { format!(", pid {}", pids.join(", ")) };
+        SetupError {
+            what: format!("prefix `{}`", self.prefix),
+            detail: format!(
+                "{what} already publishes on `{}/{service}` ({others} other publisher(s){by}): {hint}",
+                self.prefix
+            ),
+        }
     }
 }
 
@@ -177,6 +261,10 @@ pub struct LinkStats {
     pub dead_nodes_removed: u64,
     /// Messages that could not be sent.
     pub send_errors: u64,
+    /// Reads refused because more than one publisher served the state service.
+    pub multiple_sources: u64,
+    /// Times the state publisher changed (a restarted bridge, or a second source).
+    pub source_changes: u64,
 }
 
 /// The car as the loop sees it over iceoryx2: implements [`Plant`] for [`kfc_core::tick`].
@@ -185,6 +273,8 @@ pub struct CarLink {
     sub: Subscriber<ipc::Service, StateMsg, ()>,
     publ: Publisher<ipc::Service, CommandMsg, ()>,
     last: Option<(Measurement, StateMsg)>,
+    /// The publisher the newest state came from.
+    source: Option<UniquePublisherId>,
     last_rx_ns: u64,
     last_check_ns: u64,
     cmd_seq: u64,
@@ -229,14 +319,34 @@ impl Plant for CarLink {
     /// The newest state: drains the subscriber, keeps the last valid message. The measurement's
     /// stamp is the sender's `stamp_ns` (same `CLOCK_MONOTONIC`) or, with
     /// `use_sender_stamp = false`, the time it was received; the tick judges its age.
+    ///
+    /// More than one publisher on the state service, or a sample from another publisher than
+    /// the last one (this read only), is [`TransportError::MultipleSources`].
     fn read_state(&mut self) -> Result<Measurement, TransportError> {
         let now = monotonic_ns();
         let mut newest = None;
+        let mut switched = false;
         loop {
             match self.sub.receive() {
-                Ok(Some(sample)) => newest = Some(*sample.payload()),
+                Ok(Some(sample)) => {
+                    let from = sample.header().publisher_id();
+                    if self.source.is_some_and(|s| s != from) {
+                        switched = true;
+                        self.stats.source_changes += 1;
+                    }
+                    self.source = Some(from);
+                    newest = Some(*sample.payload());
+                }
                 Ok(None) => break,
                 Err(_) => return Err(TransportError::Other),
+            }
+        }
+        if self.services.state.dynamic_config().number_of_publishers() > 1 {
+            // A killed bridge's publisher stays until its node is found dead: look for it.
+            self.stats.multiple_sources += 1;
+            self.check_peer(now)?;
+            if self.services.state.dynamic_config().number_of_publishers() > 1 {
+                return Err(TransportError::MultipleSources);
             }
         }
         if let Some(msg) = newest {
@@ -254,6 +364,10 @@ impl Plant for CarLink {
             } else {
                 self.stats.bad_version += 1;
             }
+        }
+        if switched {
+            self.stats.multiple_sources += 1;
+            return Err(TransportError::MultipleSources);
         }
         match self.last {
             None => {

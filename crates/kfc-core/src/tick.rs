@@ -219,7 +219,7 @@ mod tests {
             }
         }
         let mut m = monitor();
-        let mut run = |m: &mut StateMonitor, seq: u64, now: f64| {
+        let run = |m: &mut StateMonitor, seq: u64, now: f64| {
             let state = State { x_m: now, v_mps: 1.0, ..State::default() };
             let mut link = Link { read: Ok(Measurement { state, stamp_s: now, seq }), written: None };
             tick(&mut Hurry, &mut link, &mut Line, m, now, now, 0.0)

@@ -9,6 +9,11 @@
 //! It applies the config's `[realtime]` section to its own stepping thread as the loop does
 //! (it plays the car's drivers, which on a car run at real-time priority too), so a loaded
 //! machine starves neither side of the measurement.
+//!
+//! `--fault KIND[=VALUE][@T0..T1]` (repeatable) corrupts what it publishes on `<prefix>/state`
+//! for `[T0, T1)`, seconds since the first command it received: the kinds, what each publishes
+//! and the stderr lines that mark each window are in [`kfc_car::fault`]. The car itself moves
+//! as commanded throughout; only its reported state is wrong.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -16,9 +21,10 @@ use std::process::ExitCode;
 use clap::Parser;
 use kfc_car::clock::{Pacer, monotonic_ns};
 use kfc_car::config::CarConfig;
+use kfc_car::fault::{FaultKind, FaultSpec, Injector, transition_line};
 use kfc_car::transport::{BridgeLink, Services};
 use kfc_car::wire::{STATE_HAS_STEER, STATE_HAS_YAW_RATE, StateMsg};
-use kfc_core::{Command, DriveMode, State};
+use kfc_core::{Command, DriveMode, State, TransportError};
 use kfc_sim::runner::Start;
 use kfc_sim::{DynamicPlant, SimPlant};
 
@@ -39,7 +45,44 @@ struct Args {
     /// the reference's heading, at rest or at its speed (`[trajectory] start`).
     #[arg(long, value_name = "S", default_value_t = 0.0)]
     start_t: f64,
+    /// Corrupt the published state with this fault from T0 to T1 s (repeatable; see --help).
+    #[arg(long = "fault", value_name = "KIND[@T0..T1]", long_help = FAULT_HELP)]
+    faults: Vec<FaultSpec>,
 }
+
+/// `--help` of `--fault`.
+const FAULT_HELP: &str = "\
+Corrupt what the bridge publishes on <prefix>/state with this fault, for [T0, T1): seconds since \
+the first command the bridge received (the loop's start; no fault acts before it). \
+KIND[=VALUE][@T0..T1]; @T0.. lasts to the end, no @ the whole run. Repeatable; overlapping \
+faults apply in the order given. Only the published state is wrong: the car moves as commanded.
+
+  future-once     one state stamped 10 s ahead, then nothing (the bridge stays alive)
+  frozen          the last state again, same seq and pose, fresh stamp_ns
+  frozen-pose     seq advances, stamps fresh, pose and speed frozen
+  second-source   a second publisher: another car, x + 3 m, interleaved half a period apart
+  jump            x, y + 1e6 m
+  offset          x + 2 m (a relocalisation)
+  speed           v = 1000 m/s
+  speed-step      v + 5 m/s (faster than the car accelerates)
+  nan[=FIELD]     FIELD = NaN (x, y, theta or v; default x)
+  inf[=FIELD]     FIELD = +inf (x, y, theta or v; default x)
+  heading-flip    theta + pi
+  future          every state stamped 10 s ahead (pose fine)
+  old             every state stamped 1 s in the past
+  stamp-max       stamp_ns = u64::MAX
+  stamp-zero      stamp_ns = 0
+  bad-version     version = 2
+  silence         nothing published (the publisher stays)
+  rate=HZ         states at HZ (0 < HZ <= 1000) instead of [transport] state_rate_hz
+  seq-reset       seq from 1 again at T0 (the same publisher); from T1 the old count goes on
+  restart         at T0 the state publisher is replaced by a new one (seq from 1)
+
+Each window's start and end is printed on stderr when the first faulty (or first clean) state \
+goes out, with CLOCK_MONOTONIC ns, the clock of the loop's log times:
+  kfc-bridge-sim: FAULT start jump@3..4 monotonic_ns=N t_s=3.000 last_seq=S last_stamp_ns=N
+  kfc-bridge-sim: FAULT end jump@3..4 monotonic_ns=N t_s=4.000 last_seq=S last_stamp_ns=N
+(last_*: the last state published before the line). Example: --fault frozen@3..4 --fault rate=20@6..";
 
 const STEP_NS: u64 = 1_000_000;
 
@@ -70,7 +113,8 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut plant = DynamicPlant::new(config.vehicle)?;
     plant.reset(&State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 });
-    let mut link = Services::open(&config.transport.prefix, "kfc-bridge-sim")?.bridge_link()?;
+    let prefix = config.transport.prefix.clone();
+    let mut link = Services::open(&prefix, "kfc-bridge-sim")?.bridge_link()?;
     let rt = kfc_car::realtime::apply(&config.realtime)?;
     for w in &rt.warnings {
         eprintln!("kfc-bridge-sim: WARNING: realtime: {w}: running without it");
@@ -91,13 +135,18 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut pacer = Pacer::new(STEP_NS);
     let end_index = args.duration.map(|d| (d * 1e9 / STEP_NS as f64) as u64);
     let mut commands = CommandWatch::new(timeout_ns);
+    let mut faults = Faults::new(&args.faults, &prefix);
     let mut last_index = 0;
     loop {
         let Some(wake) = pacer.wait(|| link.services().termination_requested()) else {
             eprintln!("kfc-bridge-sim: SIGINT/SIGTERM: stopping");
             break;
         };
-        commands.poll(&mut link, monotonic_ns());
+        let now = monotonic_ns();
+        commands.poll(&mut link, now);
+        if commands.commanded {
+            faults.injector.start_clock(now);
+        }
         // Integrate the time since the last step (1 ms, or more after a stall).
         let steps = if commands.commanded { wake.index.saturating_sub(last_index).max(1) } else { 1 };
         last_index = wake.index;
@@ -105,8 +154,11 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             plant.advance(&commands.applied, steps as f64 * STEP_NS as f64 * 1e-9);
         }
         if wake.index % publish_every == 0 {
+            faults.update(&mut link, wake.index)?;
+        }
+        let clean = |plant: &DynamicPlant| {
             let s = plant.state();
-            let msg = StateMsg {
+            StateMsg {
                 flags: STATE_HAS_YAW_RATE | STATE_HAS_STEER,
                 stamp_ns: monotonic_ns(),
                 x_m: s.x_m,
@@ -116,10 +168,20 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 yaw_rate_radps: plant.yaw_rate_radps(),
                 steer_rad: plant.steer_rad(),
                 ..StateMsg::default()
-            };
-            if let Err(e) = link.publish(&msg) {
-                eprintln!("kfc-bridge-sim: state publish: {e}");
             }
+        };
+        if faults.injector.publish_now(wake.index, publish_every)
+            && let Some(msg) = faults.injector.apply(&clean(&plant))
+            && let Err(e) = publish_state(&mut link, &msg)
+        {
+            eprintln!("kfc-bridge-sim: state publish: {e}");
+        }
+        // The second source's states, half a period after the bridge's own.
+        if let Some(second) = faults.second.as_mut()
+            && (wake.index + publish_every / 2) % publish_every == 0
+            && let Err(e) = second.publish(&Injector::second_source_state(&clean(&plant)))
+        {
+            eprintln!("kfc-bridge-sim: second-source publish: {e}");
         }
         pacer.end_tick();
         if end_index.is_some_and(|e| wake.index >= e) {
@@ -127,6 +189,80 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
+}
+
+/// Publish `msg` as the injector numbered it.
+///
+/// `BridgeLink::publish` numbers the states itself and writes the wire version: `frozen` (the
+/// same `seq` again), `seq-reset` and `bad-version` need a publish that keeps the message's own
+/// `seq` and `version`, which the transport does not offer yet; until it does, those faults
+/// publish with the link's count and version, and the bridge says so at start.
+fn publish_state(link: &mut BridgeLink, msg: &StateMsg) -> Result<(), TransportError> {
+    link.publish(msg)
+}
+
+/// Whether [`publish_state`] keeps the message's own `seq` and `version`.
+const PUBLISH_KEEPS_SEQ: bool = false;
+
+/// The fault injector and the publishers its faults add or replace.
+struct Faults {
+    injector: Injector,
+    /// `second-source`'s publisher while it lasts.
+    second: Option<BridgeLink>,
+    prefix: String,
+    transitions: Vec<kfc_car::fault::Transition>,
+}
+
+impl Faults {
+    fn new(specs: &[FaultSpec], prefix: &str) -> Self {
+        for f in specs {
+            if f.kind.sets_seq_or_version() && !PUBLISH_KEEPS_SEQ {
+                eprintln!(
+                    "kfc-bridge-sim: WARNING: --fault {f}: this build cannot publish a seq or version of its own \
+                     (BridgeLink::publish numbers every state): it publishes with the link's count and version"
+                );
+            }
+        }
+        if !specs.is_empty() {
+            let list = specs.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ");
+            eprintln!("kfc-bridge-sim: faults: {list} (seconds since the first command)");
+        }
+        Self { injector: Injector::new(specs), second: None, prefix: prefix.to_string(), transitions: Vec::new() }
+    }
+
+    /// Open and close the windows; a start is printed before its fault acts, an end after it
+    /// stopped (so the printed instants bracket the faulty stream).
+    fn update(&mut self, link: &mut BridgeLink, step: u64) -> Result<(), Box<dyn std::error::Error>> {
+        self.injector.update(monotonic_ns(), step, &mut self.transitions);
+        for t in std::mem::take(&mut self.transitions) {
+            if t.start {
+                eprintln!("{}", transition_line(&t, monotonic_ns()));
+            }
+            match (t.spec.kind, t.start) {
+                (FaultKind::SecondSource, true) if self.second.is_none() => {
+                    let services = Services::open(&self.prefix, "kfc-fault-2nd")?;
+                    self.second = Some(
+                        services.bridge_link_unchecked().map_err(|e| format!("--fault {}: second publisher: {e}", t.spec))?,
+                    );
+                }
+                (FaultKind::SecondSource, false) if !self.injector.active("second-source") => self.second = None,
+                (FaultKind::Restart, true) => {
+                    // A restarted bridge: the old publisher goes, a new one comes.
+                    let fresh = Services::open(&self.prefix, "kfc-bridge-sim")?;
+                    let old = std::mem::replace(
+                        link,
+                        fresh.bridge_link_unchecked().map_err(|e| format!("--fault {}: new publisher: {e}", t.spec))?,
+                    );
+                    drop(old);
+                }
+                _ => {}
+            }
+            if !t.start {
+                eprintln!("{}", transition_line(&t, monotonic_ns()));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The bridge's command side: the newest command applied, and braking by itself when commands

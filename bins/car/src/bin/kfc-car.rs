@@ -33,7 +33,7 @@ use kfc_car::realtime::{self, RealtimeReport};
 use kfc_car::reference;
 use kfc_car::report::{Episodes, Report};
 use kfc_car::transport::{CarLink, LinkStats, Services};
-use kfc_core::{BrakeReason, Command, Controller, FlatSample, Output, Plant, Status, TickOutcome, TickSettings, tick};
+use kfc_core::{BrakeReason, Command, Controller, FlatSample, Output, Plant, StateMonitor, Status, TickOutcome, tick};
 use kfc_sim::experiment::ControllerKind;
 use kfc_sim::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
 use kfc_sim::metrics::{LapMeter, LatencyHistogram};
@@ -162,8 +162,6 @@ fn peak_rss_kib() -> u64 {
 fn run(args: &RunArgs) -> Res<()> {
     let config = load(args)?;
     let (track, traj) = config.trajectory()?;
-    // Held until the loop exits: a second loop on this prefix refuses to start.
-    let _prefix_lock = kfc_car::prefix_lock::PrefixLock::acquire(&config.transport.prefix)?;
     let centre = track.spline();
     let mut lp = Loop::new(args, &config, &track, &centre, &traj)?;
     loop {
@@ -211,7 +209,10 @@ struct Loop<'a> {
     pacer: Pacer,
     recorder: Option<Recorder>,
     log_fault_reported: bool,
-    tick_settings: TickSettings,
+    /// Judges every state before the controller may act on it (inside the shared tick).
+    monitor: StateMonitor,
+    stale_after_s: f64,
+    state_rate_warned: bool,
     use_sender_stamp: bool,
     dt: f64,
     max_ticks: Option<u64>,
@@ -227,6 +228,8 @@ struct Loop<'a> {
     episodes: Episodes,
     step_ns: LatencyHistogram,
     wake_late_ns: LatencyHistogram,
+    /// Deadline misses before the first state (not the run's).
+    misses0: u64,
     cpu0: u64,
     wall0: u64,
     report: Report,
@@ -246,11 +249,18 @@ impl<'a> Loop<'a> {
         let kind = config.controller.kind;
         // The wall clock judges nmpc-fallback's budget here: on the car a late command is late.
         let controller: Box<dyn Controller + Send> = sim.controller_on_clock(kind)?;
+        let period_ns = (1e9 / config.controller.rate_hz).round() as u64;
+        let monitor =
+            config.tick_settings().monitor_for(&config.vehicle.controller_params(), period_ns as f64 * 1e-9)?;
+        // Every refusal comes before the log is created, so a refused start writes nothing:
+        // another loop on the prefix (the link), then `[realtime] required`, tried on a probe
+        // thread first.
         let services = Services::open(&config.transport.prefix, "kfc-car")?;
         let stale_after_s = config.controller.stale_after_s;
         let use_sender_stamp = config.transport.use_sender_stamp;
         let link = services.car_link(stale_after_s, use_sender_stamp)?;
-        let period_ns = (1e9 / config.controller.rate_hz).round() as u64;
+        realtime::probe(&config.realtime)?;
+        // The logger thread starts before `[realtime]` applies, so it keeps the normal scheduler.
         let recorder = match &config.log.path {
             Some(path) => Some(open_log(path, config, track, traj)?),
             None => None,
@@ -271,6 +281,18 @@ impl<'a> Loop<'a> {
         if let Some(limit) = traj.limit() {
             eprintln!("kfc-car: feasible reference planned with {limit}");
         }
+        let l = monitor.limits();
+        eprintln!(
+            "kfc-car: state monitor: stale after {:.0} ms, |v| <= {:.1} m/s, |dv/dt| <= {:.1} m/s^2, yaw rate <= {:.1} \
+             rad/s, jump slack {:.2} m, loop pause after {:.0} ms, {} good states to clear a fault",
+            l.stale_after_s * 1e3,
+            l.speed_max_mps,
+            l.accel_max_mps2,
+            l.yaw_rate_max_radps,
+            l.position_slack_m,
+            l.pause_after_s * 1e3,
+            l.clear_after_states
+        );
         Ok(Self {
             args,
             traj,
@@ -283,7 +305,9 @@ impl<'a> Loop<'a> {
             pacer: Pacer::new(period_ns),
             recorder,
             log_fault_reported: false,
-            tick_settings: TickSettings { stale_after_s },
+            monitor,
+            stale_after_s,
+            state_rate_warned: false,
             use_sender_stamp,
             dt: period_ns as f64 * 1e-9,
             max_ticks: args.duration.map(|d| (d * config.controller.rate_hz).ceil() as u64),
@@ -297,6 +321,7 @@ impl<'a> Loop<'a> {
             episodes: Episodes::default(),
             step_ns: LatencyHistogram::new(),
             wake_late_ns: LatencyHistogram::new(),
+            misses0: 0,
             cpu0: 0,
             wall0: 0,
             report: Report {
@@ -314,9 +339,21 @@ impl<'a> Loop<'a> {
     /// reference point nearest the car (tick 0 is the next deadline).
     fn wait_first_state(&mut self, wake: Wake) -> Res<Flow> {
         let begin = monotonic_ns();
-        let stale_after_s = self.tick_settings.stale_after_s;
-        let fresh = self.link.read_state().ok().filter(|m| begin as f64 * 1e-9 - m.stamp_s <= stale_after_s);
-        let Some(m) = fresh else {
+        let now_s = begin as f64 * 1e-9;
+        let judged = self.monitor.judge(self.link.read_state(), now_s);
+        // A state the monitor accepts, or one that cleared a fault refused before it.
+        let first = match judged.verdict {
+            Ok(m) => Some(m),
+            Err(_) if judged.resumed => judged.read,
+            Err(_) => None,
+        };
+        if let (Err(fault), None) = (judged.verdict, first)
+            && judged.read.is_some()
+            && self.monitor.count(fault).ticks == 1
+        {
+            eprintln!("kfc-car: state refused while waiting for the first one: {fault}");
+        }
+        let Some(m) = first else {
             let _ = self.link.write_command(&Command::brake(0.0));
             if let Some(limit) = self.args.wait_first_state
                 && self.started_wait.elapsed().as_secs_f64() > limit
@@ -329,10 +366,13 @@ impl<'a> Loop<'a> {
         self.t_ref = reference::nearest_time(self.traj, p);
         self.report.start_t_ref_s = self.t_ref;
         self.controller.reset(self.t_ref, &m.state);
+        // Starting mid-lap is a resume too: the catch-up cap holds for its first seconds.
+        self.monitor.begin_catch_up(now_s);
         self.meter = Some(LapMeter::new(self.track, self.centre, self.traj.path(), self.laps, p, 0.0));
         self.last_index = Some(wake.index);
         self.cpu0 = process_cpu_ns();
         self.wall0 = begin;
+        self.misses0 = self.pacer.misses();
         eprintln!(
             "kfc-car: first state (seq {}): running from t_ref = {:.2} s, the point nearest the car",
             m.seq, self.t_ref
@@ -355,17 +395,18 @@ impl<'a> Loop<'a> {
             self.controller.as_mut(),
             &mut self.link,
             &mut self.sampler,
+            &mut self.monitor,
             now_s,
             self.t_ref,
             self.last_steer,
-            &self.tick_settings,
         );
         let end = monotonic_ns();
         self.last_steer = outcome.output.command.steer_rad;
-        let fresh_state = outcome.measurement.filter(|_| {
-            !matches!(outcome.brake, Some(BrakeReason::Stale | BrakeReason::Disconnected | BrakeReason::Transport))
-        });
+        // Metrics and lap progress take only the states the monitor accepted.
+        let fresh_state = outcome.measurement.filter(|_| outcome.accepted);
         self.brake_transitions(&outcome, begin);
+        self.report.speed_capped_ticks += u64::from(outcome.speed_capped);
+        self.warn_state_rate();
         // Where the reference is on this tick, once, for the metrics and the log.
         let reference = self.traj.sample(self.t_ref);
         let finished = fresh_state.is_some_and(|m| {
@@ -374,7 +415,7 @@ impl<'a> Loop<'a> {
         self.report.brake_ticks += u64::from(outcome.brake.is_some());
         self.step_ns.record(end.saturating_sub(begin));
         self.wake_late_ns.record(wake.late_ns);
-        self.record(&outcome.output, outcome.brake, fresh_state.is_some(), reference, wake, end.saturating_sub(begin));
+        self.record(&outcome, reference, wake, end.saturating_sub(begin), false);
         self.tick_no += 1;
         if finished {
             eprintln!("kfc-car: lap(s) done in {:.2} s: braking", self.report.lap_time_s.unwrap_or(0.0));
@@ -386,8 +427,50 @@ impl<'a> Loop<'a> {
         Flow::Continue
     }
 
-    /// A brake episode starts or ends; on resuming, the reference re-synchronises to the car.
+    /// Say once, after the first 20 new states, when the state stream is so slow that its median
+    /// interval is within 20 % of `stale_after_s` (every late state then brakes).
+    fn warn_state_rate(&mut self) {
+        if self.state_rate_warned || self.monitor.intervals_seen() < 20 {
+            return;
+        }
+        self.state_rate_warned = true;
+        if let Some(w) = self.state_rate_warning() {
+            eprintln!("kfc-car: WARNING: {w}");
+            self.report.state_rate_warning = Some(w);
+        }
+    }
+
+    /// The state-rate warning, when the median interval between new states is within 20 % of
+    /// `stale_after_s`.
+    fn state_rate_warning(&self) -> Option<String> {
+        let median = self.monitor.state_interval_median_s()?;
+        (median >= 0.8 * self.stale_after_s).then(|| {
+            format!(
+                "state rate: new states arrive every {:.1} ms (median), within 20 % of [controller] stale_after_s = \
+                 {:.0} ms: late states will brake the car; raise stale_after_s or the bridge's state rate",
+                median * 1e3,
+                self.stale_after_s * 1e3
+            )
+        })
+    }
+
+    /// A brake episode starts or ends. When a state clears a fault (the monitor's resume), the
+    /// reference re-synchronises to the car and the controller restarts from it; the loop drives
+    /// again from the next tick.
     fn brake_transitions(&mut self, outcome: &TickOutcome, begin: u64) {
+        if outcome.resumed
+            && let Some(m) = outcome.measurement
+        {
+            self.t_ref = reference::resync(self.traj, [m.state.x_m, m.state.y_m], self.t_ref);
+            self.controller.reset(self.t_ref, &m.state);
+            self.report.resumes += 1;
+            let ms = self.braking_since.map_or(0.0, |since| begin.saturating_sub(since) as f64 * 1e-6);
+            eprintln!(
+                "kfc-car: state trusted again after {ms:.0} ms ({} good states): resuming at t_ref = {:.2} s",
+                self.monitor.limits().clear_after_states,
+                self.t_ref
+            );
+        }
         match (outcome.brake, self.braking_since) {
             (Some(reason), None) => {
                 self.braking_since = Some(begin);
@@ -406,11 +489,7 @@ impl<'a> Loop<'a> {
                 self.braking_since = None;
                 let ms = begin.saturating_sub(since) as f64 * 1e-6;
                 self.episodes.end(ms);
-                if let Some(m) = outcome.measurement {
-                    self.t_ref = reference::resync(self.traj, [m.state.x_m, m.state.y_m], self.t_ref);
-                    self.controller.reset(self.t_ref, &m.state);
-                }
-                eprintln!("kfc-car: fresh state again after {ms:.0} ms: resuming at t_ref = {:.2} s", self.t_ref);
+                eprintln!("kfc-car: driving again after {ms:.0} ms of braking");
             }
             _ => {}
         }
@@ -439,18 +518,12 @@ impl<'a> Loop<'a> {
     }
 
     /// Hand the tick to the recorder (never blocks), and report a log fault once, at once.
-    fn record(
-        &mut self,
-        output: &Output,
-        brake: Option<BrakeReason>,
-        with_state: bool,
-        reference: FlatSample,
-        wake: Wake,
-        step_ns: u64,
-    ) {
+    fn record(&mut self, outcome: &TickOutcome, reference: FlatSample, wake: Wake, step_ns: u64, stopping: bool) {
         let Some(rec) = self.recorder.as_ref() else { return };
         let msg = self.link.last_message();
-        let state = msg.filter(|_| with_state).map(|s| StateRecord {
+        // The state as it came, accepted or not (a refused one is kept for the post-mortem; the
+        // log's readers take only accepted ones).
+        let state = msg.filter(|_| outcome.measurement.is_some()).map(|s| StateRecord {
             seq: s.seq,
             stamp_ns: s.stamp_ns,
             x_m: s.x_m,
@@ -465,8 +538,10 @@ impl<'a> Loop<'a> {
             t_ref_s: self.t_ref,
             state,
             reference,
-            output: *output,
-            brake,
+            output: outcome.output,
+            brake: outcome.brake,
+            state_accepted: outcome.accepted,
+            stopping,
             timing: TimingRecord {
                 deadline_ns: wake.deadline_ns,
                 wake_late_ns: wake.late_ns,
@@ -484,17 +559,32 @@ impl<'a> Loop<'a> {
     /// Brake for [`STOP_BRAKE_TICKS`] periods (each on its deadline and logged), close the log,
     /// and fill in the report.
     fn finish(mut self) -> Report {
-        let stale_after_s = self.tick_settings.stale_after_s;
+        // The run's counts, before the stop brakes (which are not run ticks).
+        let misses_before_stop = self.pacer.misses();
+        self.report.faults = self.monitor.counts().map(|(f, c)| (f.as_str().to_string(), c)).collect();
+        self.report.state_interval_median_ms = self.monitor.state_interval_median_s().map(|s| s * 1e3);
+        if self.report.state_rate_warning.is_none() {
+            self.report.state_rate_warning = self.state_rate_warning();
+        }
         for _ in 0..STOP_BRAKE_TICKS {
             let Some(wake) = self.pacer.wait(|| false) else { break };
             let begin = monotonic_ns();
-            let fresh = self.link.read_state().is_ok_and(|m| begin as f64 * 1e-9 - m.stamp_s <= stale_after_s);
+            let judged = self.monitor.judge(self.link.read_state(), begin as f64 * 1e-9);
             let command = Command::brake(self.last_steer);
-            let _ = self.link.write_command(&command);
+            let write_error = self.link.write_command(&command).err();
             let step = monotonic_ns().saturating_sub(begin);
             if self.wall0 > 0 {
                 let reference = self.traj.sample(self.t_ref);
-                self.record(&Output { command, status: Status::default() }, None, fresh, reference, wake, step);
+                let outcome = TickOutcome {
+                    output: Output { command, status: Status::default() },
+                    measurement: judged.read,
+                    accepted: false,
+                    brake: None,
+                    resumed: false,
+                    speed_capped: false,
+                    write_error,
+                };
+                self.record(&outcome, reference, wake, step, true);
                 self.tick_no += 1;
             }
             self.report.stop_brake_ticks += 1;
@@ -509,16 +599,19 @@ impl<'a> Loop<'a> {
         }
         r.peak_rss_kib = peak_rss_kib();
         r.ticks = self.tick_no.saturating_sub(if self.wall0 > 0 { r.stop_brake_ticks } else { 0 });
-        r.deadline_misses = self.pacer.misses();
+        // Misses of the run: from the first state to the end of the run (waiting for the first
+        // state and the stop brakes are not control ticks).
+        r.deadline_misses = if self.wall0 > 0 { misses_before_stop.saturating_sub(self.misses0) } else { 0 };
         (r.step_us_median, r.step_us_p99, r.step_us_max) = self.step_ns.stats_us();
         (r.wake_late_us_median, r.wake_late_us_p99, r.wake_late_us_max) = self.wake_late_ns.stats_us();
         if let Some(m) = self.meter.as_ref().map(LapMeter::metrics) {
             (r.rmse_t_m, r.rmse_p_m, r.eps_m, r.left_track) =
                 (Some(m.rmse_t_m), Some(m.rmse_p_m), Some(m.eps_m), Some(m.left_track));
         }
-        let LinkStats { received, seq_gaps, .. } = self.link.stats;
+        let LinkStats { received, seq_gaps, source_changes, .. } = self.link.stats;
         r.states_received = received;
         r.state_seq_gaps = seq_gaps;
+        r.state_source_changes = source_changes;
         if let Some(rec) = self.recorder.take() {
             match rec.finish() {
                 Ok(stats) => {

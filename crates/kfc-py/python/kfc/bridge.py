@@ -180,6 +180,15 @@ class Bridge:
             )
             state = open_service(self._node, prefix, "state")
             command = open_service(self._node, prefix, "command")
+            # One bridge per prefix (the loop brakes on two state sources): dead nodes first, so
+            # a killed bridge never blocks its restart.
+            self._node.try_cleanup_dead_nodes()
+            others = state.dynamic_config.number_of_publishers
+            if others > 0:
+                raise BridgeError(
+                    f"kfc.bridge: prefix `{prefix}`: another bridge already publishes on `{prefix}/state` "
+                    f"({others} other publisher(s)): stop it, or give this bridge another prefix"
+                )
             self._publisher = state.publisher_builder().create()
             self._subscriber = command.subscriber_builder().buffer_size(1).create()
         except BridgeError:
