@@ -3,9 +3,10 @@
 use std::path::PathBuf;
 
 use kfc_bicycle::{Input, Params, State, model};
-use kfc_core::Controller;
+use kfc_core::{Controller, Kfc};
 use kfc_nmpc::{Nmpc, Settings};
-use kfc_trajectory::Trajectory;
+use kfc_sim::{KinematicPlant, RunSettings};
+use kfc_trajectory::{FeasibleSettings, FrictionLimit, Track, Trajectory};
 
 /// The control period of a 100 Hz loop, ns: every per-step figure is reported against it.
 pub const BUDGET_NS: f64 = 10_000_000.0;
@@ -47,4 +48,25 @@ pub fn nmpc_lap_states(traj: &Trajectory) -> Vec<State> {
         x = model::rk4_step(&params, &x, &Input { a_mps2: 0.0, delta_rad: c.steer_rad }, PERIOD_S);
     }
     out
+}
+
+/// Times and states of one recorded lap of IMS (feasible, V_max 8, the KFC on the kinematic
+/// plant): the states the flatness-controller and state-monitor benches step on.
+///
+/// # Panics
+/// If the track is missing or the run fails (a broken benchmark setup).
+pub fn kfc_lap_states() -> (Trajectory, Vec<(f64, State)>) {
+    let track = Track::resolve("IMS", Some(&tracks_dir())).expect("IMS track (set KFC_TRACKS_DIR)");
+    let traj =
+        Trajectory::feasible(&track, &FeasibleSettings::default(), &FrictionLimit::default()).expect("reference");
+    let mut kfc = Kfc::new(Params::default(), kfc_core::Settings::default()).expect("settings");
+    let mut plant = KinematicPlant::new(Params::default());
+    let r =
+        kfc_sim::run(&mut kfc, &mut plant, &traj, &track, &RunSettings { record_trace: true, ..Default::default() })
+            .expect("run");
+    let tr = r.trace.expect("trace");
+    let states = (0..tr.t_s.len())
+        .map(|i| (tr.t_s[i], State { x_m: tr.x_m[i], y_m: tr.y_m[i], theta_rad: tr.theta_rad[i], v_mps: tr.v_mps[i] }))
+        .collect();
+    (traj, states)
 }

@@ -5,30 +5,11 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use kfc_core::{Controller, Kfc, Params, PathKfc, PathSettings, Settings, State};
-use kfc_sim::{KinematicPlant, RunSettings};
-use kfc_trajectory::{FeasibleSettings, FrictionLimit, Track, Trajectory};
-
-/// States of one recorded lap of IMS (feasible, V_max 8, kinematic plant).
-fn lap_states() -> (Trajectory, Vec<(f64, State)>) {
-    let track = Track::resolve("IMS", Some(&kfc_benches::tracks_dir())).expect("IMS track (set KFC_TRACKS_DIR)");
-    let traj =
-        Trajectory::feasible(&track, &FeasibleSettings::default(), &FrictionLimit::default()).expect("reference");
-    let mut kfc = Kfc::new(Params::default(), Settings::default()).expect("settings");
-    let mut plant = KinematicPlant::new(Params::default());
-    let r =
-        kfc_sim::run(&mut kfc, &mut plant, &traj, &track, &RunSettings { record_trace: true, ..Default::default() })
-            .expect("run");
-    let tr = r.trace.expect("trace");
-    let states = (0..tr.t_s.len())
-        .map(|i| (tr.t_s[i], State { x_m: tr.x_m[i], y_m: tr.y_m[i], theta_rad: tr.theta_rad[i], v_mps: tr.v_mps[i] }))
-        .collect();
-    (traj, states)
-}
+use kfc_core::{Controller, Kfc, Params, PathKfc, PathSettings, Settings};
 
 /// Criterion's mean and the per-step distribution of `controller` over the lap, as `name`.
 fn bench_controller(c: &mut Criterion, name: &str, controller: &mut dyn Controller) {
-    let (traj, states) = lap_states();
+    let (traj, states) = kfc_benches::kfc_lap_states();
     let mut reference = traj.sampler();
     controller.reset(0.0, &states[0].1);
     let mut i = 0;

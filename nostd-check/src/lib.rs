@@ -2,7 +2,7 @@
 #![no_std]
 
 use kfc_bicycle::{FlatSample, Input, Params, Reference, State, model};
-use kfc_core::{Controller, Kfc, Settings};
+use kfc_core::{Controller, Kfc, Measurement, MonitorSettings, Settings, StateMonitor};
 
 /// A reference the size of the control path's needs: a straight line at 2 m/s.
 struct Line;
@@ -34,6 +34,23 @@ pub extern "C" fn kfc_nostd_kfc_step(t: f64, x: f64, y: f64, theta: f64, v: f64)
     match kfc.step(t, &s, &mut Line) {
         Ok(out) => out.command.steer_rad,
         Err(_) => f64::NAN,
+    }
+}
+
+/// The state monitor judging a state after a good one, callable from C: 0 accepted, 1 refused,
+/// -1 invalid settings.
+#[unsafe(no_mangle)]
+pub extern "C" fn kfc_nostd_monitor_judge(x: f64, stamp_s: f64, now_s: f64) -> i32 {
+    let Ok(limits) = MonitorSettings::default().limits(&Params::default(), 0.01, 0.05) else {
+        return -1;
+    };
+    let mut monitor = StateMonitor::new(limits);
+    let first = Measurement { state: State::default(), stamp_s: 0.0, seq: 1 };
+    let _ = monitor.judge(Ok(first), 0.0);
+    let next = Measurement { state: State { x_m: x, ..State::default() }, stamp_s, seq: 2 };
+    match monitor.judge(Ok(next), now_s).verdict {
+        Ok(_) => 0,
+        Err(_) => 1,
     }
 }
 

@@ -20,11 +20,14 @@
 //!   comes back, and a relocalisation of a metre clears within a few states):
 //!   - speed: `|v| ≤ speed_max` ([`StateFault::Speed`]);
 //!   - position: `|Δp| ≤ position_slack + speed_max · Δt` ([`StateFault::Jump`]);
-//!   - speed change: `|Δv| ≤ speed_slack + accel_max · Δt` ([`StateFault::Acceleration`]);
 //!   - heading change: `|Δθ| ≤ heading_slack + yaw_rate_max · Δt` ([`StateFault::YawRate`]).
 //!
 //!   The bounds default to what the vehicle ([`Params`]) can do, with a margin (see
-//!   [`MonitorSettings`]); each can be set.
+//!   [`MonitorSettings`]); each can be set. They hold for a car that slides or spins too (the
+//!   simulator's dynamic plant spins at up to 26 rad/s, its rear-axle forward speed flipping
+//!   sign within 10 ms): the monitor refuses what no car does, not what a car in trouble does,
+//!   so there is no check on the forward speed's rate of change (in a spin it is no measure of
+//!   the localisation).
 //! - **The loop itself**: a tick more than `pause_after_s` (and two periods) after the previous
 //!   one means the loop was stopped (SIGSTOP, a VM stall): [`StateFault::LoopPaused`].
 //! - Transport errors map to their faults ([`StateFault::Disconnected`], two publishers on the
@@ -66,8 +69,6 @@ pub enum StateFault {
     Jump,
     /// The speed is outside the vehicle's range.
     Speed,
-    /// The speed changed faster than the car can accelerate.
-    Acceleration,
     /// The heading turned faster than the car can yaw.
     YawRate,
     /// The loop itself did not run for longer than `pause_after_s`.
@@ -76,7 +77,7 @@ pub enum StateFault {
 
 impl StateFault {
     /// Every fault, in the order of their counts.
-    pub const ALL: [Self; 11] = [
+    pub const ALL: [Self; 10] = [
         Self::Stale,
         Self::Disconnected,
         Self::Transport,
@@ -85,7 +86,6 @@ impl StateFault {
         Self::NonFinite,
         Self::Jump,
         Self::Speed,
-        Self::Acceleration,
         Self::YawRate,
         Self::LoopPaused,
     ];
@@ -102,7 +102,6 @@ impl StateFault {
             Self::NonFinite => "non_finite",
             Self::Jump => "jump",
             Self::Speed => "speed",
-            Self::Acceleration => "acceleration",
             Self::YawRate => "yaw_rate",
             Self::LoopPaused => "loop_paused",
         }
@@ -129,7 +128,6 @@ impl fmt::Display for StateFault {
             Self::NonFinite => "state not finite",
             Self::Jump => "position jump",
             Self::Speed => "implausible speed",
-            Self::Acceleration => "implausible speed change",
             Self::YawRate => "implausible heading change",
             Self::LoopPaused => "loop paused",
         })
@@ -161,17 +159,15 @@ pub struct MonitorSettings {
     /// Position allowance on top of what the car can travel, m (default 0.5: ten times the
     /// scatter of a particle filter).
     pub position_slack_m: f64,
-    /// Speed-change allowance, m/s (default 1: twenty times wheel-odometry noise).
-    pub speed_slack_mps: f64,
     /// Heading-change allowance, rad (default 0.3).
     pub heading_slack_rad: f64,
     /// Largest plausible `|v|`, m/s (default `1.5 · speed_max_mps + 1` of the vehicle: 23.5 for
     /// the F1tenth car).
     pub speed_max_mps: Option<f64>,
-    /// Largest plausible `|dv/dt|`, m/s² (default `3 · max(accel_max_mps2, μ g)`: 30.9).
-    pub accel_max_mps2: Option<f64>,
-    /// Largest plausible yaw rate, rad/s (default three times the highest yaw rate the tyres
-    /// allow at any speed, `3 · sqrt(μ g tan δ_max / L)`: 11.2).
+    /// Largest plausible yaw rate, rad/s (default `speed_max_mps / L`: 71 for the F1tenth car,
+    /// the car turning about its rear axle with the front axle at that speed; a spinning car
+    /// reaches a third of it, and a heading that flips by π is still refused for state
+    /// intervals up to 40 ms).
     pub yaw_rate_max_radps: Option<f64>,
     /// A gap between two ticks longer than this (and than two periods) is a loop pause, s
     /// (default `None`: 0.1, the bridges' command timeout; the car takes its
@@ -190,10 +186,8 @@ impl Default for MonitorSettings {
             future_tolerance_s: 0.005,
             clear_after_states: 3,
             position_slack_m: 0.5,
-            speed_slack_mps: 1.0,
             heading_slack_rad: 0.3,
             speed_max_mps: None,
-            accel_max_mps2: None,
             yaw_rate_max_radps: None,
             pause_after_s: None,
             catch_up_mps: 0.5,
@@ -217,14 +211,10 @@ pub struct MonitorLimits {
     pub clear_after_states: u32,
     /// See [`MonitorSettings::position_slack_m`].
     pub position_slack_m: f64,
-    /// See [`MonitorSettings::speed_slack_mps`].
-    pub speed_slack_mps: f64,
     /// See [`MonitorSettings::heading_slack_rad`].
     pub heading_slack_rad: f64,
     /// Largest plausible `|v|`, m/s.
     pub speed_max_mps: f64,
-    /// Largest plausible `|dv/dt|`, m/s².
-    pub accel_max_mps2: f64,
     /// Largest plausible yaw rate, rad/s.
     pub yaw_rate_max_radps: f64,
     /// A tick gap beyond this is a pause, s (at least two periods: [`Self::period_s`]).
@@ -261,7 +251,7 @@ fn range_of(field: &str) -> &'static str {
         "clear_after_states" => "1 to 1000 states",
         "stale_after_s" | "period_s" => "finite and > 0",
         "future_tolerance_s" | "pause_after_s" | "catch_up_s" => "finite, 0 to 3600 s",
-        _ => "finite and >= 0 (speed_max_mps, accel_max_mps2, yaw_rate_max_radps: > 0)",
+        _ => "finite, 0 to 1e6 (speed_max_mps, yaw_rate_max_radps: > 0)",
     }
 }
 
@@ -283,7 +273,6 @@ impl MonitorSettings {
         }
         for (name, v) in [
             ("position_slack_m", self.position_slack_m),
-            ("speed_slack_mps", self.speed_slack_mps),
             ("heading_slack_rad", self.heading_slack_rad),
             ("catch_up_mps", self.catch_up_mps),
         ] {
@@ -293,7 +282,6 @@ impl MonitorSettings {
         }
         for (name, v) in [
             ("speed_max_mps", self.speed_max_mps),
-            ("accel_max_mps2", self.accel_max_mps2),
             ("yaw_rate_max_radps", self.yaw_rate_max_radps),
         ] {
             if v.is_some_and(|v| !(within(v, 1e6) && v > 0.0)) {
@@ -324,20 +312,16 @@ impl MonitorSettings {
         if !(stale_after_s.is_finite() && stale_after_s > 0.0) {
             return Err(MonitorSettingsError("stale_after_s"));
         }
-        let grip = params.grip_mps2();
-        let tan = Float::tan(params.steer_max_rad.abs());
-        let yaw = Float::sqrt((grip * tan / params.wheelbase_m()).max(0.0));
         let or_finite = |v: f64, fallback: f64| if v.is_finite() && v > 0.0 { v } else { fallback };
+        let speed_max_mps = self.speed_max_mps.unwrap_or(or_finite(1.5 * params.speed_max_mps + 1.0, 23.5));
         Ok(MonitorLimits {
             stale_after_s,
             future_tolerance_s: self.future_tolerance_s,
             clear_after_states: self.clear_after_states,
             position_slack_m: self.position_slack_m,
-            speed_slack_mps: self.speed_slack_mps,
             heading_slack_rad: self.heading_slack_rad,
-            speed_max_mps: self.speed_max_mps.unwrap_or(or_finite(1.5 * params.speed_max_mps + 1.0, 23.5)),
-            accel_max_mps2: self.accel_max_mps2.unwrap_or(or_finite(3.0 * params.accel_max_mps2.max(grip), 30.9)),
-            yaw_rate_max_radps: self.yaw_rate_max_radps.unwrap_or(or_finite(3.0 * yaw, 11.2)),
+            speed_max_mps,
+            yaw_rate_max_radps: self.yaw_rate_max_radps.unwrap_or(or_finite(speed_max_mps / params.wheelbase_m(), 71.2)),
             pause_after_s: self.pause_after_s.unwrap_or(DEFAULT_PAUSE_AFTER_S).max(2.0 * period_s),
             period_s,
             catch_up_mps: self.catch_up_mps,
@@ -543,9 +527,6 @@ impl StateMonitor {
         if !(moved <= l.position_slack_m + l.speed_max_mps * dt) {
             return Some(StateFault::Jump);
         }
-        if !((s.v_mps - prev.v_mps).abs() <= l.speed_slack_mps + l.accel_max_mps2 * dt) {
-            return Some(StateFault::Acceleration);
-        }
         if !(wrap_pi(s.theta_rad - prev.theta_rad).abs() <= l.heading_slack_rad + l.yaw_rate_max_radps * dt) {
             return Some(StateFault::YawRate);
         }
@@ -614,8 +595,7 @@ mod tests {
     fn the_defaults_come_from_the_vehicle() {
         let l = monitor().limits;
         assert_eq!(l.speed_max_mps, 23.5);
-        assert!((l.accel_max_mps2 - 3.0 * 1.0489 * 9.81).abs() < 0.05, "{}", l.accel_max_mps2);
-        assert!((l.yaw_rate_max_radps - 11.2).abs() < 0.1, "{}", l.yaw_rate_max_radps);
+        assert!((l.yaw_rate_max_radps - 23.5 / 0.3302).abs() < 1e-9, "{}", l.yaw_rate_max_radps);
         assert_eq!(l.pause_after_s, 0.1);
     }
 
@@ -679,7 +659,6 @@ mod tests {
         for (name, bad, fault) in [
             ("jump", State { x_m: 1e6, ..at(10).state }, StateFault::Jump),
             ("speed", State { v_mps: 1000.0, ..at(10).state }, StateFault::Speed),
-            ("speed change", State { v_mps: 12.0, ..at(10).state }, StateFault::Acceleration),
             ("heading flip", State { theta_rad: core::f64::consts::PI, ..at(10).state }, StateFault::YawRate),
             ("nan", State { y_m: f64::NAN, ..at(10).state }, StateFault::NonFinite),
             ("inf", State { v_mps: f64::INFINITY, ..at(10).state }, StateFault::NonFinite),

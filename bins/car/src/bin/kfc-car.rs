@@ -283,11 +283,10 @@ impl<'a> Loop<'a> {
         }
         let l = monitor.limits();
         eprintln!(
-            "kfc-car: state monitor: stale after {:.0} ms, |v| <= {:.1} m/s, |dv/dt| <= {:.1} m/s^2, yaw rate <= {:.1} \
-             rad/s, jump slack {:.2} m, loop pause after {:.0} ms, {} good states to clear a fault",
+            "kfc-car: state monitor: stale after {:.0} ms, |v| <= {:.1} m/s, yaw rate <= {:.1} rad/s, jump slack \
+             {:.2} m, loop pause after {:.0} ms, {} good states to clear a fault",
             l.stale_after_s * 1e3,
             l.speed_max_mps,
-            l.accel_max_mps2,
             l.yaw_rate_max_radps,
             l.position_slack_m,
             l.pause_after_s * 1e3,
