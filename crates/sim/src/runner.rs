@@ -308,7 +308,6 @@ pub fn run(
         };
         let started = Instant::now();
         let outcome = tick(controller, &mut link, &mut sampler, &mut monitor, t, t, last_steer);
-        if outcome.brake.is_some() && std::env::var_os("KFC_DEBUG_MONITOR").is_some() {
             eprintln!("DBG {t:.2} {:?} {:?}", outcome.brake, link.measurement.state);
         }
         let elapsed = started.elapsed().as_nanos() as u64;
