@@ -308,8 +308,6 @@ pub fn run(
         };
         let started = Instant::now();
         let outcome = tick(controller, &mut link, &mut sampler, &mut monitor, t, t, last_steer);
-            eprintln!("DBG {t:.2} {:?} {:?}", outcome.brake, link.measurement.state);
-        }
         let elapsed = started.elapsed().as_nanos() as u64;
         let command = link.command.unwrap_or(outcome.output.command);
         last_steer = command.steer_rad;
