@@ -23,18 +23,30 @@ fn a_lap_over_shared_memory_matches_the_in_process_run() {
     assert!(!log.truncated);
     assert!(log.times_increasing);
     assert!(log.metrics.completed, "{log:?}");
-    // Every tick is logged; the car's pose and state only where a fresh state arrived (a stop
-    // brake on a machine under load may find the newest state stale).
+    // Every tick is logged, the stop brakes after the lap too; the car's pose and state where a
+    // state was read (a stop brake on a machine under load may find none).
+    let report = common::read_report(&report_path);
+    assert_eq!(log.stop_brake_ticks, report["stop_brake_ticks"].as_u64().unwrap());
     for topic in ["/reference/sample", "/command", "/controller/status", "/loop/timing"] {
-        assert_eq!(log.messages[topic], log.ticks, "{topic}");
+        assert_eq!(log.messages[topic], log.ticks + log.stop_brake_ticks, "{topic}");
     }
     for topic in ["/car/pose", "/car/state"] {
-        assert_eq!(log.messages[topic], log.state_ticks, "{topic}");
+        let n = log.messages[topic];
+        assert!((log.state_ticks..=log.state_ticks + log.stop_brake_ticks).contains(&n), "{topic}: {n}");
     }
     assert!(log.state_ticks + 10 >= log.ticks, "{} of {} ticks with a state", log.state_ticks, log.ticks);
     assert_eq!(log.ticks_dropped, Some(0));
+    // The report and the log agree on ticks, brakes, episodes, faults and completion: the same
+    // definitions (run ticks only, the stop brakes apart).
+    assert_eq!(log.ticks, report["ticks"].as_u64().unwrap(), "ticks");
+    assert_eq!(log.brake_ticks, report["brake_ticks"].as_u64().unwrap(), "brake ticks");
+    let episodes = report["episodes"].as_array().unwrap().len() as u64 + report["episodes_dropped"].as_u64().unwrap();
+    assert_eq!(log.episodes, episodes, "episodes");
+    assert_eq!(log.metrics.completed, report["lap_completed"].as_bool().unwrap(), "completion");
+    assert_eq!(serde_json::to_value(&log.faults).unwrap(), report["faults"], "faults");
+    assert_eq!(log.deadline_misses, report["deadline_misses"].as_u64().unwrap(), "deadline misses");
+    assert_eq!(report["faults"], serde_json::json!({}), "a normal lap has no fault: {report}");
     // The loop judged its own run as the log reader judges the log: one implementation.
-    let report = common::read_report(&report_path);
     for (field, value) in
         [("rmse_t_m", log.metrics.rmse_t_m), ("rmse_p_m", log.metrics.rmse_p_m), ("eps_m", log.metrics.eps_m)]
     {

@@ -343,7 +343,8 @@ pub struct FaultCount {
 /// What the monitor made of one read.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Judgement {
-    /// The state to act on, or the fault to brake for.
+    /// The state to act on, or the fault to brake for: this read's own fault, or, for a good
+    /// state that has not yet cleared the fault under way, that fault.
     pub verdict: Result<Measurement, StateFault>,
     /// The state that was read, good or not (`None`: the transport had none).
     pub read: Option<Measurement>,
@@ -419,6 +420,12 @@ impl StateMonitor {
     /// Intervals between new states seen so far (saturating).
     pub fn intervals_seen(&self) -> usize {
         self.n_intervals
+    }
+
+    /// Forget the fault counts (not the fault under way): the car starts counting at its first
+    /// state, so its report and its log count the same ticks.
+    pub fn clear_counts(&mut self) {
+        self.counts = [FaultCount::default(); StateFault::ALL.len()];
     }
 
     /// Median interval between new states over the last 64, s (`None` before two states).
@@ -553,7 +560,7 @@ impl StateMonitor {
             self.counts[f.index()].ticks += 1;
         }
         self.good = 0;
-        Judgement { verdict: Err(self.fault.unwrap_or(f)), read, resumed: false, new_state }
+        Judgement { verdict: Err(f), read, resumed: false, new_state }
     }
 }
 

@@ -365,13 +365,13 @@ impl<'a> Loop<'a> {
         self.t_ref = reference::nearest_time(self.traj, p);
         self.report.start_t_ref_s = self.t_ref;
         self.controller.reset(self.t_ref, &m.state);
-        // Starting mid-lap is a resume too: the catch-up cap holds for its first seconds.
-        self.monitor.begin_catch_up(now_s);
         self.meter = Some(LapMeter::new(self.track, self.centre, self.traj.path(), self.laps, p, 0.0));
         self.last_index = Some(wake.index);
         self.cpu0 = process_cpu_ns();
         self.wall0 = begin;
         self.misses0 = self.pacer.misses();
+        // The run's fault counts start here, as its log does.
+        self.monitor.clear_counts();
         eprintln!(
             "kfc-car: first state (seq {}): running from t_ref = {:.2} s, the point nearest the car",
             m.seq, self.t_ref
@@ -545,7 +545,7 @@ impl<'a> Loop<'a> {
                 deadline_ns: wake.deadline_ns,
                 wake_late_ns: wake.late_ns,
                 step_ns,
-                deadline_misses: self.pacer.misses(),
+                deadline_misses: self.pacer.misses().saturating_sub(self.misses0),
             },
         });
         if !self.log_fault_reported && rec.write_errors() > 0 {
