@@ -57,3 +57,26 @@ fn out_of_range_settings_are_config_errors_naming_line_field_value_and_range() {
     assert_eq!(status.code(), Some(1), "{text}");
     assert!(text.contains("car.toml:") && text.contains("[realtime] priority = 120: must be in 1..=99"), "{text}");
 }
+
+#[test]
+fn a_start_refused_by_required_realtime_writes_nothing_and_keeps_an_old_log() {
+    let s = common::Scenario::new("rt-refused-log", "\n[realtime]\ncpu = 1000\nrequired = true\n");
+    let old = b"the log of an earlier run".to_vec();
+    std::fs::write(&s.log, &old).unwrap();
+    let mcaps = |dir: &std::path::Path| {
+        let mut v: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+            .filter(|n| n.ends_with(".mcap"))
+            .collect();
+        v.sort();
+        v
+    };
+    let before = mcaps(s.dir.path());
+    let mut car = s.car("car", &[]);
+    let status = car.wait(30.0);
+    let text = car.text();
+    assert_eq!(status.code(), Some(1), "{text}");
+    assert_eq!(std::fs::read(&s.log).unwrap(), old, "the old log is untouched");
+    assert_eq!(mcaps(s.dir.path()), before, "no new log file");
+}

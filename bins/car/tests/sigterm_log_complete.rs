@@ -19,9 +19,11 @@ fn sigterm_leaves_a_complete_readable_log() {
     let log = kfc_sim::log::summarize(&s.log).unwrap();
     assert!(!log.truncated, "complete file with its summary");
     assert!(log.ticks > 100 && !log.metrics.completed);
-    assert_eq!(log.messages["/loop/timing"], log.ticks);
+    // The run's ticks and the five stop brakes after the signal, told apart.
+    assert_eq!(log.stop_brake_ticks, 5);
+    assert_eq!(log.messages["/loop/timing"], log.ticks + log.stop_brake_ticks);
     if let Some((counts, increasing)) = common::python_read(&s.log) {
         assert!(increasing);
-        assert_eq!(counts["/loop/timing"], log.ticks);
+        assert_eq!(counts["/loop/timing"], log.ticks + log.stop_brake_ticks);
     }
 }
