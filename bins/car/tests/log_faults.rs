@@ -138,8 +138,110 @@ fn max_bytes_rotates_into_numbered_files_that_each_read_on_their_own() {
         assert!(!s.truncated, "{}", f.display());
         assert_eq!(s.messages["/track"], 1, "{}", f.display());
         assert_eq!(s.messages["/reference/path"], 1, "{}", f.display());
-        ticks += s.ticks;
+        ticks += s.ticks + s.stop_brake_ticks;
     }
     assert_eq!(Some(ticks), r["log_ticks_written"].as_u64());
     assert_eq!(r["log_write_errors"].as_u64(), Some(0));
+}
+
+/// The files named `*.mcap` in `dir` with their bytes.
+fn mcap_files(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .map(|p| {
+            let bytes = std::fs::read(&p).unwrap();
+            (p, bytes)
+        })
+        .collect()
+}
+
+#[test]
+fn a_restart_after_a_crash_never_overwrites_or_mixes_with_the_crashed_runs_log() {
+    // Rotating every 64 KiB, so the crashed run leaves several parts behind.
+    let s = common::Scenario::new("restart-log", "max_bytes = 65536\n");
+    let report = s.dir.path().join("report.json");
+    let _bridge = s.bridge("bridge");
+    let mut first = s.car("first", &[]);
+    first.wait_for("running", 30.0);
+    std::thread::sleep(Duration::from_secs(4));
+    first.sigkill();
+    let before = mcap_files(s.dir.path());
+    assert!(before.len() >= 2, "the crashed run rotated: {:?}", before.keys());
+    let mut second = s.car("second", &["--report-json", report.to_str().unwrap()]);
+    let status = second.wait(90.0);
+    let text = second.text();
+    assert!(status.success() && text.contains("lap(s) done"), "{text}");
+    assert!(text.contains("is kept, never overwritten"), "{text}");
+    // Every file of the crashed run is as it was; the new run's files are all new.
+    let after = mcap_files(s.dir.path());
+    for (path, bytes) in &before {
+        assert_eq!(after.get(path), Some(bytes), "{} changed", path.display());
+    }
+    let r = common::read_report(&report);
+    let files: Vec<PathBuf> = r["log_files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap().into()).collect();
+    assert_eq!(files[0], s.dir.path().join("run-1.mcap"), "{files:?}");
+    let mut ticks = 0;
+    for f in &files {
+        assert!(!before.contains_key(f), "{} was the crashed run's", f.display());
+        let summary = kfc_sim::log::summarize(f).unwrap();
+        ticks += summary.ticks + summary.stop_brake_ticks;
+    }
+    assert_eq!(Some(ticks), r["log_ticks_written"].as_u64(), "{r}");
+}
+
+/// Log time of the first `/loop/timing` message of the MCAP file at `path`, ns.
+fn first_tick_ns(path: &Path) -> Option<u64> {
+    let bytes = std::fs::read(path).ok()?;
+    mcap::MessageStream::new(&bytes)
+        .ok()?
+        .filter_map(Result::ok)
+        .find(|m| m.channel.topic == "/loop/timing")
+        .map(|m| m.log_time)
+}
+
+#[test]
+fn a_disk_full_for_a_second_then_free_resumes_logging_within_a_second_and_counts_the_lost_ticks() {
+    let Some(fs) = Tmpfs::mount("400k") else { return };
+    let log = fs.path().join("run.mcap");
+    let s = common::Scenario::new("disk-full-free", "");
+    let report = s.dir.path().join("report.json");
+    let _bridge = s.bridge("bridge");
+    let (log_arg, report_arg) = (log.display().to_string(), report.display().to_string());
+    let mut car = s.car("car", &["--log", &log_arg, "--report-json", &report_arg]);
+    car.wait_for("running", 30.0);
+    std::thread::sleep(Duration::from_millis(500));
+    // Fill the disk with ballast until the loop reports the error, keep it full for a second.
+    let ballast = fs.path().join("ballast");
+    let mut f = std::fs::File::create(&ballast).unwrap();
+    let chunk = vec![0u8; 4096];
+    while std::io::Write::write_all(&mut f, &chunk).is_ok() {}
+    drop(f);
+    let end = Instant::now() + Duration::from_secs(10);
+    while !car.text().contains("LOG ERROR") && Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(car.text().contains("LOG ERROR"), "{}", car.text());
+    std::thread::sleep(Duration::from_secs(1));
+    std::fs::remove_file(&ballast).unwrap();
+    let freed_ns = kfc_car::clock::monotonic_ns();
+    let status = car.wait(90.0);
+    let text = car.text();
+    assert!(status.success() && text.contains("lap(s) done"), "{text}");
+    let r = common::read_report(&report);
+    let files: Vec<PathBuf> = r["log_files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap().into()).collect();
+    assert!(files.len() >= 2, "logging resumed in a new part: {files:?}\n{r}");
+    let resumed_ns = first_tick_ns(files.last().unwrap()).expect("ticks in the new part");
+    let delay_s = resumed_ns.saturating_sub(freed_ns) as f64 * 1e-9;
+    eprintln!("logging resumed {delay_s:.3} s after the disk was freed, in {}", files.last().unwrap().display());
+    assert!(delay_s <= 1.1, "resumed {delay_s} s after the space came back");
+    // Exactly counted: every tick is written or dropped, and the files hold the written ones.
+    let (written, dropped) = (r["log_ticks_written"].as_u64().unwrap(), r["log_ticks_dropped"].as_u64().unwrap());
+    let ticks = r["ticks"].as_u64().unwrap() + r["stop_brake_ticks"].as_u64().unwrap();
+    assert_eq!(written + dropped, ticks, "{r}");
+    assert!(dropped > 0, "the full second lost ticks: {r}");
+    let readable: u64 =
+        files.iter().map(|f| kfc_sim::log::summarize(f).map(|s| s.ticks + s.stop_brake_ticks).unwrap_or(0)).sum();
+    assert_eq!(readable, written, "the files hold exactly the ticks counted written: {r}");
 }

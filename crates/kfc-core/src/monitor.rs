@@ -11,8 +11,9 @@
 //! - **Freshness by the loop's own clock.** A state is *new* only when its `seq` differs from the
 //!   last one (a restarted source starts again at 1) and, for a car that says it moves
 //!   (`|v| > 0.1` m/s), its pose differs from the last new one. The age is the larger of
-//!   `now − stamp` and the time since the last new state arrived, so neither a repeated `seq`
-//!   nor a stamp in the future keeps a frozen state alive: [`StateFault::Stale`] past
+//!   `now − stamp` and the time since the last new state arrived (its stamp, or the loop's
+//!   clock when the stamp is ahead of it), so neither a repeated `seq` nor a stamp in the
+//!   future keeps a frozen state alive: [`StateFault::Stale`] past
 //!   `stale_after_s`. A stamp ahead of `now` by more than `future_tolerance_s` is
 //!   [`StateFault::FutureStamp`] at once.
 //! - **Plausibility** against the last accepted state, with an allowance that grows with the
@@ -280,10 +281,7 @@ impl MonitorSettings {
                 return Err(MonitorSettingsError(name));
             }
         }
-        for (name, v) in [
-            ("speed_max_mps", self.speed_max_mps),
-            ("yaw_rate_max_radps", self.yaw_rate_max_radps),
-        ] {
+        for (name, v) in [("speed_max_mps", self.speed_max_mps), ("yaw_rate_max_radps", self.yaw_rate_max_radps)] {
             if v.is_some_and(|v| !(within(v, 1e6) && v > 0.0)) {
                 return Err(MonitorSettingsError(name));
             }
@@ -321,7 +319,9 @@ impl MonitorSettings {
             position_slack_m: self.position_slack_m,
             heading_slack_rad: self.heading_slack_rad,
             speed_max_mps,
-            yaw_rate_max_radps: self.yaw_rate_max_radps.unwrap_or(or_finite(speed_max_mps / params.wheelbase_m(), 71.2)),
+            yaw_rate_max_radps: self
+                .yaw_rate_max_radps
+                .unwrap_or(or_finite(speed_max_mps / params.wheelbase_m(), 71.2)),
             pause_after_s: self.pause_after_s.unwrap_or(DEFAULT_PAUSE_AFTER_S).max(2.0 * period_s),
             period_s,
             catch_up_mps: self.catch_up_mps,
@@ -498,16 +498,21 @@ impl StateMonitor {
         if same_seq || frozen {
             return false;
         }
+        // When it arrived: its stamp, when that is not ahead of the loop's clock (the loop only
+        // looks once a period, the stamp says when the bridge sent it), else now; never before
+        // the previous new state.
+        let mut arrived = if m.stamp_s.is_finite() { m.stamp_s.min(now_s) } else { now_s };
         if let Some(t) = self.last_new_at_s {
-            let dt = now_s - t;
-            if dt.is_finite() && dt >= 0.0 {
+            arrived = arrived.max(t);
+            let dt = arrived - t;
+            if dt.is_finite() {
                 self.intervals[self.n_intervals % INTERVALS] = dt;
                 self.n_intervals = self.n_intervals.saturating_add(1);
             }
         }
         self.last_seq = Some(m.seq);
         self.last_new_pose = Some(pose);
-        self.last_new_at_s = Some(now_s);
+        self.last_new_at_s = Some(arrived);
         true
     }
 
@@ -633,6 +638,26 @@ mod tests {
             }
         }
         assert_eq!(m.count(StateFault::Stale).episodes, 1);
+    }
+
+    #[test]
+    fn a_stream_that_stops_brakes_within_stale_after_plus_one_period_of_its_last_state() {
+        let mut m = monitor();
+        // States sent 7 ms into each period; the loop sees each at the next tick.
+        let sent = |k: u64| Measurement { stamp_s: k as f64 * DT - 0.003, ..at(k) };
+        for k in 1..=10 {
+            assert!(m.judge(Ok(sent(k)), k as f64 * DT).verdict.is_ok());
+        }
+        // The last state was sent at 0.097 s; then the same message, restamped (frozen).
+        let last = sent(10);
+        let first_brake = (11..30)
+            .find(|&k| {
+                let now = k as f64 * DT;
+                m.judge(Ok(Measurement { stamp_s: now, ..last }), now).verdict.is_err()
+            })
+            .unwrap();
+        let brake_s = first_brake as f64 * DT;
+        assert!(brake_s - last.stamp_s <= 0.05 + DT + 1e-9, "braked {brake_s} s, last state {}", last.stamp_s);
     }
 
     #[test]

@@ -265,6 +265,17 @@ impl<'a> Loop<'a> {
             Some(path) => Some(open_log(path, config, track, traj)?),
             None => None,
         };
+        if let (Some(rec), Some(asked)) = (&recorder, &config.log.path) {
+            if rec.path() == asked.as_path() {
+                eprintln!("kfc-car: log: {}", rec.path().display());
+            } else {
+                eprintln!(
+                    "kfc-car: log: {} (a log of an earlier run is at {}: it is kept, never overwritten)",
+                    rec.path().display(),
+                    asked.display()
+                );
+            }
+        }
         let realtime = realtime::apply(&config.realtime)?;
         report_realtime(&realtime);
         eprintln!(
