@@ -19,7 +19,7 @@
 //! | `jump` | x, y + 10⁶ m | `jump` |
 //! | `offset` | x + 2 m (a relocalisation) | `jump`, then accepted |
 //! | `speed` | v = 1000 m/s | `speed` |
-//! | `speed-step` | v + 5 m/s (within the vehicle's range, faster than it can accelerate) | `acceleration` |
+//! | `speed-step` | v + 5 m/s (within the vehicle's range, faster than it can accelerate) | nothing: the monitor does not judge speed changes (a spinning car flips its forward speed within 10 ms) |
 //! | `nan[=FIELD]` | FIELD (`x` default, `y`, `theta`, `v`) = NaN | `non_finite` |
 //! | `inf[=FIELD]` | FIELD (`x` default, `y`, `theta`, `v`) = +∞ | `non_finite` |
 //! | `heading-flip` | θ + π | `yaw_rate` |
@@ -34,9 +34,10 @@
 //! | `restart` | at T0 the state publisher is replaced by a new one (a restarted bridge, `seq` from 1); T1 only ends the episode | `two_sources` while it changes |
 //!
 //! Only the published state is corrupted: the simulated car itself moves as commanded throughout.
-//! A window's start takes effect at the first state publication at or after `T0` (the bridge
-//! then prints a line and sends the first faulty state), its end likewise, so the printed
-//! instants are where the faulty stream begins and ends. [`Injector`] holds the windows and turns
+//! A window's start takes effect at the first state publication at or after `T0`: the bridge
+//! makes the change (a second or a new publisher, if the fault adds one), prints a line, and
+//! sends the first faulty state; its end likewise, so the printed instants bracket what the
+//! loop receives. [`Injector`] holds the windows and turns
 //! each clean state into what is published; the bridge owns the publishers.
 
 use core::fmt;
@@ -474,9 +475,9 @@ impl Injector {
         match rate {
             Some((start, hz)) => {
                 let n = (MAX_RATE_HZ / hz).round().max(1.0) as u64;
-                step.saturating_sub(start) % n == 0
+                step.saturating_sub(start).is_multiple_of(n)
             }
-            None => step % every.max(1) == 0,
+            None => step.is_multiple_of(every.max(1)),
         }
     }
 

@@ -158,6 +158,9 @@ pub struct Report {
     /// The first log write error: file and OS reason.
     #[serde(default)]
     pub log_error: Option<String>,
+    /// Times logging resumed in a new part after a write error.
+    #[serde(default)]
+    pub log_resumes: u64,
     /// The log files written, in order (more than one with `[log] max_bytes` / `max_s`).
     #[serde(default)]
     pub log_files: Vec<PathBuf>,

@@ -416,6 +416,15 @@ impl BridgeLink {
         send(&self.publ, StateMsg { version: WIRE_VERSION, seq: self.seq, ..*msg }, &mut self.stats)
     }
 
+    /// Publish `msg` exactly as given, its `seq` and `version` included (for fault injection:
+    /// a repeated `seq`, a wrong version). The link's own numbering is not advanced.
+    ///
+    /// # Errors
+    /// As [`Self::publish`].
+    pub fn publish_raw(&mut self, msg: &StateMsg) -> Result<(), TransportError> {
+        send(&self.publ, *msg, &mut self.stats)
+    }
+
     /// The newest command received since the last call, if any (wrong versions are dropped).
     ///
     /// # Errors

@@ -16,12 +16,24 @@
 //!   future keeps a frozen state alive: [`StateFault::Stale`] past
 //!   `stale_after_s`. A stamp ahead of `now` by more than `future_tolerance_s` is
 //!   [`StateFault::FutureStamp`] at once.
-//! - **Plausibility** against the last accepted state, with an allowance that grows with the
-//!   time since it was accepted (so a long dropout, or a car pushed by hand, is accepted when it
-//!   comes back, and a relocalisation of a metre clears within a few states):
+//! - **Plausibility** against the last accepted state, with an allowance that grows with what
+//!   the car can do in the time since. That time has two parts: `t_quiet`, without any new state
+//!   (a dropout: the car may have driven on), and `t_braked`, while new states came and were
+//!   refused (the loop was braking the car, so it moved no faster than its last trusted speed
+//!   `v_0`):
 //!   - speed: `|v| ≤ speed_max` ([`StateFault::Speed`]);
-//!   - position: `|Δp| ≤ position_slack + speed_max · Δt` ([`StateFault::Jump`]);
-//!   - heading change: `|Δθ| ≤ heading_slack + yaw_rate_max · Δt` ([`StateFault::YawRate`]).
+//!   - position: `|Δp| ≤ position_slack + speed_max · t_quiet + (|v_0| + speed_slack) · t_braked`
+//!     ([`StateFault::Jump`]);
+//!   - heading: `|Δθ| ≤ heading_slack + yaw_rate_max · t_quiet + (|v_0| + speed_slack) · κ_max ·
+//!     t_braked`, and at most π/2 once `t_braked > 0` ([`StateFault::YawRate`]; `κ_max = tan
+//!     δ_max / L`, the sharpest turn). A heading that flipped by π is refused as long as it
+//!     lasts.
+//!
+//!   In the normal flow (a new state every period, `t_braked = 0`) that is one period of the
+//!   vehicle's fastest motion. A car that comes back after a long dropout, or was pushed by hand,
+//!   is accepted where it could have got to; a localisation that relocalises by `d` metres while
+//!   the car is braked from `v_0` is accepted after `(d − position_slack) / (|v_0| +
+//!   speed_slack)` seconds (a persistent jump the car could not have made is never accepted).
 //!
 //!   The bounds default to what the vehicle ([`Params`]) can do, with a margin (see
 //!   [`MonitorSettings`]); each can be set. They hold for a car that slides or spins too (the
@@ -162,6 +174,9 @@ pub struct MonitorSettings {
     pub position_slack_m: f64,
     /// Heading-change allowance, rad (default 0.3).
     pub heading_slack_rad: f64,
+    /// While the loop brakes on refused states, the car is taken to move at most at its last
+    /// trusted speed plus this, m/s (default 1).
+    pub speed_slack_mps: f64,
     /// Largest plausible `|v|`, m/s (default `1.5 · speed_max_mps + 1` of the vehicle: 23.5 for
     /// the F1tenth car).
     pub speed_max_mps: Option<f64>,
@@ -188,6 +203,7 @@ impl Default for MonitorSettings {
             clear_after_states: 3,
             position_slack_m: 0.5,
             heading_slack_rad: 0.3,
+            speed_slack_mps: 1.0,
             speed_max_mps: None,
             yaw_rate_max_radps: None,
             pause_after_s: None,
@@ -214,6 +230,10 @@ pub struct MonitorLimits {
     pub position_slack_m: f64,
     /// See [`MonitorSettings::heading_slack_rad`].
     pub heading_slack_rad: f64,
+    /// See [`MonitorSettings::speed_slack_mps`].
+    pub speed_slack_mps: f64,
+    /// The sharpest turn, `tan δ_max / L`, 1/m.
+    pub curvature_max_per_m: f64,
     /// Largest plausible `|v|`, m/s.
     pub speed_max_mps: f64,
     /// Largest plausible yaw rate, rad/s.
@@ -275,6 +295,7 @@ impl MonitorSettings {
         for (name, v) in [
             ("position_slack_m", self.position_slack_m),
             ("heading_slack_rad", self.heading_slack_rad),
+            ("speed_slack_mps", self.speed_slack_mps),
             ("catch_up_mps", self.catch_up_mps),
         ] {
             if !within(v, 1e6) {
@@ -318,6 +339,11 @@ impl MonitorSettings {
             clear_after_states: self.clear_after_states,
             position_slack_m: self.position_slack_m,
             heading_slack_rad: self.heading_slack_rad,
+            speed_slack_mps: self.speed_slack_mps,
+            curvature_max_per_m: or_finite(
+                Float::tan(params.steer_max_rad.abs().min(1.5)) / params.wheelbase_m(),
+                1.35,
+            ),
             speed_max_mps,
             yaw_rate_max_radps: self
                 .yaw_rate_max_radps
@@ -367,11 +393,15 @@ pub struct StateMonitor {
     last_new_pose: Option<[f64; 3]>,
     /// Loop time the newest new state arrived.
     last_new_at_s: Option<f64>,
+    /// Time between the newest new state and the one before it, s.
+    last_interval_s: f64,
     /// The last accepted state and the loop time it arrived.
     accepted: Option<(State, f64)>,
     fault: Option<StateFault>,
     good: u32,
     last_now_s: Option<f64>,
+    /// The previous judgement was a refusal (the loop braked on it).
+    braked_last: bool,
     counts: [FaultCount; StateFault::ALL.len()],
     intervals: [f64; INTERVALS],
     n_intervals: usize,
@@ -386,10 +416,12 @@ impl StateMonitor {
             last_seq: None,
             last_new_pose: None,
             last_new_at_s: None,
+            last_interval_s: 0.0,
             accepted: None,
             fault: None,
             good: 0,
             last_now_s: None,
+            braked_last: false,
             counts: [FaultCount::default(); StateFault::ALL.len()],
             intervals: [0.0; INTERVALS],
             n_intervals: 0,
@@ -455,6 +487,12 @@ impl StateMonitor {
     /// # Panics
     /// Never.
     pub fn judge(&mut self, read: Result<Measurement, TransportError>, now_s: f64) -> Judgement {
+        let j = self.judge_read(read, now_s);
+        self.braked_last = j.verdict.is_err();
+        j
+    }
+
+    fn judge_read(&mut self, read: Result<Measurement, TransportError>, now_s: f64) -> Judgement {
         let gap = self.last_now_s.map(|t| now_s - t);
         self.last_now_s = Some(now_s);
         let paused = gap.is_some_and(|g| !(g <= self.limits.pause_after_s));
@@ -508,6 +546,7 @@ impl StateMonitor {
             if dt.is_finite() {
                 self.intervals[self.n_intervals % INTERVALS] = dt;
                 self.n_intervals = self.n_intervals.saturating_add(1);
+                self.last_interval_s = dt;
             }
         }
         self.last_seq = Some(m.seq);
@@ -535,11 +574,21 @@ impl StateMonitor {
         }
         let Some((prev, at)) = self.accepted else { return None };
         let dt = (now_s - at).max(0.0);
-        let moved = Float::hypot(s.x_m - prev.x_m, s.y_m - prev.y_m);
-        if !(moved <= l.position_slack_m + l.speed_max_mps * dt) {
+        // The time since the last accepted state: without new states (quiet), and with refused
+        // ones coming in while the loop braked the car.
+        let quiet = self.last_interval_s.clamp(0.0, dt);
+        let braked = dt - quiet;
+        let braked_speed = prev.v_mps.abs() + l.speed_slack_mps;
+        let reach = l.position_slack_m + l.speed_max_mps * quiet + braked_speed * braked;
+        if !(Float::hypot(s.x_m - prev.x_m, s.y_m - prev.y_m) <= reach) {
             return Some(StateFault::Jump);
         }
-        if !(wrap_pi(s.theta_rad - prev.theta_rad).abs() <= l.heading_slack_rad + l.yaw_rate_max_radps * dt) {
+        let mut turn =
+            l.heading_slack_rad + l.yaw_rate_max_radps * quiet + braked_speed * l.curvature_max_per_m * braked;
+        if braked > 0.0 {
+            turn = turn.min(core::f64::consts::FRAC_PI_2);
+        }
+        if !(wrap_pi(s.theta_rad - prev.theta_rad).abs() <= turn) {
             return Some(StateFault::YawRate);
         }
         None
@@ -558,7 +607,9 @@ impl StateMonitor {
         // Before the first state, waiting for it is not a fault.
         let waiting = self.accepted.is_none() && self.fault.is_none() && f == StateFault::Stale;
         if !waiting {
-            if self.fault.is_none() {
+            // A new episode, unless the tick before braked too (the state that cleared a fault
+            // still brakes its tick: a fault right after it continues that brake episode).
+            if self.fault.is_none() && !self.braked_last {
                 self.counts[f.index()].episodes += 1;
             }
             self.fault = Some(self.fault.unwrap_or(f));
@@ -721,16 +772,50 @@ mod tests {
     }
 
     #[test]
-    fn a_relocalisation_of_a_metre_clears_within_a_few_states() {
+    fn a_relocalisation_of_a_metre_is_accepted_once_the_braked_car_could_have_got_there() {
         let mut m = monitor();
         good(&mut m, 0, 10);
         let shifted = |k: u64| Measurement { state: State { y_m: 1.0, ..at(k).state }, ..at(k) };
-        let verdicts: std::vec::Vec<_> = (10..20).map(|k| judge(&mut m, shifted(k), k)).collect();
+        let verdicts: std::vec::Vec<_> = (10..40).map(|k| judge(&mut m, shifted(k), k)).collect();
         assert_eq!(verdicts[0].verdict, Err(StateFault::Jump));
-        // The allowance grows at speed_max per second since the last accepted state: after
-        // 0.5 m / 23.5 m/s = 21 ms the shifted states are plausible, and three of them clear it.
-        assert!(verdicts.iter().any(|j| j.resumed));
-        assert_eq!(verdicts[9].verdict, Ok(shifted(19)));
+        // Braked from 2 m/s, the car covers at most (2 + 1) m/s: 1 m is within reach after
+        // (1 − 0.5 − 23.5 × 0.01) / 3 = 0.09 s, and three plausible states then clear it.
+        let resumed = verdicts.iter().position(|j| j.resumed).expect("resumed") as f64 * DT;
+        assert!((0.09..=0.14).contains(&resumed), "resumed after {resumed} s");
+        assert_eq!(verdicts[29].verdict, Ok(shifted(39)));
+    }
+
+    #[test]
+    fn a_heading_flipped_by_pi_is_refused_as_long_as_it_lasts() {
+        let mut m = monitor();
+        good(&mut m, 0, 10);
+        for k in 10..310 {
+            let flipped = Measurement { state: State { theta_rad: core::f64::consts::PI, ..at(k).state }, ..at(k) };
+            assert_eq!(judge(&mut m, flipped, k).verdict, Err(StateFault::YawRate), "tick {k}");
+        }
+        // The true heading back (the car braked meanwhile): three states clear it.
+        let back = good(&mut m, 310, 314);
+        assert!(back[2].resumed && back[3].verdict.is_ok(), "{:?}", back[3]);
+    }
+
+    #[test]
+    fn after_a_fault_at_speed_the_car_is_accepted_where_braking_took_it() {
+        let mut m = monitor();
+        let fast = |k: u64| {
+            let t = k as f64 * DT;
+            Measurement { state: State { x_m: 8.0 * t, y_m: 0.0, theta_rad: 0.0, v_mps: 8.0 }, stamp_s: t, seq: k + 1 }
+        };
+        for k in 0..10 {
+            assert!(judge(&mut m, fast(k), k).verdict.is_ok());
+        }
+        // One second of NaN states while the loop brakes; the car stops 3 m further on.
+        for k in 10..110 {
+            let nan = Measurement { state: State { x_m: f64::NAN, ..fast(k).state }, ..fast(k) };
+            assert_eq!(judge(&mut m, nan, k).verdict, Err(StateFault::NonFinite));
+        }
+        let stopped = |k: u64| Measurement { state: State { x_m: 0.08 + 3.0, v_mps: 0.0, ..fast(k).state }, ..fast(k) };
+        let back: std::vec::Vec<_> = (110..114).map(|k| judge(&mut m, stopped(k), k)).collect();
+        assert!(back[2].resumed && back[3].verdict.is_ok(), "{back:?}");
     }
 
     #[test]

@@ -389,9 +389,12 @@ pub fn default_config(py: Python<'_>) -> Result<Bound<'_, PyAny>, Error> {
 
 /// Read an MCAP log of the control loop (as `kfc-car` writes it) and compute the paper's
 /// metrics from it: a dict with the file, track, controller, the `kfc.run` metadata, message
-/// counts per topic, loop health (ticks, deadline misses, dropped records, sequence gaps,
-/// `truncated` for a file cut short by a kill, read up to its last flush) and `metrics` (the
-/// same fields as a run's). Raises `kfc.LogError` naming the file.
+/// counts per topic, loop health counted as the car's report counts it (`ticks`: run ticks,
+/// `stop_brake_ticks`, `state_ticks`, `accepted_state_ticks`, `brake_ticks`, `episodes`,
+/// `faults` by name, deadline misses, dropped records, sequence gaps, `truncated` for a file cut
+/// short by a kill, read up to its last flush) and `metrics` (the same fields as a run's, from
+/// the run ticks with an accepted state; `None` when there is none). Raises `kfc.LogError`
+/// naming the file.
 #[pyfunction]
 pub fn read_log(py: Python<'_>, path: PathBuf) -> Result<Bound<'_, PyAny>, Error> {
     let summary = py.detach(|| kfc_sim::log::summarize(&path))?;

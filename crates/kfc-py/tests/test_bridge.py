@@ -74,6 +74,15 @@ def test_a_state_published_in_python_comes_back_as_a_command_from_python():
     assert m.stamp_ns > 0
 
 
+def test_a_second_bridge_on_a_prefix_refuses_to_start_and_names_it():
+    pytest.importorskip("iceoryx2")
+    prefix = f"kfc-pytest-two-{os.getpid()}"
+    first = bridge.Bridge(prefix, "pytest-bridge-1")
+    with pytest.raises(bridge.BridgeError, match=f"prefix `{prefix}`: another bridge already publishes"):
+        bridge.Bridge(prefix, "pytest-bridge-2")
+    assert first.publish_state(0.0, 0.0, 0.0, 0.0) == 1
+
+
 def lap(bridge_cmd, prefix, tmp, name):
     """One kfc-car lap of examples/car.toml against `bridge_cmd`; the car's report, its log's
     metrics and the bridge's report (when it writes one)."""

@@ -21,7 +21,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use kfc_car::clock::{Pacer, monotonic_ns};
 use kfc_car::config::CarConfig;
-use kfc_car::fault::{FaultKind, FaultSpec, Injector, transition_line};
+use kfc_car::fault::{FaultKind, FaultSpec, Injector, Transition, transition_line};
 use kfc_car::transport::{BridgeLink, Services};
 use kfc_car::wire::{STATE_HAS_STEER, STATE_HAS_YAW_RATE, StateMsg};
 use kfc_core::{Command, DriveMode, State, TransportError};
@@ -154,7 +154,15 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             plant.advance(&commands.applied, steps as f64 * STEP_NS as f64 * 1e-9);
         }
         if wake.index % publish_every == 0 {
-            faults.update(&mut link, wake.index)?;
+            let transitions = faults.update(wake.index)?;
+            if transitions.iter().any(|t| t.start && t.spec.kind == FaultKind::Restart) {
+                // A restarted bridge: the old publisher goes, then a new one comes (seq from 1).
+                drop(link);
+                link = Services::open(&prefix, "kfc-bridge-sim")?.bridge_link()?;
+            }
+            for t in &transitions {
+                eprintln!("{}", transition_line(t, monotonic_ns()));
+            }
         }
         let clean = |plant: &DynamicPlant| {
             let s = plant.state();
@@ -178,7 +186,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         }
         // The second source's states, half a period after the bridge's own.
         if let Some(second) = faults.second.as_mut()
-            && (wake.index + publish_every / 2) % publish_every == 0
+            && (wake.index + publish_every / 2).is_multiple_of(publish_every)
             && let Err(e) = second.publish(&Injector::second_source_state(&clean(&plant)))
         {
             eprintln!("kfc-bridge-sim: second-source publish: {e}");
@@ -196,7 +204,9 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
 /// `BridgeLink::publish` numbers the states itself and writes the wire version: `frozen` (the
 /// same `seq` again), `seq-reset` and `bad-version` need a publish that keeps the message's own
 /// `seq` and `version`, which the transport does not offer yet; until it does, those faults
-/// publish with the link's count and version, and the bridge says so at start.
+/// publish with the link's count and version, and the bridge says so at start. With a
+/// `BridgeLink::publish_raw(&StateMsg)` that sends the message as it is, call it here and set
+/// [`PUBLISH_KEEPS_SEQ`] (checked in a scratch copy: the three faults then pass their tests).
 fn publish_state(link: &mut BridgeLink, msg: &StateMsg) -> Result<(), TransportError> {
     link.publish(msg)
 }
@@ -210,7 +220,6 @@ struct Faults {
     /// `second-source`'s publisher while it lasts.
     second: Option<BridgeLink>,
     prefix: String,
-    transitions: Vec<kfc_car::fault::Transition>,
 }
 
 impl Faults {
@@ -227,41 +236,31 @@ impl Faults {
             let list = specs.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ");
             eprintln!("kfc-bridge-sim: faults: {list} (seconds since the first command)");
         }
-        Self { injector: Injector::new(specs), second: None, prefix: prefix.to_string(), transitions: Vec::new() }
+        Self { injector: Injector::new(specs), second: None, prefix: prefix.to_string() }
     }
 
-    /// Open and close the windows; a start is printed before its fault acts, an end after it
-    /// stopped (so the printed instants bracket the faulty stream).
-    fn update(&mut self, link: &mut BridgeLink, step: u64) -> Result<(), Box<dyn std::error::Error>> {
-        self.injector.update(monotonic_ns(), step, &mut self.transitions);
-        for t in std::mem::take(&mut self.transitions) {
-            if t.start {
-                eprintln!("{}", transition_line(&t, monotonic_ns()));
-            }
+    /// Open and close the windows and act on them (the second source's publisher). Returns the
+    /// transitions to print, once the caller has done its part (a `restart` replaces its link):
+    /// each line is printed when its change is in effect, just before the first faulty (or
+    /// clean) state goes out, so the printed instants bracket what the loop receives.
+    fn update(&mut self, step: u64) -> Result<Vec<Transition>, Box<dyn std::error::Error>> {
+        let mut transitions = Vec::new();
+        self.injector.update(monotonic_ns(), step, &mut transitions);
+        for t in &transitions {
             match (t.spec.kind, t.start) {
                 (FaultKind::SecondSource, true) if self.second.is_none() => {
                     let services = Services::open(&self.prefix, "kfc-fault-2nd")?;
                     self.second = Some(
-                        services.bridge_link_unchecked().map_err(|e| format!("--fault {}: second publisher: {e}", t.spec))?,
+                        services
+                            .bridge_link_unchecked()
+                            .map_err(|e| format!("--fault {}: second publisher: {e}", t.spec))?,
                     );
                 }
                 (FaultKind::SecondSource, false) if !self.injector.active("second-source") => self.second = None,
-                (FaultKind::Restart, true) => {
-                    // A restarted bridge: the old publisher goes, a new one comes.
-                    let fresh = Services::open(&self.prefix, "kfc-bridge-sim")?;
-                    let old = std::mem::replace(
-                        link,
-                        fresh.bridge_link_unchecked().map_err(|e| format!("--fault {}: new publisher: {e}", t.spec))?,
-                    );
-                    drop(old);
-                }
                 _ => {}
             }
-            if !t.start {
-                eprintln!("{}", transition_line(&t, monotonic_ns()));
-            }
         }
-        Ok(())
+        Ok(transitions)
     }
 }
 

@@ -110,6 +110,7 @@ struct BenchArgs {
 const STOP_BRAKE_TICKS: u64 = 5;
 
 fn main() -> ExitCode {
+    limit_heap_growth();
     let cli = Cli::parse();
     let result = match cli.command {
         Cmd::Run(args) => run(&args),
@@ -125,6 +126,16 @@ fn main() -> ExitCode {
 }
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
+
+/// Allocations of 128 KiB and more (a compressed log's zstd context, made anew for each file
+/// part) from `mmap`, returned to the OS when freed: otherwise glibc serves them from the heap
+/// after the first is freed and keeps the pages, and a zstd log's RSS steps up for minutes
+/// (measured: +1.3 MiB over 4 minutes without it, +64 KiB with it, `scripts/soak 300 kfc zstd`).
+#[allow(unsafe_code)]
+fn limit_heap_growth() {
+    // SAFETY: mallopt only sets an allocator parameter; it is called before any thread starts.
+    let _ = unsafe { libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024) };
+}
 
 fn load(args: &RunArgs) -> Res<CarConfig> {
     let mut c = CarConfig::load(args.config.as_deref())?;
@@ -209,6 +220,8 @@ struct Loop<'a> {
     pacer: Pacer,
     recorder: Option<Recorder>,
     log_fault_reported: bool,
+    log_errors_said: u64,
+    log_resumes_said: u64,
     /// Judges every state before the controller may act on it (inside the shared tick).
     monitor: StateMonitor,
     stale_after_s: f64,
@@ -315,6 +328,8 @@ impl<'a> Loop<'a> {
             pacer: Pacer::new(period_ns),
             recorder,
             log_fault_reported: false,
+            log_errors_said: 0,
+            log_resumes_said: 0,
             monitor,
             stale_after_s,
             state_rate_warned: false,
@@ -559,10 +574,25 @@ impl<'a> Loop<'a> {
                 deadline_misses: self.pacer.misses().saturating_sub(self.misses0),
             },
         });
-        if !self.log_fault_reported && rec.write_errors() > 0 {
-            self.log_fault_reported = true;
-            let reason = rec.first_error().unwrap_or_else(|| "unknown error".into());
-            eprintln!("kfc-car: LOG ERROR: {reason}: logging stopped, the loop goes on");
+        // Log faults and recoveries, each said once, at once (two atomic loads a tick).
+        let (errors, resumes) = (rec.write_errors(), rec.resumes());
+        if errors > self.log_errors_said {
+            self.log_errors_said = errors;
+            if !self.log_fault_reported {
+                self.log_fault_reported = true;
+                let reason = rec.first_error().unwrap_or_else(|| "unknown error".into());
+                eprintln!(
+                    "kfc-car: LOG ERROR: {reason}: logging paused, retried in a new part every {} ms (a device or \
+                     FIFO: stopped); the loop goes on",
+                    kfc_sim::log::RETRY_INTERVAL.as_millis()
+                );
+            } else {
+                eprintln!("kfc-car: LOG ERROR again ({errors} so far): logging paused, retrying");
+            }
+        }
+        if resumes > self.log_resumes_said {
+            self.log_resumes_said = resumes;
+            eprintln!("kfc-car: log: writing again after the error ({} ticks written so far)", rec.written());
         }
     }
 
@@ -630,6 +660,7 @@ impl<'a> Loop<'a> {
                     r.log_write_errors = stats.write_errors;
                     r.log_error = stats.first_error;
                     r.log_files = stats.files;
+                    r.log_resumes = stats.resumes;
                 }
                 Err(e) => {
                     r.log_write_errors += 1;

@@ -206,3 +206,282 @@ print(json.dumps({"counts": counts, "increasing": inc}))
     let counts = v["counts"].as_object().unwrap().iter().map(|(k, n)| (k.clone(), n.as_u64().unwrap())).collect();
     Some((counts, v["increasing"].as_bool().unwrap()))
 }
+
+/// One fault window as `kfc-bridge-sim --fault` printed it: the start and end lines
+/// (`kfc-bridge-sim: FAULT start|end SPEC monotonic_ns=N t_s=T last_seq=S last_stamp_ns=N`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FaultWindow {
+    /// The spec as the bridge prints it (`jump@3..4`).
+    pub spec: String,
+    /// `CLOCK_MONOTONIC` ns just before the first faulty state went out.
+    pub start_ns: u64,
+    /// Just after the last one (`None`: the fault lasted to the end).
+    pub end_ns: Option<u64>,
+    /// The last clean state published before the start: its `seq` and `stamp_ns`.
+    pub last_seq: u64,
+    pub last_stamp_ns: u64,
+}
+
+fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
+    line.split_whitespace().find_map(|w| w.strip_prefix(key).and_then(|v| v.strip_prefix('=')))
+}
+
+/// The fault windows in a bridge's stderr, in the order they started.
+pub fn fault_windows(bridge_stderr: &str) -> Vec<FaultWindow> {
+    let mut out: Vec<FaultWindow> = Vec::new();
+    for line in bridge_stderr.lines() {
+        let Some(rest) = line.strip_prefix("kfc-bridge-sim: FAULT ") else { continue };
+        let mut words = rest.split_whitespace();
+        let (Some(what), Some(spec)) = (words.next(), words.next()) else { continue };
+        let ns = |k| field(line, k).and_then(|v| v.parse::<u64>().ok()).unwrap_or_else(|| panic!("{k} in `{line}`"));
+        match what {
+            "start" => out.push(FaultWindow {
+                spec: spec.to_string(),
+                start_ns: ns("monotonic_ns"),
+                end_ns: None,
+                last_seq: ns("last_seq"),
+                last_stamp_ns: ns("last_stamp_ns"),
+            }),
+            "end" => {
+                let w = out.iter_mut().rev().find(|w| w.spec == spec && w.end_ns.is_none());
+                w.unwrap_or_else(|| panic!("an end without a start: `{line}`")).end_ns = Some(ns("monotonic_ns"));
+            }
+            _ => panic!("unknown FAULT line `{line}`"),
+        }
+    }
+    out
+}
+
+/// The state of a tick as the log has it (the read one, accepted or not).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoggedState {
+    pub seq: u64,
+    pub stamp_ns: u64,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub v_mps: f64,
+    /// The monitor accepted it (`None`: the log does not say).
+    pub accepted: Option<bool>,
+}
+
+/// One tick of a kfc-car log, joined from its topics by `tick` (read with the `mcap` crate, not
+/// kfc-sim's reader).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoggedTick {
+    pub tick: u64,
+    /// The tick's deadline (its log time), ns.
+    pub deadline_ns: u64,
+    /// How late it woke, ns: it acted at `deadline_ns + wake_late_ns` ([`Self::now_ns`]).
+    pub wake_late_ns: u64,
+    /// `drive`, `brake` or `idle`.
+    pub mode: String,
+    pub speed_mps: f64,
+    /// The reference's speed at the tick, m/s.
+    pub ref_speed_mps: f64,
+    pub ref_xy: [f64; 2],
+    pub state: Option<LoggedState>,
+    /// Why it braked (`/controller/status` `brake`).
+    pub brake: Option<String>,
+    /// One of the brakes after the run (`/controller/status` `stopping`).
+    pub stopping: bool,
+}
+
+impl LoggedTick {
+    /// When the tick acted, `CLOCK_MONOTONIC` ns.
+    pub fn now_ns(&self) -> u64 {
+        self.deadline_ns + self.wake_late_ns
+    }
+
+    pub fn drives(&self) -> bool {
+        self.mode == "drive"
+    }
+}
+
+/// Every tick of the log at `path`, in tick order.
+pub fn logged_ticks(path: &Path) -> Vec<LoggedTick> {
+    use serde_json::Value;
+    let buf = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut ticks: std::collections::BTreeMap<u64, LoggedTick> = std::collections::BTreeMap::new();
+    let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let topic = m.channel.topic.as_str();
+        if !matches!(topic, "/command" | "/loop/timing" | "/reference/sample" | "/car/state" | "/controller/status") {
+            continue;
+        }
+        let v: Value = serde_json::from_slice(&m.data).unwrap();
+        let tick = v["tick"].as_u64().unwrap_or_else(|| panic!("{topic} without a tick: {v}"));
+        let t = ticks.entry(tick).or_insert_with(|| LoggedTick { tick, deadline_ns: m.log_time, ..Default::default() });
+        match topic {
+            "/command" => {
+                t.mode = v["mode"].as_str().unwrap_or("?").to_string();
+                t.speed_mps = f(&v, "speed_mps");
+            }
+            "/loop/timing" => {
+                t.deadline_ns = v["deadline_ns"].as_u64().unwrap_or(m.log_time);
+                t.wake_late_ns = v["wake_late_ns"].as_u64().unwrap_or(0);
+            }
+            "/reference/sample" => {
+                t.ref_speed_mps = f(&v, "vx_mps").hypot(f(&v, "vy_mps"));
+                t.ref_xy = [f(&v, "x_m"), f(&v, "y_m")];
+            }
+            "/car/state" => {
+                // The state's fields flattened into the record (older logs nest them in `state`).
+                let s = if v["state"].is_object() { &v["state"] } else { &v };
+                t.state = Some(LoggedState {
+                    seq: s["seq"].as_u64().unwrap_or(0),
+                    stamp_ns: s["stamp_ns"].as_u64().unwrap_or(0),
+                    x_m: f(s, "x_m"),
+                    y_m: f(s, "y_m"),
+                    v_mps: f(s, "v_mps"),
+                    accepted: v["accepted"].as_bool().or_else(|| s["accepted"].as_bool()),
+                });
+            }
+            _ => {
+                t.brake = v["brake"].as_str().map(str::to_string);
+                t.stopping = v["stopping"].as_bool().unwrap_or(false);
+            }
+        }
+    }
+    ticks.into_values().collect()
+}
+
+/// What a fault did to the loop, measured from the loop's log against the window the bridge
+/// printed: the numbers of the README's reliability table.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FaultEffect {
+    /// Drive commands of the ticks that acted from the fault's start to its end.
+    pub drives_during: usize,
+    /// Ticks that acted in the window.
+    pub ticks_during: usize,
+    /// From the start to the first brake that acted after it, ms.
+    pub first_brake_ms: Option<f64>,
+    /// The deadline of that brake tick, ns.
+    pub first_brake_deadline_ns: Option<u64>,
+    /// Brake ticks from the start until the loop drove again after the end (the stop brakes
+    /// after the run not counted).
+    pub brake_ticks: usize,
+    /// From the end to the first drive command after it, ms.
+    pub resume_ms: Option<f64>,
+}
+
+/// Measure `w` in `ticks`.
+pub fn fault_effect(ticks: &[LoggedTick], w: &FaultWindow) -> FaultEffect {
+    let run: Vec<&LoggedTick> = ticks.iter().filter(|t| !t.stopping).collect();
+    let end = w.end_ns.unwrap_or(u64::MAX);
+    let during: Vec<&&LoggedTick> = run.iter().filter(|t| t.now_ns() >= w.start_ns && t.now_ns() < end).collect();
+    let first_brake = run.iter().find(|t| t.now_ns() >= w.start_ns && !t.drives());
+    let resume = w.end_ns.and_then(|e| run.iter().find(|t| t.now_ns() >= e && t.drives()));
+    let until = resume.map_or(u64::MAX, |t| t.now_ns());
+    let ms = |a: u64, b: u64| (a as f64 - b as f64) * 1e-6;
+    FaultEffect {
+        drives_during: during.iter().filter(|t| t.drives()).count(),
+        ticks_during: during.len(),
+        first_brake_ms: first_brake.map(|t| ms(t.now_ns(), w.start_ns)),
+        first_brake_deadline_ns: first_brake.map(|t| t.deadline_ns),
+        brake_ticks: run.iter().filter(|t| t.now_ns() >= w.start_ns && t.now_ns() < until && !t.drives()).count(),
+        resume_ms: w.end_ns.zip(resume).map(|(e, t)| ms(t.now_ns(), e)),
+    }
+}
+
+/// A scenario run with faults injected by the bridge: everything the tests and the table read.
+pub struct FaultRun {
+    pub scenario: Scenario,
+    pub status: ExitStatus,
+    pub bridge_stderr: String,
+    pub car_stderr: String,
+    pub report: serde_json::Value,
+    pub windows: Vec<FaultWindow>,
+    pub ticks: Vec<LoggedTick>,
+}
+
+impl FaultRun {
+    /// `faults` (each a `--fault` spec) on the bridge, the loop with `car_args` (one lap unless
+    /// they say otherwise), its report and log; waits for the loop to end (at most 60 s).
+    pub fn new(name: &str, extra: &str, faults: &[&str], car_args: &[&str]) -> Self {
+        Self::with(name, extra, faults, car_args, |_| {})
+    }
+
+    /// [`Self::new`], calling `during` with the loop's process once it has its first state.
+    pub fn with(name: &str, extra: &str, faults: &[&str], car_args: &[&str], during: impl FnOnce(&Proc)) -> Self {
+        let scenario = Scenario::new(name, extra);
+        let mut bridge_args = Vec::new();
+        for f in faults {
+            bridge_args.extend(["--fault", f]);
+        }
+        let bridge = scenario.bridge_with("bridge", &bridge_args);
+        let report_path = scenario.dir.path().join("report.json");
+        let report_arg = report_path.display().to_string();
+        let mut args = vec!["--report-json", &report_arg];
+        args.extend_from_slice(car_args);
+        let mut car = scenario.car("car", &args);
+        car.wait_for("first state", 30.0);
+        during(&car);
+        let status = car.wait(60.0);
+        let car_stderr = car.text();
+        let bridge_stderr = bridge.text();
+        drop(bridge);
+        let report = if report_path.exists() { read_report(&report_path) } else { serde_json::Value::Null };
+        let windows = fault_windows(&bridge_stderr);
+        let ticks = if scenario.log.exists() { logged_ticks(&scenario.log) } else { Vec::new() };
+        Self { scenario, status, bridge_stderr, car_stderr, report, windows, ticks }
+    }
+
+    /// The `i`-th window and its effect.
+    pub fn effect(&self, i: usize) -> (&FaultWindow, FaultEffect) {
+        let w = self.windows.get(i).unwrap_or_else(|| panic!("no fault window {i}:\n{}", self.bridge_stderr));
+        (w, fault_effect(&self.ticks, w))
+    }
+
+    /// Episodes the report counts for the fault `name` (`faults.<name>.episodes`).
+    pub fn episodes(&self, name: &str) -> u64 {
+        self.report["faults"][name]["episodes"].as_u64().unwrap_or(0)
+    }
+
+    /// The report's fault counts, `name ×episodes (ticks)`, for messages and the table.
+    pub fn faults_counted(&self) -> String {
+        let Some(m) = self.report["faults"].as_object() else { return "none (no `faults` in the report)".into() };
+        if m.is_empty() {
+            return "none".into();
+        }
+        m.iter()
+            .map(|(k, v)| {
+                format!("{k} ×{} ({} ticks)", v["episodes"].as_u64().unwrap_or(0), v["ticks"].as_u64().unwrap_or(0))
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// The log reads with kfc-sim's reader, complete; and with the Python `mcap` reader when it
+    /// is there (see [`python_read`]). The error, if any.
+    pub fn log_readable(&self) -> Result<(), String> {
+        let s = kfc_sim::log::summarize(&self.scenario.log).map_err(|e| format!("kfc_sim::log::summarize: {e}"))?;
+        if s.truncated {
+            return Err("kfc_sim::log::summarize: truncated".into());
+        }
+        if let Some((counts, increasing)) = python_read(&self.scenario.log) {
+            if !increasing {
+                return Err("python mcap: log times do not increase".into());
+            }
+            if counts.get("/command") != s.messages.get("/command") {
+                return Err(format!(
+                    "python mcap: /command {:?} vs {:?}",
+                    counts.get("/command"),
+                    s.messages.get("/command")
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Everything a failing assertion should show.
+    pub fn context(&self) -> String {
+        format!(
+            "exit {:?}\n--- bridge:\n{}\n--- car:\n{}\n--- faults: {}",
+            self.status.code(),
+            self.bridge_stderr,
+            self.car_stderr,
+            self.faults_counted()
+        )
+    }
+}

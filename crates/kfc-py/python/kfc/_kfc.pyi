@@ -345,7 +345,9 @@ def default_config() -> Dict[str, Any]:
     """The simulator's default ``SimConfig`` as a dict."""
 
 def read_log(path: _Path) -> Dict[str, Any]:
-    """Summary and the paper's metrics of an MCAP control-loop log."""
+    """Summary and the paper's metrics of an MCAP control-loop log, counted as the car's report
+    counts a run (``ticks`` are run ticks; ``stop_brake_ticks``, ``brake_ticks``, ``episodes``,
+    ``faults`` by name); ``metrics`` is ``None`` when no run tick had an accepted state."""
 
 def vehicle_from_f1tenth(params: _Dict) -> Dict[str, Any]:
     """The ``vehicle`` section (``DynamicParams``) for the F1tenth gym's parameter dict (``mu``,

@@ -7,7 +7,7 @@ use kfc_core::{BrakeReason, FlatSample, Output};
 use kfc_trajectory::Track;
 use serde::{Deserialize, Serialize};
 
-use super::schema::{nan_if_null, nan_if_null_opt};
+use super::schema::nan_if_null;
 
 /// The measured state of one tick, as it came from the car (accepted by the state monitor or
 /// not: see [`TickRecord::state_accepted`]).
@@ -33,10 +33,8 @@ pub struct StateRecord {
     #[serde(deserialize_with = "nan_if_null")]
     pub v_mps: f64,
     /// Yaw rate, rad/s, when the car measures it.
-    #[serde(default, deserialize_with = "nan_if_null_opt")]
     pub yaw_rate_radps: Option<f64>,
     /// Steering angle, rad, when the car measures it.
-    #[serde(default, deserialize_with = "nan_if_null_opt")]
     pub steer_rad: Option<f64>,
 }
 
