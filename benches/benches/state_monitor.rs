@@ -57,7 +57,7 @@ fn state_monitor(c: &mut Criterion) {
     c.bench_function("monitor_judge", |b| {
         b.iter(|| {
             // Each lap starts a new monitor run (the replay jumps back to the start line).
-            if k % n == 0 {
+            if k.is_multiple_of(n) {
                 m = monitor();
             }
             link.i = k;
@@ -75,10 +75,10 @@ fn state_monitor(c: &mut Criterion) {
         })
     });
     c.bench_function("kfc_tick_with_monitor", |b| {
-        let mut i = 0;
+        let mut i = 0usize;
         let mut m = monitor();
         b.iter(|| {
-            if i % n == 0 {
+            if i.is_multiple_of(n) {
                 m = monitor();
             }
             link.i = i;

@@ -82,7 +82,7 @@ pub fn probe(settings: &RealtimeSection) -> Result<(), RealtimeError> {
     if !settings.required {
         return Ok(());
     }
-    let s = settings.clone();
+    let s = *settings;
     match std::thread::Builder::new().name("kfc-rt-probe".into()).spawn(move || apply(&s).map(|_| ())) {
         Ok(handle) => handle.join().unwrap_or_else(|_| Err(RealtimeError(vec!["probe thread failed".into()]))),
         Err(e) => Err(RealtimeError(vec![format!("probe thread: {e}")])),

@@ -495,7 +495,8 @@ impl StateMonitor {
     fn judge_read(&mut self, read: Result<Measurement, TransportError>, now_s: f64) -> Judgement {
         let gap = self.last_now_s.map(|t| now_s - t);
         self.last_now_s = Some(now_s);
-        let paused = gap.is_some_and(|g| !(g <= self.limits.pause_after_s));
+        // A NaN gap (a NaN clock) counts as a pause.
+        let paused = gap.is_some_and(|g| g.is_nan() || g > self.limits.pause_after_s);
         let m = match read {
             Ok(m) => m,
             Err(e) => return self.refuse(StateFault::from(e), None, false),
@@ -572,7 +573,7 @@ impl StateMonitor {
         if s.v_mps.abs() > l.speed_max_mps {
             return Some(StateFault::Speed);
         }
-        let Some((prev, at)) = self.accepted else { return None };
+        let (prev, at) = self.accepted?;
         let dt = (now_s - at).max(0.0);
         // The time since the last accepted state: without new states (quiet), and with refused
         // ones coming in while the loop braked the car.
@@ -580,7 +581,7 @@ impl StateMonitor {
         let braked = dt - quiet;
         let braked_speed = prev.v_mps.abs() + l.speed_slack_mps;
         let reach = l.position_slack_m + l.speed_max_mps * quiet + braked_speed * braked;
-        if !(Float::hypot(s.x_m - prev.x_m, s.y_m - prev.y_m) <= reach) {
+        if !within(Float::hypot(s.x_m - prev.x_m, s.y_m - prev.y_m), reach) {
             return Some(StateFault::Jump);
         }
         let mut turn =
@@ -588,7 +589,7 @@ impl StateMonitor {
         if braked > 0.0 {
             turn = turn.min(core::f64::consts::FRAC_PI_2);
         }
-        if !(wrap_pi(s.theta_rad - prev.theta_rad).abs() <= turn) {
+        if !within(wrap_pi(s.theta_rad - prev.theta_rad).abs(), turn) {
             return Some(StateFault::YawRate);
         }
         None
@@ -618,6 +619,11 @@ impl StateMonitor {
         self.good = 0;
         Judgement { verdict: Err(f), read, resumed: false, new_state }
     }
+}
+
+/// `value ≤ limit`, false when either is NaN.
+fn within(value: f64, limit: f64) -> bool {
+    matches!(value.partial_cmp(&limit), Some(core::cmp::Ordering::Less | core::cmp::Ordering::Equal))
 }
 
 /// `a` wrapped into (−π, π].
@@ -683,7 +689,7 @@ mod tests {
             let j = judge(&mut m, Measurement { stamp_s: k as f64 * DT, ..frozen }, k);
             // 50 ms after it arrived, within rounding, is the boundary (tick 14).
             match k {
-                ..14 => assert!(j.verdict.is_ok(), "tick {k}"),
+                ..=13 => assert!(j.verdict.is_ok(), "tick {k}"),
                 15.. => assert_eq!(j.verdict, Err(StateFault::Stale), "tick {k}"),
                 _ => {}
             }
@@ -734,7 +740,7 @@ mod tests {
             assert!(judge(&mut m, ahead, k).verdict.is_err(), "tick {k}");
         }
         // A u64::MAX stamp (as seconds, 1.8e10) is refused the same way.
-        assert_eq!(judge(&mut m, Measurement { stamp_s: u64::MAX as f64 * 1e-9, ..at(30) }, 30).verdict.is_err(), true);
+        assert!(judge(&mut m, Measurement { stamp_s: u64::MAX as f64 * 1e-9, ..at(30) }, 30).verdict.is_err());
     }
 
     #[test]
