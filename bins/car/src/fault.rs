@@ -192,12 +192,6 @@ impl FaultKind {
         }
     }
 
-    /// The kind needs to publish a `seq` or `version` of its own choosing (not the link's own
-    /// count).
-    pub fn sets_seq_or_version(&self) -> bool {
-        matches!(self, Self::Frozen | Self::SeqReset | Self::BadVersion)
-    }
-
     fn parse(name: &str, value: Option<&str>) -> Result<Self, FaultSpecError> {
         let field = |v: Option<&str>| match v {
             None | Some("x") => Ok(Field::X),

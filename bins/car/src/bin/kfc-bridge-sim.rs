@@ -199,20 +199,11 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Publish `msg` as the injector numbered it.
-///
-/// `BridgeLink::publish` numbers the states itself and writes the wire version: `frozen` (the
-/// same `seq` again), `seq-reset` and `bad-version` need a publish that keeps the message's own
-/// `seq` and `version`, which the transport does not offer yet; until it does, those faults
-/// publish with the link's count and version, and the bridge says so at start. With a
-/// `BridgeLink::publish_raw(&StateMsg)` that sends the message as it is, call it here and set
-/// [`PUBLISH_KEEPS_SEQ`] (checked in a scratch copy: the three faults then pass their tests).
+/// Publish `msg` as the injector made it: its own `seq` (`frozen` repeats one, `seq-reset` and
+/// `restart` count from 1 again) and `version` (`bad-version`).
 fn publish_state(link: &mut BridgeLink, msg: &StateMsg) -> Result<(), TransportError> {
-    link.publish(msg)
+    link.publish_raw(msg)
 }
-
-/// Whether [`publish_state`] keeps the message's own `seq` and `version`.
-const PUBLISH_KEEPS_SEQ: bool = false;
 
 /// The fault injector and the publishers its faults add or replace.
 struct Faults {
@@ -224,14 +215,6 @@ struct Faults {
 
 impl Faults {
     fn new(specs: &[FaultSpec], prefix: &str) -> Self {
-        for f in specs {
-            if f.kind.sets_seq_or_version() && !PUBLISH_KEEPS_SEQ {
-                eprintln!(
-                    "kfc-bridge-sim: WARNING: --fault {f}: this build cannot publish a seq or version of its own \
-                     (BridgeLink::publish numbers every state): it publishes with the link's count and version"
-                );
-            }
-        }
         if !specs.is_empty() {
             let list = specs.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ");
             eprintln!("kfc-bridge-sim: faults: {list} (seconds since the first command)");

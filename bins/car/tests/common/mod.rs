@@ -387,6 +387,8 @@ pub fn fault_effect(ticks: &[LoggedTick], w: &FaultWindow) -> FaultEffect {
 /// A scenario run with faults injected by the bridge: everything the tests and the table read.
 pub struct FaultRun {
     pub scenario: Scenario,
+    /// The log the loop wrote (the report's first `log_files`: a run never overwrites a log).
+    pub log: PathBuf,
     pub status: ExitStatus,
     pub bridge_stderr: String,
     pub car_stderr: String,
@@ -423,8 +425,9 @@ impl FaultRun {
         drop(bridge);
         let report = if report_path.exists() { read_report(&report_path) } else { serde_json::Value::Null };
         let windows = fault_windows(&bridge_stderr);
-        let ticks = if scenario.log.exists() { logged_ticks(&scenario.log) } else { Vec::new() };
-        Self { scenario, status, bridge_stderr, car_stderr, report, windows, ticks }
+        let log = report["log_files"][0].as_str().map_or_else(|| scenario.log.clone(), PathBuf::from);
+        let ticks = if log.exists() { logged_ticks(&log) } else { Vec::new() };
+        Self { scenario, log, status, bridge_stderr, car_stderr, report, windows, ticks }
     }
 
     /// The `i`-th window and its effect.
@@ -455,11 +458,11 @@ impl FaultRun {
     /// The log reads with kfc-sim's reader, complete; and with the Python `mcap` reader when it
     /// is there (see [`python_read`]). The error, if any.
     pub fn log_readable(&self) -> Result<(), String> {
-        let s = kfc_sim::log::summarize(&self.scenario.log).map_err(|e| format!("kfc_sim::log::summarize: {e}"))?;
+        let s = kfc_sim::log::summarize(&self.log).map_err(|e| format!("kfc_sim::log::summarize: {e}"))?;
         if s.truncated {
             return Err("kfc_sim::log::summarize: truncated".into());
         }
-        if let Some((counts, increasing)) = python_read(&self.scenario.log) {
+        if let Some((counts, increasing)) = python_read(&self.log) {
             if !increasing {
                 return Err("python mcap: log times do not increase".into());
             }
