@@ -4,16 +4,15 @@
 //! recorded is counted as written or dropped, and the files hold exactly the ticks counted as
 //! written. Prints the figures (`-- --nocapture`).
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use kfc_core::{Command as CarCommand, FlatSample, Output, Status};
-use kfc_sim::log::{
-    LogCompression, LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, TimingRecord, summarize,
-};
+use kfc_sim::log::{LogCompression, LogHeader, Recorder, RecorderSettings, TickRecord, summarize};
 
 /// A tmpfs of `size` mounted on a fresh directory, unmounted (and the directory removed) on
 /// drop.
@@ -60,18 +59,7 @@ fn fill(dir: &Path) -> PathBuf {
 }
 
 fn record(tick: u64) -> TickRecord {
-    let x = 0.02 * tick as f64;
-    TickRecord {
-        tick,
-        t_ref_s: tick as f64 * 0.01,
-        state: Some(StateRecord { seq: tick, x_m: x, ..StateRecord::default() }),
-        reference: FlatSample { x_m: x, vx_mps: 2.0, ..FlatSample::default() },
-        output: Output { command: CarCommand { speed_mps: 2.0, ..CarCommand::default() }, status: Status::default() },
-        brake: None,
-        state_accepted: true,
-        stopping: false,
-        timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
-    }
+    common::tick_record(tick, 2.0)
 }
 
 /// Record ticks at 100 Hz until `done` (checked every tick) or `limit`; returns whether `done`.

@@ -3,15 +3,14 @@
 //! a file is finished, so an uncompressed log is written without chunks and a compressed one
 //! rotates every `CHUNKS_PER_FILE` chunks. Prints the figures (`-- --nocapture`).
 
+mod common;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicI64, Ordering};
 use std::time::Duration;
 
-use kfc_core::{Command, FlatSample, Output, Status};
-use kfc_sim::log::{
-    CHUNKS_PER_FILE, LogCompression, LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, TimingRecord,
-};
+use kfc_sim::log::{CHUNKS_PER_FILE, LogCompression, LogHeader, Recorder, RecorderSettings, TickRecord};
 
 /// Live heap bytes of the whole process (every thread: the logger's too).
 static LIVE: AtomicI64 = AtomicI64::new(0);
@@ -45,18 +44,11 @@ unsafe impl GlobalAlloc for LiveBytes {
 static GLOBAL: LiveBytes = LiveBytes;
 
 fn record(tick: u64) -> TickRecord {
-    let x = 0.01 * tick as f64;
-    TickRecord {
-        tick,
-        t_ref_s: tick as f64 * 0.01,
-        state: Some(StateRecord { seq: tick, x_m: x, yaw_rate_radps: Some(0.1), ..StateRecord::default() }),
-        reference: FlatSample { x_m: x, vx_mps: 1.0, ..FlatSample::default() },
-        output: Output { command: Command { speed_mps: 1.0, ..Command::default() }, status: Status::default() },
-        brake: None,
-        state_accepted: true,
-        stopping: false,
-        timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
+    let mut r = common::tick_record(tick, 1.0);
+    if let Some(s) = r.state.as_mut() {
+        s.yaw_rate_radps = Some(0.1);
     }
+    r
 }
 
 /// The process's resident set, KiB (printed only: it also holds what the allocator keeps).

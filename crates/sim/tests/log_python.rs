@@ -4,15 +4,14 @@
 //! rotated parts. The package comes from `$KFC_PYTHON` (default `python3`); without it the test
 //! fails, unless `KFC_SKIP_PY_MCAP=1` says to skip (`SKIPPED:` on stderr), as the car's tests.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use kfc_core::{Command as CarCommand, FlatSample, Output, Status};
-use kfc_sim::log::{
-    LogCompression, LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, TimingRecord, summarize,
-};
+use kfc_sim::log::{LogCompression, LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, summarize};
 
 fn python() -> Option<String> {
     let py = std::env::var("KFC_PYTHON").unwrap_or_else(|_| "python3".into());
@@ -56,18 +55,7 @@ print(json.dumps(counts))
 }
 
 fn record(tick: u64) -> TickRecord {
-    let x = 0.02 * tick as f64;
-    let mut r = TickRecord {
-        tick,
-        t_ref_s: tick as f64 * 0.01,
-        state: Some(StateRecord { seq: tick, x_m: x, ..StateRecord::default() }),
-        reference: FlatSample { x_m: x, vx_mps: 2.0, ..FlatSample::default() },
-        output: Output { command: CarCommand { speed_mps: 2.0, ..CarCommand::default() }, status: Status::default() },
-        brake: None,
-        state_accepted: true,
-        stopping: false,
-        timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
-    };
+    let mut r = common::tick_record(tick, 2.0);
     if tick % 50 == 7 {
         // A refused non-finite state now and then: null in the JSON.
         r.state = Some(StateRecord { seq: tick, x_m: f64::NAN, v_mps: f64::INFINITY, ..StateRecord::default() });

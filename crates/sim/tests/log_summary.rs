@@ -4,11 +4,13 @@
 //! states are logged and read back; older logs (without `accepted`, `fault`, `stopping`) read
 //! as they meant.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use kfc_core::{BrakeReason, Command, DriveMode, FaultCount, FlatSample, Output, StateFault, Status, StepError};
-use kfc_sim::log::{LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, TimingRecord, summarize};
+use kfc_core::{BrakeReason, Command, DriveMode, FaultCount, StateFault, StepError};
+use kfc_sim::log::{LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, summarize};
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("kfc-log-summary-{name}-{}", std::process::id()));
@@ -17,20 +19,9 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
-/// A tick driving on the reference at `x`, its state accepted.
+/// A tick driving on the reference, its state accepted.
 fn tick(k: u64) -> TickRecord {
-    let x = 0.02 * k as f64;
-    TickRecord {
-        tick: k,
-        t_ref_s: k as f64 * 0.01,
-        state: Some(StateRecord { seq: k, x_m: x, ..StateRecord::default() }),
-        reference: FlatSample { x_m: x, vx_mps: 2.0, ..FlatSample::default() },
-        output: Output { command: Command { speed_mps: 2.0, ..Command::default() }, status: Status::default() },
-        brake: None,
-        state_accepted: true,
-        stopping: false,
-        timing: TimingRecord { deadline_ns: 1_000_000_000 + k * 10_000_000, ..TimingRecord::default() },
-    }
+    common::tick_record(k, 2.0)
 }
 
 fn braked(mut r: TickRecord, reason: BrakeReason, state: Option<StateRecord>) -> TickRecord {
