@@ -605,8 +605,10 @@ impl StateMonitor {
     }
 
     fn refuse(&mut self, f: StateFault, read: Option<Measurement>, new_state: bool) -> Judgement {
-        // Before the first state, waiting for it is not a fault.
-        let waiting = self.accepted.is_none() && self.fault.is_none() && f == StateFault::Stale;
+        // Before the first state, waiting for it (nothing yet, or no bridge yet) is not a fault.
+        let waiting = self.accepted.is_none()
+            && self.fault.is_none()
+            && matches!(f, StateFault::Stale | StateFault::Disconnected);
         if !waiting {
             // A new episode, unless the tick before braked too (the state that cleared a fault
             // still brakes its tick: a fault right after it continues that brake episode).
@@ -853,9 +855,11 @@ mod tests {
     #[test]
     fn two_sources_and_waiting_for_the_first_state() {
         let mut m = monitor();
-        // Waiting for the first state is not a fault.
+        // Waiting for the first state, or for a bridge at all, is not a fault.
         for k in 0..10 {
             assert_eq!(m.judge(Err(TransportError::Stale), k as f64 * DT).verdict, Err(StateFault::Stale));
+            let gone = m.judge(Err(TransportError::Disconnected), k as f64 * DT).verdict;
+            assert_eq!(gone, Err(StateFault::Disconnected));
         }
         assert_eq!(m.counts().count(), 0);
         assert!(judge(&mut m, at(10), 10).verdict.is_ok(), "the first state is accepted at once");
