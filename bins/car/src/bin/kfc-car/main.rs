@@ -23,10 +23,12 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command as Proc, ExitCode, Stdio};
-use std::time::{Duration, Instant};
+use std::process::ExitCode;
+use std::time::Instant;
 
 use clap::{Parser, Subcommand};
+
+mod bench;
 use kfc_car::clock::{Pacer, Wake, monotonic_ns, process_cpu_ns};
 use kfc_car::config::CarConfig;
 use kfc_car::realtime::{self, RealtimeReport};
@@ -52,7 +54,7 @@ enum Cmd {
     /// Run the control loop.
     Run(RunArgs),
     /// Table V: run the loop against kfc-bridge-sim for each controller, report CPU and RSS.
-    BenchCpu(BenchArgs),
+    BenchCpu(bench::BenchArgs),
 }
 
 #[derive(clap::Args, Clone)]
@@ -86,25 +88,6 @@ struct RunArgs {
     report_json: Option<PathBuf>,
 }
 
-#[derive(clap::Args)]
-struct BenchArgs {
-    /// The TOML configuration (its controller kind is replaced by each of --controllers).
-    #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
-    /// Seconds of running per controller.
-    #[arg(long, default_value_t = 20.0)]
-    seconds: f64,
-    /// Controllers to measure (default: every one kfc-sim knows).
-    #[arg(long, value_delimiter = ',')]
-    controllers: Vec<ControllerKind>,
-    /// Also write an MCAP log per controller (the default measures the loop without logging).
-    #[arg(long)]
-    with_log: bool,
-    /// Print JSON instead of a table.
-    #[arg(long)]
-    json: bool,
-}
-
 /// Brake commands sent after the loop ends (one per period), so the bridge sees one even if a
 /// few are lost; each is logged.
 const STOP_BRAKE_TICKS: u64 = 5;
@@ -114,7 +97,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Cmd::Run(args) => run(&args),
-        Cmd::BenchCpu(args) => bench(&args),
+        Cmd::BenchCpu(args) => bench::bench(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -125,7 +108,7 @@ fn main() -> ExitCode {
     }
 }
 
-type Res<T> = Result<T, Box<dyn std::error::Error>>;
+pub(crate) type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
 /// Allocations of 128 KiB and more (a compressed log's zstd context, made anew for each file
 /// part) from `mmap`, returned to the OS when freed: otherwise glibc serves them from the heap
@@ -717,96 +700,4 @@ fn report_realtime(r: &RealtimeReport) {
     for w in &r.warnings {
         eprintln!("kfc-car: WARNING: realtime: {w}: running without it (set [realtime] required = true to refuse)");
     }
-}
-
-/// The sibling binary `name` next to this one.
-fn sibling(name: &str) -> Res<PathBuf> {
-    let me = std::env::current_exe()?;
-    let path = me.with_file_name(name);
-    if !path.exists() {
-        return Err(format!("{} not found beside {} (build it: cargo build -p kfc-car)", name, me.display()).into());
-    }
-    Ok(path)
-}
-
-fn bench(args: &BenchArgs) -> Res<()> {
-    let controllers = if args.controllers.is_empty() { ControllerKind::ALL.to_vec() } else { args.controllers.clone() };
-    let base = CarConfig::load(args.config.as_deref())?;
-    let bridge_bin = sibling("kfc-bridge-sim")?;
-    let me = std::env::current_exe()?;
-    let dir = std::env::temp_dir().join(format!("kfc-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let mut rows = Vec::new();
-    for kind in controllers {
-        let prefix = format!("kfc-bench-{}-{}", std::process::id(), kind.as_str());
-        let mut cfg = base.clone();
-        cfg.controller.kind = kind;
-        cfg.transport.prefix.clone_from(&prefix);
-        cfg.trajectory.laps = 0;
-        cfg.log.path = args.with_log.then(|| dir.join(format!("{}.mcap", kind.as_str())));
-        let cfg_path = dir.join(format!("{}.toml", kind.as_str()));
-        std::fs::write(&cfg_path, toml::to_string(&cfg)?)?;
-        let report_path = dir.join(format!("{}.json", kind.as_str()));
-        eprintln!("kfc-car bench-cpu: {kind}: {:.0} s against kfc-bridge-sim", args.seconds);
-        let mut bridge = Proc::new(&bridge_bin)
-            .arg("--config")
-            .arg(&cfg_path)
-            .arg("--duration")
-            .arg(format!("{}", args.seconds + 30.0))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()?;
-        let status = Proc::new(&me)
-            .arg("run")
-            .arg("--config")
-            .arg(&cfg_path)
-            .arg("--duration")
-            .arg(format!("{}", args.seconds))
-            .arg("--wait-first-state")
-            .arg("20")
-            .arg("--report-json")
-            .arg(&report_path)
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .status();
-        let _ = Proc::new("kill").arg("-TERM").arg(bridge.id().to_string()).status();
-        let deadline = Instant::now() + Duration::from_secs(3);
-        while bridge.try_wait()?.is_none() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        if bridge.try_wait()?.is_none() {
-            let _ = bridge.kill();
-            let _ = bridge.wait();
-        }
-        if !status?.success() {
-            return Err(format!("kfc-car run failed for {kind}").into());
-        }
-        let report: Report = serde_json::from_str(&std::fs::read_to_string(&report_path)?)?;
-        rows.push(report);
-    }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
-    } else {
-        println!("Table V: loop process at its rate against kfc-bridge-sim, {:.0} s each", args.seconds);
-        println!(
-            "{:<10} {:>8} {:>10} {:>14} {:>8} {:>12} {:>12} {:>12}",
-            "controller", "rate Hz", "CPU %", "peak RSS MiB", "misses", "step p50 us", "step p99 us", "wake p99 us"
-        );
-        for r in &rows {
-            println!(
-                "{:<10} {:>8.0} {:>10.2} {:>14.1} {:>8} {:>12.1} {:>12.1} {:>12.0}",
-                r.controller,
-                r.rate_hz,
-                r.cpu_percent,
-                r.peak_rss_kib as f64 / 1024.0,
-                r.deadline_misses,
-                r.step_us_median,
-                r.step_us_p99,
-                r.wake_late_us_p99
-            );
-        }
-        println!("(paper, Python ROS nodes on a Jetson Xavier NX: KFC 8.7 %, NMPC 15.4 %)");
-    }
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(())
 }
