@@ -32,7 +32,7 @@ fn bench_controller(c: &mut Criterion, name: &str, controller: &mut dyn Controll
     }
     ns.sort_by(f64::total_cmp);
     // The nearest-rank quantile of kfc-sim's metrics, as every p99 of this project.
-    let q = |p: f64| kfc_sim::metrics::quantile_sorted(&ns, p);
+    let q = |p: f64| kfc_stack::metrics::quantile_sorted(&ns, p);
     kfc_benches::report_budget(&format!("{name} median"), q(0.5));
     kfc_benches::report_budget(&format!("{name} p99 (nearest rank)"), q(0.99));
 }

@@ -68,7 +68,7 @@ fn nmpc_step(c: &mut Criterion) {
         }
         times.sort_by(f64::total_cmp);
         // The nearest-rank quantile of kfc-sim's metrics, as every p99 of this project.
-        let q = |p: f64| kfc_sim::metrics::quantile_sorted(&times, p);
+        let q = |p: f64| kfc_stack::metrics::quantile_sorted(&times, p);
         let (med, p99, max) = (q(0.5), q(0.99), q(1.0));
         let over = times.iter().filter(|&&t| t > kfc_benches::BUDGET_NS).count();
         println!(

@@ -1,7 +1,7 @@
 //! Wall time of one simulated lap (dynamic plant, 1 ms substeps, metrics), per controller.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
+use kfc_sim::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
 use kfc_trajectory::{Kind, builtin};
 
 fn sim_lap(c: &mut Criterion) {
@@ -10,8 +10,8 @@ fn sim_lap(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim_lap");
     g.sample_size(10);
     for controller in ControllerKind::ALL {
-        let cell =
-            Cell { a_max_mps2: 0.5, ..Cell::new("figure8", Kind::Infeasible, 3.0, controller, PlantKind::Dynamic) };
+        let cell = Cell::new("figure8", Kind::Infeasible, 3.0, controller, PlantKind::Dynamic)
+            .with(|r| r.reference.a_max_mps2 = 0.5);
         g.bench_function(format!("figure8_3mps_dynamic/{controller}"), |b| {
             b.iter(|| run_cell(&cell, &track, &config).expect("lap"))
         });

@@ -42,7 +42,7 @@ fn median_ns(states: usize, mut f: impl FnMut(usize)) -> f64 {
         }
     }
     ns.sort_by(f64::total_cmp);
-    kfc_sim::metrics::quantile_sorted(&ns, 0.5)
+    kfc_stack::metrics::quantile_sorted(&ns, 0.5)
 }
 
 fn state_monitor(c: &mut Criterion) {

@@ -132,7 +132,7 @@ fn main() {
     let mut sorted = times_us.clone();
     sorted.sort_by(f64::total_cmp);
     // The nearest-rank quantile of kfc-sim's metrics, as every p99 of this project.
-    let q = |p: f64| kfc_sim::metrics::quantile_sorted(&sorted, p);
+    let q = |p: f64| kfc_stack::metrics::quantile_sorted(&sorted, p);
     let over = sorted.iter().filter(|&&t| t > BUDGET_US).count();
     println!(
         "replay N{} {} SQP iterations {:?}: {} steps, median {:.1} us, p99 (nearest rank) {:.1} us, max {:.1} us, {over} over 10 ms, SQP it/step {:.2}, QP it/step {:.2}, failures {failures}, steps with a stage j >= 1 constraint active {active}, full QPs solved {full}",

@@ -8,13 +8,14 @@
 //! - [`report`]: the run's report and its capped brake episodes.
 //! - [`realtime`]: `[realtime]` scheduling of the loop thread (SCHED_FIFO, mlockall, pinning).
 //!
-//! The binaries: `kfc-car` (the loop; `kfc-car bench-cpu` measures Table V) and
-//! `kfc-bridge-sim` (the dynamic plant of kfc-sim behind the same messages, in real time).
+//! The binary `kfc-car` is the loop (`kfc-car bench-cpu` measures Table V). It links
+//! `kfc-stack` (the controllers, the planner, the metrics, the log) and not the simulator; the
+//! simulated car behind the same messages is the `kfc-bridge-sim` package (`bins/bridge-sim`).
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod clock;
-pub mod config;
-pub mod fault;
+/// The car's TOML file: [`kfc_stack::car_config`], shared with the bridges and Python.
+pub use kfc_stack::car_config as config;
 pub mod realtime;
 pub mod reference;
 pub mod report;

@@ -1,6 +1,6 @@
 //! Where on the reference the car is: the reference time of the point of the path nearest to
 //! it, by the spline's own projection ([`kfc_trajectory::PeriodicSpline::project`], exact to
-//! the spline) inverted through the time law.
+//! the spline) inverted through the time law ([`Trajectory::time_at`]).
 
 use kfc_trajectory::Trajectory;
 
@@ -9,32 +9,7 @@ use kfc_trajectory::Trajectory;
 pub fn nearest_time(traj: &Trajectory, p: [f64; 2]) -> f64 {
     let path = traj.path();
     let (q, _) = path.project(p, None, 0);
-    time_at(traj, q)
-}
-
-/// The reference time of path parameter `q`: the trajectory passes `q_i + σ h_i / D_i` at
-/// `t_i + τ` with `σ(τ) = u_i τ + a_i τ² / 2 + j_i τ³ / 6`; σ is not decreasing in τ (the speed
-/// is not negative), so bisection on `[0, t_{i+1} − t_i]` inverts it, s.
-pub fn time_at(traj: &Trajectory, q: f64) -> f64 {
-    let path = traj.path();
-    let prof = traj.profile();
-    let q = path.wrap(q);
-    let i = path.segment_of(q);
-    let knots = path.knots();
-    let (t, d) = (prof.times_s(), prof.segment_lengths_m());
-    let (u, a, j) = (prof.speeds_mps()[i], prof.accels_mps2()[i], prof.jerks_mps3()[i]);
-    let h = knots[i + 1] - knots[i];
-    let sigma = if h > 0.0 { ((q - knots[i]) * d[i] / h).clamp(0.0, d[i]) } else { 0.0 };
-    let (mut lo, mut hi) = (0.0, t[i + 1] - t[i]);
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if u * mid + 0.5 * a * mid * mid + j * mid * mid * mid / 6.0 < sigma {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    t[i] + 0.5 * (lo + hi)
+    traj.time_at(q)
 }
 
 /// The reference time nearest in space to `p`, keeping the lap count: of the times

@@ -106,7 +106,7 @@ pub struct Report {
     /// Time of the lap(s), s.
     pub lap_time_s: Option<f64>,
     /// rmse_t over the ticks with a fresh state, m, judged as the simulator judges a run
-    /// (`kfc_sim::metrics::LapMeter`; `None`: no state arrived).
+    /// (`kfc_stack::metrics::LapMeter`; `None`: no state arrived).
     #[serde(default)]
     pub rmse_t_m: Option<f64>,
     /// rmse_p over the same ticks, m.

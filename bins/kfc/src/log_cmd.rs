@@ -21,7 +21,7 @@ pub enum LogCommand {
 pub fn run(ctx: &Ctx, command: LogCommand) -> CmdResult {
     match command {
         LogCommand::Summary { file } => {
-            let s = kfc_sim::log::summarize(&file)?;
+            let s = kfc_stack::log::summarize(&file)?;
             if ctx.json {
                 return output::print_json(&s);
             }

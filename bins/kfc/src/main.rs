@@ -146,6 +146,12 @@ mod flag_ranges {
         ]
     }
 
+    #[test]
+    fn every_command_line_is_well_formed() {
+        // clap's own checks of every subcommand (unique argument and group names, ...).
+        <Cli as clap::CommandFactory>::command().debug_assert();
+    }
+
     fn ctx() -> Ctx {
         Ctx { json: false, tracks_dir: None }
     }
@@ -208,14 +214,14 @@ mod flag_ranges {
                 let config = args.sim.config()?;
                 config.check()?;
                 let cell = sim_cmd::cell_of(&ctx(), &args)?;
-                kfc_sim::experiment::CellRun::new(&cell, &track, &config)?;
+                kfc_sim::CellRun::new(&cell, &track, &config)?;
                 let config = cell.config(&config);
-                config.run_settings(cell.plant).validate()?;
-                config.controller(cell.controller)?;
+                config.run_settings(cell.run.plant).validate()?;
+                config.controller(cell.run.controller)?;
                 Ok(())
             })();
             if ready.is_ok() {
-                prop_assert!(args.runs >= 1 && args.runs <= kfc_sim::experiment::MAX_RUNS);
+                prop_assert!(args.run.runs.is_some_and(|r| (1..=kfc_sim::MAX_RUNS).contains(&r)));
                 prop_assert!(args.sim.delay_steps.is_none_or(|d| d <= 1000));
             }
             prop_assert!(budget(start), "{argv:?}");

@@ -29,10 +29,24 @@ pub struct WriteError {
 ///
 /// A symbolic link is followed: the file it points to is replaced and the link stays (a link
 /// whose target does not exist yet creates the target). The temporary file sits beside that
-/// target, so the rename never crosses a file system.
+/// target, so the rename never crosses a file system. An existing target that is not a regular
+/// file (`/dev/null`, a FIFO, a terminal) is written in place, never replaced; a directory is
+/// refused.
 pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<(), WriteError> {
     let err = |source| WriteError { path: path.display().to_string(), source };
     let target = follow_links(path).map_err(err)?;
+    if let Ok(meta) = std::fs::metadata(&target)
+        && !meta.is_file()
+    {
+        if meta.is_dir() {
+            return Err(err(std::io::Error::other("it is a directory")));
+        }
+        return std::fs::OpenOptions::new()
+            .write(true)
+            .open(&target)
+            .and_then(|mut f| f.write_all(contents))
+            .map_err(err);
+    }
     let file_name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = target.with_file_name(format!(".{file_name}.tmp{}", std::process::id()));
     let result = (|| {
@@ -103,6 +117,16 @@ mod tests {
         write_atomically(&d.join("link.csv"), b"made").unwrap();
         assert!(std::fs::symlink_metadata(d.join("link.csv")).unwrap().file_type().is_symlink());
         assert_eq!(std::fs::read_to_string(d.join("missing.csv")).unwrap(), "made");
+    }
+
+    #[test]
+    fn a_device_or_a_fifo_is_written_in_place_never_replaced() {
+        write_atomically(Path::new("/dev/null"), b"gone").unwrap();
+        let meta = std::fs::metadata("/dev/null").unwrap();
+        assert!(std::os::unix::fs::FileTypeExt::is_char_device(&meta.file_type()));
+        let d = dir("dir");
+        let e = write_atomically(&d, b"x").unwrap_err();
+        assert!(e.to_string().contains("directory"), "{e}");
     }
 
     #[test]

@@ -6,12 +6,12 @@ use std::time::Instant;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use kfc_sim::experiment::{Cell, CellRun, ControllerKind, PlantKind, Sensing, SimConfig, Summary, run_cell};
-use kfc_sim::grid::{self, PaperGrid};
-use kfc_sim::runner::Start;
-use kfc_trajectory::{FeasibleSettings, Kind, Track};
+use kfc_sim::PaperGrid;
+use kfc_sim::{Cell, CellRun, ControllerKind, Overrides, Sensing, SimConfig, Summary, run_cell};
+use kfc_stack::args::{ControllerArgs, ReferenceArgs, RunSpecArgs};
+use kfc_stack::{ReferenceSpec, RunSpec};
+use kfc_trajectory::{Kind, Track};
 
-use crate::traj_cmd::{KindArg, RefArgs};
 use crate::{CmdResult, Ctx, output};
 
 /// Options shared by the experiment commands: configuration and overrides.
@@ -43,7 +43,7 @@ pub struct SimOpts {
 /// `--plant-mu-scale`: a number the simulator accepts as a friction scale.
 fn parse_plant_mu_scale(s: &str) -> Result<f64, String> {
     let scale: f64 = s.parse().map_err(|e| format!("{e}"))?;
-    kfc_sim::experiment::check_plant_mu_scale(scale).map_err(|e| e.to_string())
+    kfc_sim::check_plant_mu_scale(scale).map_err(|e| e.to_string())
 }
 
 impl SimOpts {
@@ -53,23 +53,17 @@ impl SimOpts {
     /// # Errors
     /// A message naming the file, the line, the section and the field.
     pub fn config(&self) -> Result<SimConfig, Box<dyn std::error::Error>> {
-        let mut config = match &self.config {
+        let config = match &self.config {
             Some(path) => SimConfig::load(path)?,
             None => SimConfig::default(),
         };
-        if let Some(sensing) = self.sensing {
-            config.sensing = sensing;
-        }
-        if let Some(scale) = self.plant_mu_scale {
-            config.plant_mu_scale = scale;
-        }
-        if self.no_noise {
-            config.noise = Some(kfc_sim::NoiseSettings::NONE);
-        }
-        if let Some(d) = self.delay_steps {
-            config.delay_steps = Some(d);
-        }
-        Ok(config)
+        let overrides = Overrides {
+            no_noise: self.no_noise,
+            delay_steps: self.delay_steps,
+            sensing: self.sensing,
+            plant_mu_scale: self.plant_mu_scale,
+        };
+        Ok(config.overridden(&overrides)?)
     }
 }
 
@@ -79,50 +73,24 @@ pub struct RunArgs {
     /// Built-in name (loop, figure8, uloop), a CSV file, or a name in --tracks-dir.
     #[arg(long)]
     pub track: String,
-    /// Controller.
-    #[arg(long, default_value = "kfc")]
-    pub controller: ControllerKind,
     #[command(flatten)]
-    pub reference: RefArgs,
-    /// V_max (feasible) or the average speed (infeasible), m/s.
-    #[arg(long, required_if_eq_any = [("kind", "feasible"), ("kind", "infeasible")])]
-    pub speed: Option<f64>,
-    /// Feasible only: a_max, m/s².
-    #[arg(long, default_value_t = FeasibleSettings::default().a_max_mps2)]
-    pub amax: f64,
-    /// Feasible only: u_min, m/s.
-    #[arg(long, default_value_t = FeasibleSettings::default().u_min_mps)]
-    pub umin: f64,
-    /// Simulated car.
-    #[arg(long, default_value = "dynamic")]
-    pub plant: PlantKind,
-    /// Runs (each with its own noise seed).
-    #[arg(long, default_value_t = 1)]
-    pub runs: u32,
-    /// Seed of the first run; run i uses seed + i.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Start on the reference at speed, or at rest.
-    #[arg(long, default_value = "flying")]
-    pub start: Start,
+    pub controller: ControllerArgs,
+    #[command(flatten)]
+    pub reference: ReferenceArgs,
+    #[command(flatten)]
+    pub run: RunSpecArgs,
     /// Write the per-step trace of the first run as CSV here.
     #[arg(long, value_name = "FILE")]
     pub trace: Option<PathBuf>,
-    /// NMPC horizon N (default: the configuration's, 10).
-    #[arg(long)]
-    pub nmpc_n: Option<usize>,
-    /// NMPC prediction step dt, s (default: the configuration's, 0.1).
-    #[arg(long)]
-    pub nmpc_dt: Option<f64>,
     #[command(flatten)]
     pub sim: SimOpts,
 }
 
 /// Run `kfc run`.
 pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
+    let cell = cell_of(ctx, &args)?;
     let config = args.sim.config()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
-    let cell = cell_of(ctx, &args)?;
     let (summary, _, trace) = CellRun::new(&cell, &track, &config)?.run_all(args.trace.is_some())?;
     if let (Some(path), Some(tr)) = (&args.trace, trace) {
         output::write_atomically(path, trace_csv(&tr).as_bytes())?;
@@ -135,32 +103,20 @@ pub fn run(ctx: &Ctx, args: RunArgs) -> CmdResult {
     Ok(())
 }
 
-/// The cell `kfc run` runs, its race line found.
+/// The cell `kfc run` runs ([`RunSpec::default`] and the flags), its race line found.
 ///
 /// # Errors
-/// `--runs 0`, or a race line that is not found.
+/// No --kind (or --reference), no --speed for a planned kind, a field out of range, or a race
+/// line that is not found.
 pub fn cell_of(ctx: &Ctx, args: &RunArgs) -> Result<Cell, Box<dyn std::error::Error>> {
-    let mut cell = Cell {
-        table: None,
-        track: args.track.clone(),
-        kind: args.reference.kind(),
-        speed_mps: args.speed.unwrap_or(0.0),
-        a_max_mps2: args.amax,
-        u_min_mps: args.umin,
-        controller: args.controller,
-        plant: args.plant,
-        runs: args.runs,
-        seed: args.seed,
-        start: args.start,
-        nmpc_horizon: args.nmpc_n,
-        nmpc_dt_s: args.nmpc_dt,
-        speed_scale: args.reference.speed_scale,
-        reference: args.reference.reference.clone(),
-    };
+    args.reference.require_kind(args.reference.speed.is_some())?;
+    // Race lines and samples carry their own speeds: the summary reports their top speed.
+    let base = ReferenceSpec { track: args.track.clone(), speed_mps: 0.0, ..ReferenceSpec::default() };
+    let run = RunSpec { reference: args.reference.apply(base), ..RunSpec::default() };
+    let mut cell = Cell::of(args.run.apply(args.controller.apply(run)));
+    cell.validate()?;
+    cell.run.reference.validate()?;
     cell.resolve_reference(ctx.tracks_dir.as_deref())?;
-    if args.runs == 0 {
-        return Err("--runs must be at least 1".into());
-    }
     Ok(cell)
 }
 
@@ -199,18 +155,11 @@ pub struct GridArgs {
     /// The paper's Tables I-IV (give it, or --tables).
     #[arg(long)]
     pub paper: bool,
-    /// Controllers, comma separated.
-    #[arg(long, value_delimiter = ',', default_value = "kfc,nmpc")]
+    /// Controllers, comma separated (default: kfc,nmpc).
+    #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
-    /// Runs per cell.
-    #[arg(long, default_value_t = 5)]
-    pub runs: u32,
-    /// Seed of the first run of every cell.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Simulated car.
-    #[arg(long, default_value = "dynamic")]
-    pub plant: PlantKind,
+    #[command(flatten)]
+    pub run: RunSpecArgs,
     /// Only these tables (comma separated: I,II,III,IV, and R for the race lines of the four
     /// large tracks at speed scales 0.8, 0.9, 1.0; default I-IV).
     #[arg(long, value_delimiter = ',')]
@@ -219,9 +168,6 @@ pub struct GridArgs {
     /// Table III).
     #[arg(long)]
     pub amax: Option<f64>,
-    /// Start of every run.
-    #[arg(long, default_value = "flying")]
-    pub start: Start,
     /// NMPC horizons N to sweep, comma separated (default: the configuration's).
     #[arg(long, value_delimiter = ',')]
     pub nmpc_n: Vec<usize>,
@@ -253,31 +199,27 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
     if !args.paper && args.tables.is_empty() {
         return Err("give --paper (the paper's Tables I-IV) or --tables (I, II, III, IV, R)".into());
     }
-    if let Some(t) = args.tables.iter().find(|t| !grid::TABLES.iter().any(|x| x.eq_ignore_ascii_case(t))) {
-        return Err(format!("--tables: unknown table `{t}` (one of {})", grid::TABLES.join(", ")).into());
-    }
-    if let Some(a) = args.amax
-        && !(a.is_finite() && a > 0.0 && a <= 20.0)
-    {
-        return Err(format!("--amax must be in (0, 20] m/s², got {a}").into());
-    }
-    if args.runs == 0 {
-        return Err("--runs must be at least 1".into());
+    if let Some(t) = args.tables.iter().find(|t| !kfc_sim::TABLES.iter().any(|x| x.eq_ignore_ascii_case(t))) {
+        return Err(format!("--tables: unknown table `{t}` (one of {})", kfc_sim::TABLES.join(", ")).into());
     }
     let config = args.sim.config()?;
-    let spec = PaperGrid {
-        controllers: args.controllers.clone(),
-        plant: args.plant,
-        runs: args.runs,
-        seed: args.seed,
-        a_max_large_mps2: args.amax.unwrap_or(PaperGrid::default().a_max_large_mps2),
-        a_max_small_mps2: args.amax.unwrap_or(PaperGrid::default().a_max_small_mps2),
-        start: args.start,
+    let defaults = PaperGrid::default();
+    let mut spec = PaperGrid {
+        controllers: if args.controllers.is_empty() { defaults.controllers.clone() } else { args.controllers.clone() },
+        plant: args.run.plant.unwrap_or(defaults.plant),
+        runs: args.run.runs.unwrap_or(defaults.runs),
+        seed: args.run.seed.unwrap_or(defaults.seed),
+        start: args.run.start.unwrap_or(defaults.start),
         nmpc_horizons: args.nmpc_n.clone(),
         nmpc_dts_s: args.nmpc_dt.clone(),
+        ..defaults
     };
+    if let Some(a) = args.amax {
+        spec = spec.with_a_max(a);
+    }
+    spec.validate()?;
     let mut cells = spec.cells();
-    if cells.iter().all(|c| !matches!(c.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback))
+    if cells.iter().all(|c| !matches!(c.run.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback))
         && !(args.nmpc_n.is_empty() && args.nmpc_dt.is_empty())
     {
         return Err("--nmpc-n / --nmpc-dt sweep the NMPC: add nmpc to --controllers".into());
@@ -300,7 +242,7 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
     }
     let started = Instant::now();
     let summaries =
-        grid::run_grid(&cells, ctx.tracks_dir.as_deref(), &config, jobs, &|done, _| bar.set_position(done as u64))?;
+        kfc_sim::run_grid(&cells, ctx.tracks_dir.as_deref(), &config, jobs, &|done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     if ctx.json {
@@ -316,50 +258,37 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
         }
         output::print_json(&values)?;
     } else if args.summary {
-        print!("{}", grid::summary_report(&summaries));
+        print!("{}", kfc_sim::summary_report(&summaries));
     } else if args.markdown {
-        let paper = grid::paper_rows(grid::PAPER_TABLES_CSV);
+        let paper = kfc_sim::paper_rows(kfc_sim::PAPER_TABLES_CSV);
         println!(
             "Our results (mean over {} run(s), {} plant) beside the paper's: rmse_t / rmse_p / ε in m; ✗ = did not complete the lap.\n",
-            args.runs, args.plant
+            spec.runs, spec.plant
         );
-        print!("{}", grid::markdown_report(&summaries, &paper));
+        print!("{}", kfc_sim::markdown_report(&summaries, &paper));
     } else if args.csv {
-        println!("{}", grid::CSV_HEADER);
+        println!("{}", kfc_sim::CSV_HEADER);
         for s in &summaries {
-            println!("{}", grid::csv_row(s));
+            println!("{}", kfc_sim::csv_row(s));
         }
     } else {
         print_table(&summaries);
     }
-    eprintln!("grid: {} cells x {} runs in {wall:.1} s wall time on {jobs} thread(s)", cells.len(), args.runs);
+    eprintln!("grid: {} cells x {} runs in {wall:.1} s wall time on {jobs} thread(s)", cells.len(), spec.runs);
     Ok(())
 }
 
-/// `kfc compare` arguments.
+/// `kfc compare` arguments: every controller on one reference, by default a feasible figure 8
+/// at V_max 5 m/s with a_max 0.5 m/s², 3 runs each.
 #[derive(Args)]
 pub struct CompareArgs {
     /// Track (default: the built-in figure 8).
     #[arg(long, default_value = "figure8")]
     pub track: String,
-    /// Trajectory kind.
-    #[arg(long, value_enum, default_value = "feasible")]
-    pub kind: KindArg,
-    /// V_max (feasible) or the average speed (infeasible), m/s.
-    #[arg(long, default_value_t = 5.0)]
-    pub speed: f64,
-    /// Raceline only: factor on the race line's speed profile.
-    #[arg(long, default_value_t = 1.0)]
-    pub speed_scale: f64,
-    /// Feasible only: a_max, m/s².
-    #[arg(long, default_value_t = 0.5)]
-    pub amax: f64,
-    /// Simulated car.
-    #[arg(long, default_value = "dynamic")]
-    pub plant: PlantKind,
-    /// Runs per controller.
-    #[arg(long, default_value_t = 3)]
-    pub runs: u32,
+    #[command(flatten)]
+    pub reference: ReferenceArgs,
+    #[command(flatten)]
+    pub run: RunSpecArgs,
     /// Controllers, comma separated (default: all).
     #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
@@ -367,33 +296,23 @@ pub struct CompareArgs {
     pub sim: SimOpts,
 }
 
+/// `kfc compare`'s base run: the figure 8 preset on `track`.
+fn compare_preset(track: &str) -> RunSpec {
+    let reference = ReferenceSpec { a_max_mps2: 0.5, ..ReferenceSpec::new(track, Kind::Feasible, 5.0) };
+    RunSpec { reference, runs: 3, ..RunSpec::default() }
+}
+
 /// Run `kfc compare`.
 pub fn compare(ctx: &Ctx, args: CompareArgs) -> CmdResult {
-    if args.runs == 0 {
-        return Err("--runs must be at least 1".into());
-    }
+    let mut base = args.run.apply(compare_preset(&args.track));
+    base.reference = args.reference.apply(base.reference);
     let config = args.sim.config()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
     let controllers = if args.controllers.is_empty() { ControllerKind::ALL.to_vec() } else { args.controllers.clone() };
     let mut out = Vec::new();
     for controller in controllers {
-        let mut cell = Cell {
-            table: None,
-            track: args.track.clone(),
-            kind: Kind::from(args.kind),
-            speed_mps: args.speed,
-            a_max_mps2: args.amax,
-            u_min_mps: FeasibleSettings::default().u_min_mps,
-            controller,
-            plant: args.plant,
-            runs: args.runs,
-            seed: 1,
-            start: Start::Flying,
-            nmpc_horizon: None,
-            nmpc_dt_s: None,
-            speed_scale: args.speed_scale,
-            reference: None,
-        };
+        let mut cell = Cell::of(RunSpec { controller, ..base.clone() });
+        cell.validate()?;
         cell.resolve_reference(ctx.tracks_dir.as_deref())?;
         out.push(run_cell(&cell, &track, &config)?.0);
     }
@@ -486,7 +405,7 @@ pub fn calibrate(ctx: &Ctx, args: CalibrateArgs) -> CmdResult {
     };
     let config = opts.config()?;
     let vehicle = kfc_sim::DynamicParams { mu: config.vehicle.mu * config.plant_mu_scale, ..config.vehicle };
-    let result = kfc_sim::calibrate::calibrate(&vehicle, &kfc_sim::calibrate::CalibrationSettings::default())?;
+    let result = kfc_sim::calibrate(&vehicle, &kfc_sim::CalibrationSettings::default())?;
     if ctx.json {
         output::print_json(&result)?;
     } else {

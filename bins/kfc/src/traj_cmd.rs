@@ -4,66 +4,18 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
+use kfc_stack::args::ReferenceArgs;
+use kfc_stack::{PlantKind, ReferenceSpec};
 use kfc_trajectory::{FeasibleSettings, FrictionLimit, Kind, LateralLimit, NoLimit, Samples, Track, Trajectory};
 use serde::Serialize;
 
 use crate::{CmdResult, Ctx, output};
 
-/// Trajectory kind on the command line.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum KindArg {
-    /// Near time-optimal within V_max, a_max, u_min and the curvature speed limit.
-    Feasible,
-    /// Constant speed along the path.
-    Infeasible,
-    /// The track's race line (`<Name>_raceline.csv`) at its own speed profile times --speed-scale.
-    Raceline,
-}
-
-impl From<KindArg> for Kind {
-    fn from(k: KindArg) -> Self {
-        match k {
-            KindArg::Feasible => Kind::Feasible,
-            KindArg::Infeasible => Kind::Infeasible,
-            KindArg::Raceline => Kind::Raceline,
-        }
-    }
-}
-
-/// Where a reference comes from on the command line: `--kind` with its settings, or
-/// `--reference FILE.csv`; shared by `kfc traj`, `kfc run` and `kfc compare`.
-#[derive(Args, Clone)]
-pub struct RefArgs {
-    /// Time law (not needed with --reference).
-    #[arg(long, value_enum, required_unless_present = "reference")]
-    pub kind: Option<KindArg>,
-    /// Raceline only: factor on the race line's speed profile.
-    #[arg(long, default_value_t = 1.0)]
-    pub speed_scale: f64,
-    /// A CSV of timed samples to follow instead of a planned reference: a header line, then rows
-    /// with at least the columns `t_s,x_m,y_m` (others are ignored). A closed lap when its last
-    /// point returns to its first (within 1 cm). --track names the track whose centre line ε
-    /// is measured against.
-    #[arg(long, value_name = "FILE.csv", conflicts_with = "kind")]
-    pub reference: Option<PathBuf>,
-}
-
-impl RefArgs {
-    /// The kind of reference these arguments describe.
-    pub fn kind(&self) -> Kind {
-        match (&self.reference, self.kind) {
-            (Some(_), _) => Kind::Samples,
-            (None, Some(k)) => Kind::from(k),
-            (None, None) => Kind::Feasible,
-        }
-    }
-}
-
 /// Curvature speed limit of feasible trajectories.
 #[derive(Clone, Copy, ValueEnum)]
 pub enum LimitArg {
     /// The default of every entry point (`kfc run`, kfc-car, Python): the dynamic car's
-    /// calibrated limit times limit_speed_factor 0.9 (`kfc_sim::experiment::feasible_limit`).
+    /// calibrated limit times limit_speed_factor 0.9 (`kfc_sim::feasible_limit`).
     Dynamic,
     /// What `kfc run --plant kinematic` plans with: the friction bound sqrt(mu g / |kappa|) of
     /// the default car times 0.9.
@@ -81,19 +33,10 @@ pub struct TrajArgs {
     /// Built-in name (loop, figure8, uloop), a CSV file, or a name in --tracks-dir.
     pub track: String,
     #[command(flatten)]
-    pub reference: RefArgs,
-    /// V_max (feasible) or the constant speed (infeasible), m/s.
-    #[arg(long)]
-    pub speed: Option<f64>,
+    pub reference: ReferenceArgs,
     /// Infeasible only: lap time instead of a speed, s.
     #[arg(long, conflicts_with = "speed")]
     pub lap_time: Option<f64>,
-    /// Feasible only: acceleration limit a_max, m/s².
-    #[arg(long, default_value_t = FeasibleSettings::default().a_max_mps2)]
-    pub amax: f64,
-    /// Feasible only: minimum speed u_min, m/s.
-    #[arg(long, default_value_t = FeasibleSettings::default().u_min_mps)]
-    pub umin: f64,
     /// Feasible only: friction coefficient of the curvature limit sqrt(mu g / |kappa|) (implies
     /// --limit friction).
     #[arg(long, conflicts_with = "alat")]
@@ -144,23 +87,26 @@ pub struct TrajSummary {
 /// # Errors
 /// Track and trajectory errors, and argument values out of range.
 pub fn build(ctx: &Ctx, args: &TrajArgs) -> Result<Trajectory, Box<dyn std::error::Error>> {
+    let kind = args.reference.require_kind(args.reference.speed.is_some() || args.lap_time.is_some())?;
+    let spec = args.reference.apply(ReferenceSpec { track: args.track.clone(), ..ReferenceSpec::default() });
+    spec.validate()?;
     let track = Track::resolve(&args.track, ctx.tracks_dir.as_deref())?;
-    let traj = match (args.reference.kind(), args.speed, args.lap_time) {
+    let traj = match (kind, args.reference.speed, args.lap_time) {
         (Kind::Samples, ..) => {
-            let file = args.reference.reference.as_deref().ok_or("--reference is missing")?;
+            let file = spec.reference.as_deref().ok_or("--reference is missing")?;
             Trajectory::from_samples(&track.name, &Samples::load_csv(file)?)?
         }
         (Kind::Raceline, ..) => {
             let line = Track::resolve_raceline(&args.track, ctx.tracks_dir.as_deref())?;
-            Trajectory::raceline(&line, &track.name, args.reference.speed_scale)?
+            Trajectory::raceline(&line, &track.name, spec.speed_scale)?
         }
         (Kind::Infeasible, _, Some(lap)) => Trajectory::infeasible_lap_time(&track, lap)?,
         (Kind::Infeasible, Some(v), None) => Trajectory::infeasible(&track, v)?,
         (Kind::Feasible, Some(v), None) => {
             let settings = FeasibleSettings {
                 v_max_mps: v,
-                a_max_mps2: args.amax,
-                u_min_mps: args.umin,
+                a_max_mps2: spec.a_max_mps2,
+                u_min_mps: spec.u_min_mps,
                 ..FeasibleSettings::default()
             };
             let given = args.mu.is_some() || args.alat.is_some();
@@ -169,12 +115,12 @@ pub fn build(ctx: &Ctx, args: &TrajArgs) -> Result<Trajectory, Box<dyn std::erro
                 if given {
                     return Err("--mu and --alat apply to --limit friction only".into());
                 }
-                let limit = kfc_sim::experiment::feasible_limit(plant, &kfc_sim::SimConfig::default())?;
+                let limit = kfc_stack::planner::feasible_limit(plant, &kfc_stack::StackConfig::default())?;
                 Ok(Trajectory::feasible(&track, &settings, limit.as_ref())?)
             };
             match limit {
-                LimitArg::Dynamic => planned(kfc_sim::PlantKind::Dynamic)?,
-                LimitArg::Kinematic => planned(kfc_sim::PlantKind::Kinematic)?,
+                LimitArg::Dynamic => planned(PlantKind::Dynamic)?,
+                LimitArg::Kinematic => planned(PlantKind::Kinematic)?,
                 LimitArg::Friction => match args.alat {
                     Some(a_lat_mps2) => {
                         let limit = LateralLimit { a_lat_mps2 };
@@ -285,7 +231,8 @@ pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
     if summary.floored_waypoints > 0 {
         eprintln!(
             "warning: at {} waypoint(s) the bend is tighter than full lock or the curvature limit is below --umin {} m/s; u_min was used there",
-            summary.floored_waypoints, args.umin
+            summary.floored_waypoints,
+            args.reference.umin.unwrap_or(ReferenceSpec::default().u_min_mps)
         );
     }
     let to_stdout = args.output.as_deref().is_some_and(|p| p.as_os_str() == "-");

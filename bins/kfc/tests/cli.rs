@@ -380,7 +380,7 @@ fn grid_r_records_carry_the_race_line_fields() {
 
 #[test]
 fn inputs_out_of_range_are_named_errors_not_panics() {
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 9] = [
         (&["run", "--track", "loop", "--kind", "infeasible", "--speed=1e-300"], "`speed_mps` = 1e-300 is out of range"),
         (&["traj", "loop", "--kind", "infeasible", "--speed", "1e-9"], "`speed_mps`"),
         (&["traj", "loop", "--kind", "feasible", "--speed", "5", "--rate", "1e12"], "--rate must be in (0, 10000]"),
@@ -389,7 +389,12 @@ fn inputs_out_of_range_are_named_errors_not_panics() {
             &["run", "--track", "loop", "--kind", "infeasible", "--speed", "2", "--delay-steps", "4294967295"],
             "`delay_steps`",
         ),
-        (&["compare", "--runs", "0"], "--runs must be at least 1"),
+        (&["compare", "--runs", "0"], "runs = 0 is out of range: 1 to 10000"),
+        (&["grid", "--paper", "--amax", "nan"], "`a_max_large_mps2` = NaN is out of range"),
+        (
+            &["run", "--track", "loop", "--kind", "infeasible", "--speed", "2", "--speed-scale", "nan"],
+            "`speed_scale` = NaN",
+        ),
         (&["grid", "--paper", "--jobs", "0"], "--jobs must be at least 1"),
     ];
     for (args, want) in cases {

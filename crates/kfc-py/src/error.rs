@@ -74,8 +74,8 @@ impl From<kfc_trajectory::TrajectoryError> for Error {
     }
 }
 
-impl From<kfc_sim::plant::PlantStepError> for Error {
-    fn from(e: kfc_sim::plant::PlantStepError) -> Self {
+impl From<kfc_sim::PlantStepError> for Error {
+    fn from(e: kfc_sim::PlantStepError) -> Self {
         Self::Settings(e.to_string())
     }
 }
@@ -104,6 +104,12 @@ impl From<kfc_sim::RunError> for Error {
     }
 }
 
+impl From<kfc_sim::ConfigError> for Error {
+    fn from(e: kfc_sim::ConfigError) -> Self {
+        Self::Settings(e.to_string())
+    }
+}
+
 impl From<kfc_core::StepError> for Error {
     fn from(e: kfc_core::StepError) -> Self {
         Self::Step(e)
@@ -116,8 +122,8 @@ impl From<kfc_sim::CalibrationError> for Error {
     }
 }
 
-impl From<kfc_sim::log::LogError> for Error {
-    fn from(e: kfc_sim::log::LogError) -> Self {
+impl From<kfc_stack::log::LogError> for Error {
+    fn from(e: kfc_stack::log::LogError) -> Self {
         Self::Log(e.to_string())
     }
 }
@@ -130,7 +136,9 @@ impl From<kfc_sim::SimError> for Error {
         match e {
             S::Track(_) => Self::Track(message),
             S::Trajectory(_) => Self::Trajectory(message),
-            S::Controller(_) | S::Vehicle(_) | S::Run(_) | S::Config(_) => Self::Settings(message),
+            S::Controller(_) | S::Vehicle(_) | S::Run(_) | S::Config(_) | S::Spec(_) | S::Limit(_) => {
+                Self::Settings(message)
+            }
             _ => Self::Sim(message),
         }
     }
@@ -151,6 +159,13 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 
 impl From<kfc_sim::F1tenthParamsError> for Error {
     fn from(e: kfc_sim::F1tenthParamsError) -> Self {
+        Self::Settings(e.to_string())
+    }
+}
+
+impl From<kfc_stack::ConfigFileError> for Error {
+    /// `file:line: [section] field: problem`, the stack's one configuration error.
+    fn from(e: kfc_stack::ConfigFileError) -> Self {
         Self::Settings(e.to_string())
     }
 }

@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+mod bridge;
 mod controller;
 mod convert;
 mod error;
@@ -35,6 +36,11 @@ fn _kfc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::read_log, m)?)?;
     m.add_function(wrap_pyfunction!(f1tenth::vehicle_from_f1tenth, m)?)?;
     m.add_function(wrap_pyfunction!(f1tenth::rear_axle_state, m)?)?;
+    m.add_class::<bridge::BridgeSim>()?;
+    m.add_class::<bridge::BridgeTick>()?;
+    m.add_function(wrap_pyfunction!(bridge::car_config, m)?)?;
+    m.add_function(wrap_pyfunction!(bridge::car_reference, m)?)?;
+    m.add_function(wrap_pyfunction!(bridge::quantile, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

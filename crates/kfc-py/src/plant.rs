@@ -46,7 +46,7 @@ impl Plant {
     ///
     /// Raises `kfc.SettingsError` for a value that is not finite.
     fn reset(&mut self, x_m: f64, y_m: f64, theta_rad: f64, v_mps: f64) -> Result<(), Error> {
-        Ok(kfc_sim::plant::reset_checked(self.plant(), &State { x_m, y_m, theta_rad, v_mps })?)
+        Ok(kfc_sim::reset_checked(self.plant(), &State { x_m, y_m, theta_rad, v_mps })?)
     }
 
     /// Drive towards the commanded `speed_mps` (m/s) and `steer_rad` (rad) for `substeps`
@@ -64,7 +64,7 @@ impl Plant {
     ) -> Result<(), Error> {
         let mode: DriveMode = convert::parse("mode", &serde_json::Value::from(mode).to_string())?;
         let command = Command { speed_mps, steer_rad, accel_mps2: 0.0, mode };
-        Ok(kfc_sim::plant::advance_checked(self.plant(), &command, dt_s, substeps.0)?)
+        Ok(kfc_sim::advance_checked(self.plant(), &command, dt_s, substeps.0)?)
     }
 
     /// True rear-axle state `(x_m, y_m, theta_rad, v_mps)`.

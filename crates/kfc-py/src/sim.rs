@@ -3,13 +3,10 @@
 
 use std::path::PathBuf;
 
-use kfc_sim::NoiseSettings;
-use kfc_sim::experiment::{self, Cell, ControllerKind, PlantKind, Sensing, SimConfig};
-use kfc_sim::grid::{self, PaperGrid};
-use kfc_sim::runner::Start;
-use kfc_trajectory::{FeasibleSettings, Kind};
+use kfc_sim::PaperGrid;
+use kfc_sim::{Cell, ControllerKind, Overrides, SimConfig};
 use pyo3::prelude::*;
-use pyo3::types::PyList;
+use pyo3::types::{PyDict, PyList};
 
 use crate::controller::Controller;
 use crate::convert::{self, Int};
@@ -17,166 +14,124 @@ use crate::error::Error;
 use crate::track::{self, Track};
 use crate::trajectory::Trajectory;
 
-/// The CLI's overrides of the configuration: `no_noise`, `delay_steps`, `sensing`,
-/// `plant_mu_scale` (`None`: the configuration's).
-#[derive(Default)]
-struct Overrides<'a> {
-    no_noise: bool,
-    delay_steps: Option<u32>,
-    sensing: Option<&'a str>,
-    plant_mu_scale: Option<f64>,
-}
+/// Python's keyword for a spec field where it is the CLI's flag rather than the field's name;
+/// every other keyword of `run`, `run_trace` and `reference` is a `RunSpec` field as it is
+/// (`controller`, `plant`, `runs`, `seed`, `start`, `speed_scale`, `u_min_mps`, ...).
+const KEYWORDS: [(&str, &str); 4] =
+    [("amax", "a_max_mps2"), ("umin", "u_min_mps"), ("nmpc_n", "nmpc_horizon"), ("nmpc_dt", "nmpc_dt_s")];
 
-/// The configuration as the CLI builds it: the `SimConfig` dict, then the overrides (the core
-/// checks them when it runs).
-fn sim_config(config: Option<&Bound<'_, PyAny>>, overrides: Overrides<'_>) -> Result<SimConfig, Error> {
-    let Overrides { no_noise, delay_steps, sensing, plant_mu_scale } = overrides;
-    let mut config: SimConfig = convert::from_py("config", config)?;
-    if let Some(s) = sensing {
-        config.sensing = parse::<Sensing>(s)?;
-    }
-    if let Some(scale) = plant_mu_scale {
-        config.plant_mu_scale = scale;
-    }
-    if no_noise {
-        config.noise = Some(NoiseSettings::NONE);
-    }
-    if delay_steps.is_some() {
-        config.delay_steps = delay_steps;
-    }
-    Ok(config)
+/// The configuration as the CLI builds it: the `SimConfig` dict, then the CLI's overrides.
+#[allow(clippy::too_many_arguments)]
+fn sim_config(
+    config: Option<&Bound<'_, PyAny>>,
+    no_noise: bool,
+    delay_steps: Option<Int<u32>>,
+    sensing: Option<&str>,
+    plant_mu_scale: Option<f64>,
+) -> Result<SimConfig, Error> {
+    let config: SimConfig = convert::from_py("config", config)?;
+    let sensing = sensing.map(|s| s.parse().map_err(Error::Settings)).transpose()?;
+    let overrides = Overrides { no_noise, delay_steps: delay_steps.map(|d| d.0), sensing, plant_mu_scale };
+    Ok(config.overridden(&overrides)?)
 }
 
 /// A `kfc.Track`, or a name or path resolved as the CLI does; with the name a cell records.
-fn track_arg(track: &Bound<'_, PyAny>, tracks_dir: Option<PathBuf>) -> Result<(kfc_trajectory::Track, String), Error> {
+fn track_arg(
+    track: &Bound<'_, PyAny>,
+    tracks_dir: Option<&std::path::Path>,
+) -> Result<(kfc_trajectory::Track, String), Error> {
     if let Ok(t) = track.cast::<Track>() {
         let inner = t.get().inner.clone();
         let name = inner.name.clone();
         return Ok((inner, name));
     }
     let name: String = track.extract()?;
-    let dir = track::tracks_dir(tracks_dir);
-    Ok((kfc_trajectory::Track::resolve(&name, dir.as_deref())?, name))
+    Ok((kfc_trajectory::Track::resolve(&name, tracks_dir)?, name))
 }
 
-fn parse<T: std::str::FromStr<Err = String>>(s: &str) -> Result<T, Error> {
-    s.parse().map_err(Error::Settings)
-}
-
-/// The arguments of one cell, as `kfc run` takes them.
-struct CellArgs<'a> {
-    kind: &'a str,
-    speed: f64,
-    speed_scale: f64,
-    controller: &'a str,
-    plant: &'a str,
-    runs: u32,
-    seed: u64,
-    start: &'a str,
-    amax: Option<f64>,
-    umin: Option<f64>,
-    nmpc_n: Option<usize>,
-    nmpc_dt: Option<f64>,
-}
-
-impl CellArgs<'_> {
-    /// The cell, built through its serde so that fields the simulator adds later with a default
-    /// need no change here; names are parsed by the core (its messages list the valid ones).
-    fn cell(&self, track: String) -> Result<Cell, Error> {
-        let defaults = FeasibleSettings::default();
-        let mut cell = serde_json::json!({
-            "table": null,
-            "track": track,
-            "kind": parse::<Kind>(self.kind)?,
-            "speed_mps": self.speed,
-            "a_max_mps2": self.amax.unwrap_or(defaults.a_max_mps2),
-            "u_min_mps": self.umin.unwrap_or(defaults.u_min_mps),
-            "controller": parse::<ControllerKind>(self.controller)?,
-            "plant": parse::<PlantKind>(self.plant)?,
-            "runs": self.runs,
-            "seed": self.seed,
-            "start": parse::<Start>(self.start)?,
-            "speed_scale": self.speed_scale,
-        });
-        if let Some(n) = self.nmpc_n {
-            cell["nmpc_horizon"] = n.into();
-        }
-        if let Some(dt) = self.nmpc_dt {
-            cell["nmpc_dt_s"] = dt.into();
-        }
-        convert::parse("cell", &cell.to_string())
+/// A keyword's value as JSON for the spec's serde: an integral float becomes an integer (`runs
+/// = 4e9` is the count 4000000000, and the spec's own range check names it), numpy scalars their
+/// Python value, paths their text.
+fn plain(value: &Bound<'_, PyAny>) -> Result<serde_json::Value, Error> {
+    use serde_json::Value;
+    if value.is_none() {
+        return Ok(Value::Null);
     }
+    if let Ok(b) = value.cast::<pyo3::types::PyBool>() {
+        return Ok(Value::Bool(b.is_true()));
+    }
+    if let Ok(s) = value.extract::<String>() {
+        return Ok(Value::String(s));
+    }
+    if value.is_instance_of::<pyo3::types::PyFloat>() {
+        let f: f64 = value.extract()?;
+        return Ok(if f.is_finite() && f.fract() == 0.0 && f.abs() < 9.0e15 {
+            Value::from(f as i64)
+        } else {
+            serde_json::Number::from_f64(f).map_or(Value::Null, Value::Number)
+        });
+    }
+    if value.hasattr("__index__")? {
+        let i: i128 = value.call_method0("__index__")?.extract()?;
+        return Ok(i64::try_from(i)
+            .map(Value::from)
+            .or_else(|_| u64::try_from(i).map(Value::from))
+            .unwrap_or(Value::Null));
+    }
+    if value.hasattr("__fspath__")? {
+        return Ok(Value::String(value.call_method0("__fspath__")?.extract()?));
+    }
+    if value.hasattr("__float__")? {
+        let f: f64 = value.call_method0("__float__")?.extract()?;
+        return Ok(serde_json::Number::from_f64(f).map_or(Value::Null, Value::Number));
+    }
+    let kind = value.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+    Err(Error::Settings(format!("a value of type {kind} is not a number, a name or a path")))
 }
 
-/// Closed-loop runs of one controller on one track, summarized: the dict `kfc run --json`
-/// prints, for the same arguments (`kind`: `"feasible"` or `"infeasible"`; `speed`: V_max or
-/// the average speed, m/s; `amax`: a_max, m/s² and `umin`: u_min, m/s for feasible references;
-/// `plant`: `"dynamic"` or `"kinematic"`; run `i` uses noise seed `seed + i`; `start`:
-/// `"flying"` or `"rest"`). `config` is a dict of the `SimConfig` (the `--config` TOML file's
-/// sections); `no_noise`, `delay_steps`, `sensing` (`"default"` or `"realistic"`) and
-/// `plant_mu_scale` are the CLI's flags (`None`: the configuration's). `track` is a `kfc.Track`
-/// or a name / path looked up in `tracks_dir` (default `$KFC_TRACKS_DIR`).
-#[pyfunction]
-#[pyo3(signature = (track, kind, speed = None, controller = "kfc", plant = "dynamic", runs = Int(1), seed = Int(1), start = "flying",
-    amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
-    tracks_dir = None, sensing = None, plant_mu_scale = None, speed_scale = 1.0))]
-#[allow(clippy::too_many_arguments)]
-pub fn run<'py>(
-    py: Python<'py>,
-    track: &Bound<'py, PyAny>,
-    kind: &Bound<'py, PyAny>,
+/// The cell that `track`, `kind`, `speed` and the keywords `spec` describe, mapped onto the
+/// `RunSpec` fields ([`KEYWORDS`]; an unknown keyword is an error naming it), its race line found
+/// unless the reference is `given`.
+fn cell_of(
+    name: String,
+    kind: &str,
     speed: Option<f64>,
-    controller: &str,
-    plant: &str,
-    runs: Int<u32>,
-    seed: Int<u64>,
-    start: &str,
-    amax: Option<f64>,
-    umin: Option<f64>,
-    nmpc_n: Option<Int<usize>>,
-    nmpc_dt: Option<f64>,
-    config: Option<&Bound<'py, PyAny>>,
-    no_noise: bool,
-    delay_steps: Option<Int<u32>>,
-    tracks_dir: Option<PathBuf>,
-    sensing: Option<&str>,
-    plant_mu_scale: Option<f64>,
-    speed_scale: f64,
-) -> Result<Bound<'py, PyAny>, Error> {
-    let delay_steps = delay_steps.map(|d| d.0);
-    let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
-    let (kind, given) = reference_arg(kind)?;
-    let dir = track::tracks_dir(tracks_dir);
-    let (track, name) = track_arg(track, dir.clone())?;
-    let speed = speed_arg(&kind, speed, given.is_some())?;
-    let (runs, seed, nmpc_n) = (runs.0, seed.0, nmpc_n.map(|n| n.0));
-    let args =
-        CellArgs { kind: &kind, speed, speed_scale, controller, plant, runs, seed, start, amax, umin, nmpc_n, nmpc_dt };
-    let cell = resolved(args.cell(name)?, dir.as_deref(), given.is_some())?;
-    let prepared = prepare(&cell, &track, &config, given)?;
-    let (summary, _, _) = py.detach(|| prepared.run_all(false))?;
-    convert::to_py(py, &summary)
-}
-
-/// The cell's run: with the reference `given` (a `kfc.Trajectory`), or the one the cell describes.
-fn prepare<'a>(
-    cell: &'a Cell,
-    track: &'a kfc_trajectory::Track,
-    config: &SimConfig,
-    given: Option<kfc_trajectory::Trajectory>,
-) -> Result<experiment::CellRun<'a>, Error> {
-    Ok(match given {
-        Some(traj) => experiment::CellRun::with_reference(cell, track, config, traj),
-        None => experiment::CellRun::new(cell, track, config)?,
-    })
-}
-
-/// `cell` with its race line found in `dir`, unless its reference is `given`.
-fn resolved(mut cell: Cell, dir: Option<&std::path::Path>, given: bool) -> Result<Cell, Error> {
+    given: bool,
+    spec: Option<&Bound<'_, PyDict>>,
+    dir: Option<&std::path::Path>,
+) -> Result<Cell, Error> {
+    // The kind's name is parsed by the core, whose message lists the valid ones.
+    let kind: kfc_trajectory::Kind = kind.parse().map_err(Error::Settings)?;
+    let planned = matches!(kind, kfc_trajectory::Kind::Feasible | kfc_trajectory::Kind::Infeasible);
+    if planned && speed.is_none() && !given {
+        return Err(Error::Settings(format!("a {kind} reference needs `speed` (V_max or the average speed, m/s)")));
+    }
+    let mut fields = serde_json::Map::new();
+    fields.insert("track".into(), name.into());
+    fields.insert("kind".into(), kind.as_str().into());
+    fields.insert("speed_mps".into(), speed.unwrap_or(0.0).into());
+    for (key, value) in spec.into_iter().flat_map(|d| d.iter()) {
+        let key: String = key.extract()?;
+        let field = KEYWORDS.iter().find(|(k, _)| *k == key).map_or(key.as_str(), |(_, f)| *f).to_string();
+        let value = plain(&value).map_err(|e| Error::Settings(format!("`{key}`: {}", message(e))))?;
+        if !value.is_null() {
+            fields.insert(field, value);
+        }
+    }
+    let mut cell: Cell = convert::parse("run", &serde_json::Value::Object(fields).to_string())?;
+    cell.validate()?;
     if !given {
         cell.resolve_reference(dir)?;
     }
     Ok(cell)
+}
+
+fn message(e: Error) -> String {
+    match e {
+        Error::Settings(m) | Error::Sim(m) | Error::Track(m) | Error::Trajectory(m) | Error::Log(m) => m,
+        Error::Py(e) => e.to_string(),
+        Error::Step(e) => e.to_string(),
+    }
 }
 
 /// `kind` as `run` takes it: a kind's name, or a `kfc.Trajectory` to follow as it is.
@@ -188,25 +143,64 @@ fn reference_arg(kind: &Bound<'_, PyAny>) -> Result<(String, Option<kfc_trajecto
     Ok((kind.extract()?, None))
 }
 
-/// `speed` as `run` takes it: needed by the planned kinds, not by race lines or a trajectory.
-fn speed_arg(kind: &str, speed: Option<f64>, given: bool) -> Result<f64, Error> {
-    match (kind, speed) {
-        ("feasible" | "infeasible", None) if !given => {
-            Err(Error::Settings(format!("a {kind} reference needs `speed` (V_max or the average speed, m/s)")))
-        }
-        (_, s) => Ok(s.unwrap_or(0.0)),
-    }
+/// The cell's run: with the reference `given` (a `kfc.Trajectory`), or the one the cell describes.
+fn prepare<'a>(
+    cell: &'a Cell,
+    track: &'a kfc_trajectory::Track,
+    config: &SimConfig,
+    given: Option<kfc_trajectory::Trajectory>,
+) -> Result<kfc_sim::CellRun<'a>, Error> {
+    Ok(match given {
+        Some(traj) => kfc_sim::CellRun::with_reference(cell, track, config, traj),
+        None => kfc_sim::CellRun::new(cell, track, config)?,
+    })
+}
+
+/// Closed-loop runs of one controller on one track, summarized: the dict `kfc run --json`
+/// prints, for the same arguments. `kind`: `"feasible"`, `"infeasible"`, `"raceline"` or a
+/// `kfc.Trajectory` to follow as it is; `speed`: V_max or the average speed, m/s. The keywords
+/// `spec` are the run's (`RunSpec`) fields: `controller`, `plant`, `runs`, `seed`, `start`,
+/// `speed_scale`, `amax` (a_max, m/s²), `umin` (u_min, m/s), `nmpc_n`, `nmpc_dt`, or any field
+/// by its own name; an unknown keyword raises `kfc.SettingsError` naming it. `config` is a dict
+/// of the `SimConfig`; `no_noise`, `delay_steps`, `sensing` and `plant_mu_scale` are the CLI's
+/// overrides. `track` is a `kfc.Track` or a name / path looked up in `tracks_dir` (default
+/// `$KFC_TRACKS_DIR`).
+#[pyfunction]
+#[pyo3(signature = (track, kind, speed = None, *, config = None, no_noise = false, delay_steps = None,
+    tracks_dir = None, sensing = None, plant_mu_scale = None, **spec))]
+#[allow(clippy::too_many_arguments)]
+pub fn run<'py>(
+    py: Python<'py>,
+    track: &Bound<'py, PyAny>,
+    kind: &Bound<'py, PyAny>,
+    speed: Option<f64>,
+    config: Option<&Bound<'py, PyAny>>,
+    no_noise: bool,
+    delay_steps: Option<Int<u32>>,
+    tracks_dir: Option<PathBuf>,
+    sensing: Option<&str>,
+    plant_mu_scale: Option<f64>,
+    spec: Option<&Bound<'py, PyDict>>,
+) -> Result<Bound<'py, PyAny>, Error> {
+    let config = sim_config(config, no_noise, delay_steps, sensing, plant_mu_scale)?;
+    let (kind, given) = reference_arg(kind)?;
+    let dir = track::tracks_dir(tracks_dir);
+    let (track, name) = track_arg(track, dir.as_deref())?;
+    let cell = cell_of(name, &kind, speed, given.is_some(), spec, dir.as_deref())?;
+    let prepared = prepare(&cell, &track, &config, given)?;
+    let (summary, _, _) = py.detach(|| prepared.run_all(false))?;
+    convert::to_py(py, &summary)
 }
 
 /// One closed-loop run with its trace: the run `kfc run --trace` records (seed `seed`), as
 /// `(trace, metrics)`: `trace` a dict of numpy arrays, one value per control step (`t_s`,
 /// `x_m`, `y_m`, `theta_rad`, `v_mps`, `ref_x_m`, ..., `err_t_m`, `err_p_m`, `err_c_m`,
-/// `step_ns`), `metrics` the run's metrics dict. Arguments as `run`; `controller` may also be
-/// a `kfc.Controller` (reset, then driven by the Rust runner).
+/// `step_ns`), `metrics` the run's metrics dict. Arguments as `run` (one run: `runs` is not
+/// one of them); `controller` may also be a `kfc.Controller` (reset, then driven by the Rust
+/// runner).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed = None, controller = None, plant = "dynamic", seed = Int(1), start = "flying",
-    amax = None, umin = None, nmpc_n = None, nmpc_dt = None, config = None, no_noise = false, delay_steps = None,
-    tracks_dir = None, sensing = None, plant_mu_scale = None, speed_scale = 1.0))]
+#[pyo3(signature = (track, kind, speed = None, *, controller = None, config = None, no_noise = false,
+    delay_steps = None, tracks_dir = None, sensing = None, plant_mu_scale = None, **spec))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_trace<'py>(
     py: Python<'py>,
@@ -214,47 +208,31 @@ pub fn run_trace<'py>(
     kind: &Bound<'py, PyAny>,
     speed: Option<f64>,
     controller: Option<&Bound<'py, PyAny>>,
-    plant: &str,
-    seed: Int<u64>,
-    start: &str,
-    amax: Option<f64>,
-    umin: Option<f64>,
-    nmpc_n: Option<Int<usize>>,
-    nmpc_dt: Option<f64>,
     config: Option<&Bound<'py, PyAny>>,
     no_noise: bool,
     delay_steps: Option<Int<u32>>,
     tracks_dir: Option<PathBuf>,
     sensing: Option<&str>,
     plant_mu_scale: Option<f64>,
-    speed_scale: f64,
+    spec: Option<&Bound<'py, PyDict>>,
 ) -> Result<(Bound<'py, PyAny>, Bound<'py, PyAny>), Error> {
-    let delay_steps = delay_steps.map(|d| d.0);
-    let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
+    let config = sim_config(config, no_noise, delay_steps, sensing, plant_mu_scale)?;
     let (kind, given) = reference_arg(kind)?;
     let dir = track::tracks_dir(tracks_dir);
-    let (track, name) = track_arg(track, dir.clone())?;
-    let speed = speed_arg(&kind, speed, given.is_some())?;
+    let (track, name) = track_arg(track, dir.as_deref())?;
+    if spec.is_some_and(|d| d.contains("runs").unwrap_or(false)) {
+        return Err(Error::Settings("run_trace records one run: `runs` is not one of its arguments".into()));
+    }
     let instance = controller.and_then(|c| c.cast::<Controller>().ok());
-    let by_name: String = match (controller, instance) {
-        (Some(c), None) => c.extract()?,
-        _ => ControllerKind::Kfc.as_str().to_string(),
+    let by_name = match (controller, instance) {
+        (Some(c), None) => Some(c.clone()),
+        _ => None,
     };
-    let args = CellArgs {
-        kind: &kind,
-        speed,
-        speed_scale,
-        controller: &by_name,
-        plant,
-        runs: 1,
-        seed: seed.0,
-        start,
-        amax,
-        umin,
-        nmpc_n: nmpc_n.map(|n| n.0),
-        nmpc_dt,
-    };
-    let cell = resolved(args.cell(name)?, dir.as_deref(), given.is_some())?;
+    let spec = spec.map_or_else(|| PyDict::new(py), |d| d.clone());
+    if let Some(name) = by_name {
+        spec.set_item("controller", name)?;
+    }
+    let cell = cell_of(name, &kind, speed, given.is_some(), Some(&spec), dir.as_deref())?;
     let prepared = prepare(&cell, &track, &config, given)?;
     let result = match instance {
         Some(c) => {
@@ -268,67 +246,67 @@ pub fn run_trace<'py>(
 }
 
 /// The reference a run of these arguments follows (feasible references use the friction bound
-/// on the kinematic plant and the calibrated hyperbola on the dynamic plant).
+/// on the kinematic plant and the calibrated hyperbola on the dynamic plant). Keywords as
+/// `run`'s (`plant`, `amax`, `umin`, `speed_scale`, ...).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed, plant = "dynamic", amax = None, umin = None, config = None, tracks_dir = None))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (track, kind, speed = None, *, config = None, tracks_dir = None, **spec))]
 pub fn reference(
     track: &Bound<'_, PyAny>,
     kind: &str,
-    speed: f64,
-    plant: &str,
-    amax: Option<f64>,
-    umin: Option<f64>,
+    speed: Option<f64>,
     config: Option<&Bound<'_, PyAny>>,
     tracks_dir: Option<PathBuf>,
+    spec: Option<&Bound<'_, PyDict>>,
 ) -> Result<Trajectory, Error> {
-    let config = sim_config(config, Overrides::default())?;
-    let (track, name) = track_arg(track, tracks_dir)?;
-    let args = CellArgs {
-        kind,
-        speed,
-        speed_scale: 1.0,
-        controller: "kfc",
-        plant,
-        runs: 1,
-        seed: 1,
-        start: "flying",
-        amax,
-        umin,
-        nmpc_n: None,
-        nmpc_dt: None,
-    };
-    Ok(Trajectory { inner: experiment::reference(&args.cell(name)?, &track, &config)? })
+    let config = sim_config(config, false, None, None, None)?;
+    let dir = track::tracks_dir(tracks_dir);
+    let (track, name) = track_arg(track, dir.as_deref())?;
+    let cell = cell_of(name, kind, speed, false, spec, dir.as_deref())?;
+    Ok(Trajectory { inner: kfc_sim::reference(&cell, &track, &config)? })
 }
 
-/// The cells of the paper's Tables I-IV (`tables`: a subset such as `["III", "IV"]`), as a list
-/// of dicts that `run_grid` takes back (and `pandas.DataFrame` loads).
+/// The cells of the paper's Tables I-IV and our R (`tables`: a subset such as `["III", "IV"]`),
+/// as a list of dicts that `run_grid` takes back (and `pandas.DataFrame` loads). The defaults
+/// are `kfc grid`'s: controllers kfc and nmpc, 5 runs, the paper's a_max (2 m/s² on Table I,
+/// 0.5 on Table III; `amax` sets both, as `kfc grid --amax`).
 #[pyfunction]
-#[pyo3(signature = (controllers = None, plant = "dynamic", runs = Int(5), seed = Int(1), amax = 2.0, start = "flying", tables = None))]
+#[pyo3(signature = (controllers = None, plant = None, runs = None, seed = None, amax = None, start = None, tables = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn paper_cells<'py>(
     py: Python<'py>,
     controllers: Option<Vec<String>>,
-    plant: &str,
-    runs: Int<u32>,
-    seed: Int<u64>,
-    amax: f64,
-    start: &str,
+    plant: Option<&str>,
+    runs: Option<Int<u32>>,
+    seed: Option<Int<u64>>,
+    amax: Option<f64>,
+    start: Option<&str>,
     tables: Option<Vec<String>>,
 ) -> Result<Bound<'py, PyAny>, Error> {
+    let parse = |s: &str| s.parse().map_err(Error::Settings);
+    let defaults = PaperGrid::default();
     let mut spec = PaperGrid {
-        plant: parse(plant)?,
-        runs: runs.0,
-        seed: seed.0,
-        a_max_large_mps2: amax,
-        start: parse(start)?,
-        ..PaperGrid::default()
+        plant: plant.map(parse).transpose()?.unwrap_or(defaults.plant),
+        runs: runs.map_or(defaults.runs, |r| r.0),
+        seed: seed.map_or(defaults.seed, |s| s.0),
+        start: start.map(|s| s.parse().map_err(Error::Settings)).transpose()?.unwrap_or(defaults.start),
+        ..defaults
     };
     if let Some(names) = controllers {
-        spec.controllers = names.iter().map(|n| parse::<ControllerKind>(n)).collect::<Result<_, _>>()?;
+        spec.controllers =
+            names.iter().map(|n| n.parse::<ControllerKind>().map_err(Error::Settings)).collect::<Result<_, _>>()?;
     }
+    if let Some(a) = amax {
+        spec = spec.with_a_max(a);
+    }
+    spec.validate()?;
     let mut cells = spec.cells();
     if let Some(tables) = tables {
+        if let Some(t) = tables.iter().find(|t| !kfc_sim::TABLES.iter().any(|x| x.eq_ignore_ascii_case(t))) {
+            return Err(Error::Settings(format!(
+                "tables: unknown table `{t}` (one of {})",
+                kfc_sim::TABLES.join(", ")
+            )));
+        }
         cells.retain(|c| c.table.as_ref().is_some_and(|t| tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
     }
     convert::to_py(py, &cells)
@@ -353,11 +331,10 @@ pub fn run_grid<'py>(
     plant_mu_scale: Option<f64>,
 ) -> Result<Bound<'py, PyAny>, Error> {
     let cells: Vec<Cell> = convert::from_py_value("cells", cells)?;
-    let delay_steps = delay_steps.map(|d| d.0);
-    let config = sim_config(config, Overrides { no_noise, delay_steps, sensing, plant_mu_scale })?;
+    let config = sim_config(config, no_noise, delay_steps, sensing, plant_mu_scale)?;
     let dir = track::tracks_dir(tracks_dir);
     let jobs = jobs.map(|j| j.0).unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-    let summaries = py.detach(|| grid::run_grid(&cells, dir.as_deref(), &config, jobs, &|_, _| {}))?;
+    let summaries = py.detach(|| kfc_sim::run_grid(&cells, dir.as_deref(), &config, jobs, &|_, _| {}))?;
     if summaries.is_empty() {
         return Ok(PyList::empty(py).into_any());
     }
@@ -397,6 +374,6 @@ pub fn default_config(py: Python<'_>) -> Result<Bound<'_, PyAny>, Error> {
 /// naming the file.
 #[pyfunction]
 pub fn read_log(py: Python<'_>, path: PathBuf) -> Result<Bound<'_, PyAny>, Error> {
-    let summary = py.detach(|| kfc_sim::log::summarize(&path))?;
+    let summary = py.detach(|| kfc_stack::log::summarize(&path))?;
     convert::to_py(py, &summary)
 }

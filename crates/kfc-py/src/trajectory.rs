@@ -102,7 +102,7 @@ impl Trajectory {
         let settings: FeasibleSettings = convert::from_py("settings", settings)?;
         let Some(limit) = limit.filter(|l| !l.is_none()) else {
             let config = kfc_sim::SimConfig::default();
-            let limit = kfc_sim::experiment::feasible_limit(kfc_sim::PlantKind::Dynamic, &config)?;
+            let limit = kfc_sim::feasible_limit(kfc_sim::PlantKind::Dynamic, &config)?;
             return Ok(Self { inner: kfc_trajectory::Trajectory::feasible(&track.inner, &settings, limit.as_ref())? });
         };
         let limit: Limit = convert::from_py_value("limit", limit)?;

@@ -3,9 +3,9 @@
 
 mod controller;
 mod error;
-pub mod problem;
-pub mod qp;
-pub mod sqp;
+mod problem;
+mod qp;
+mod sqp;
 mod status;
 mod workspace;
 

@@ -6,48 +6,62 @@
 //! bad `[nmpc]` that a `kfc` run never noticed. [`SimConfig::check`] checks them all at once;
 //! [`SimConfig::from_toml`] runs it on a file and names `file:line`, the section and the field.
 
-use std::collections::BTreeMap;
-use std::ops::Range;
 use std::path::Path;
 
-use crate::experiment::{PlantKind, SimConfig, check_plant_mu_scale};
+pub use kfc_stack::ConfigFileError;
+use kfc_stack::{ConfigText, FieldOf};
 
-/// A configuration file that cannot be used: the file, the line of the bad field (or of its
-/// section, or none when the problem is not in the file), and the problem naming the section
-/// and the field.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("{file}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
-pub struct ConfigFileError {
-    /// The file.
-    pub file: String,
-    /// 1-based line of the field (or its section) in the file.
-    pub line: Option<usize>,
-    /// What is wrong: `[section] field: problem`, or the top-level field and the problem.
-    pub message: String,
-}
+use crate::experiment::{ConfigError, PlantKind, SimConfig, check_plant_mu_scale};
+use crate::runner::RunError;
 
 /// A section of a [`SimConfig`] that failed its check: the section (`""` for the top-level
-/// fields) and the section's own error message (which names the field).
+/// fields), the field it names (as data) and the section's own error message.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("{}{message}", if section.is_empty() { String::new() } else { format!("[{section}] ") })]
 pub struct SectionError {
     /// `vehicle`, `kfc`, `kfc_path`, `nmpc`, `fallback`, `run`, or `""` (top level).
     pub section: &'static str,
+    /// The field of the section the error is about, if one.
+    pub field: Option<String>,
     /// The message of the section's `validate`.
     pub message: String,
+}
+
+impl FieldOf for RunError {
+    fn field(&self) -> Option<String> {
+        match self {
+            Self::NotPositive(f) | Self::OutOfRange { field: f, .. } => Some((*f).to_string()),
+            Self::Monitor { field, .. } => Some(format!("tick.monitor.{field}")),
+            _ => None,
+        }
+    }
+}
+
+impl FieldOf for ConfigError {
+    fn field(&self) -> Option<String> {
+        match self {
+            Self::PlantMuScale(_) => Some("plant_mu_scale".into()),
+        }
+    }
+}
+
+impl FieldOf for SectionError {
+    fn field(&self) -> Option<String> {
+        self.field.clone()
+    }
 }
 
 impl SimConfig {
     /// Check every section, used or not by the run at hand: `[vehicle]`, `[kfc]`, `[kfc_path]`,
     /// `[nmpc]`, `[fallback]`, `[run]`, and the top-level `plant_mu_scale`,
-    /// `limit_speed_factor` (in (0, 1]), `delay_steps` and `noise` (as the run settings of
-    /// either plant check them).
+    /// `limit_speed_factor` (in (0, 1]), `calibrated_limit`, `delay_steps` and `noise` (as the
+    /// run settings of either plant check them).
     ///
     /// # Errors
     /// The first [`SectionError`], in that order.
     pub fn check(&self) -> Result<(), SectionError> {
-        fn at<E: std::fmt::Display>(section: &'static str, r: Result<(), E>) -> Result<(), SectionError> {
-            r.map_err(|e| SectionError { section, message: e.to_string() })
+        fn at<E: std::fmt::Display + FieldOf>(section: &'static str, r: Result<(), E>) -> Result<(), SectionError> {
+            r.map_err(|e| SectionError { section, field: e.field(), message: e.to_string() })
         }
         at("vehicle", self.vehicle.validate())?;
         at("kfc", self.kfc.validate())?;
@@ -56,14 +70,13 @@ impl SimConfig {
         at("fallback", self.fallback.validate())?;
         at("run", self.run.validate())?;
         at("", check_plant_mu_scale(self.plant_mu_scale).map(drop))?;
-        let factor = self.limit_speed_factor;
-        if !(factor.is_finite() && factor > 0.0 && factor <= 1.0) {
-            return Err(SectionError {
-                section: "",
-                message: format!(
-                    "limit_speed_factor must be in (0, 1], got {factor} (the fraction of the curvature speed limit a feasible reference uses)"
-                ),
-            });
+        at("", kfc_stack::planner::check_limit_speed_factor(self.limit_speed_factor).map(drop))?;
+        if let Some(fit) = &self.calibrated_limit {
+            fit.validate().map_err(|e| SectionError {
+                section: "calibrated_limit",
+                field: None,
+                message: e.to_string(),
+            })?;
         }
         for plant in [PlantKind::Dynamic, PlantKind::Kinematic] {
             at("", self.run_settings(plant).validate())?;
@@ -72,33 +85,14 @@ impl SimConfig {
     }
 
     /// Parse a configuration file's text and [`check`](SimConfig::check) it; `file` names it in
-    /// errors.
+    /// errors ([`kfc_stack::config_file`], the loader every configuration shares).
     ///
     /// # Errors
     /// [`ConfigFileError`] at the line of the field: a TOML or type error where the TOML parser
     /// stopped, a value out of range at the line of the field its section's check names (else of
     /// the section).
     pub fn from_toml(text: &str, file: &str) -> Result<Self, ConfigFileError> {
-        let lines = Lines::of(text);
-        let config: Self = toml::from_str(text).map_err(|e| {
-            let offset = e.span().map(|r| r.start);
-            let place = offset.and_then(|o| lines.at(o)).map(|name| match name.split_once('.') {
-                Some((section, field)) => format!("[{section}] {field}: "),
-                None if lines.is_section(name) => format!("[{name}]: "),
-                None => format!("{name}: "),
-            });
-            ConfigFileError {
-                file: file.into(),
-                line: offset.map(|o| line_of(text, o)),
-                message: format!("{}{}", place.unwrap_or_default(), e.message().trim_end()),
-            }
-        })?;
-        config.check().map_err(|e| ConfigFileError {
-            file: file.into(),
-            line: lines.line_of_error(e.section, &e.message),
-            message: e.to_string(),
-        })?;
-        Ok(config)
+        Self::from_text(&ConfigText::new(text, file))
     }
 
     /// Read and parse a configuration file ([`SimConfig::from_toml`]).
@@ -107,90 +101,13 @@ impl SimConfig {
     /// [`ConfigFileError`]: the OS's reason when the file cannot be read, else as
     /// [`SimConfig::from_toml`].
     pub fn load(path: &Path) -> Result<Self, ConfigFileError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigFileError {
-            file: file.clone(),
-            line: None,
-            message: format!("cannot read: {e}"),
-        })?;
-        Self::from_toml(&text, &file)
-    }
-}
-
-/// The 1-based line of byte `offset` of `text`.
-fn line_of(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
-}
-
-/// Where the keys of a TOML text are: `"run"` → the line of `[run]`, `"run.laps"` → the line of
-/// `laps = ...` in it, `"plant_mu_scale"` → a top-level key's line (tables nest: `"run.noise"`,
-/// `"run.noise.position_m"`); and the byte span of each key with its value, to place a parse
-/// error.
-#[derive(Debug, Default)]
-struct Lines {
-    lines: BTreeMap<String, usize>,
-    tables: Vec<String>,
-    spans: Vec<(Range<usize>, String)>,
-}
-
-impl Lines {
-    /// Index `text`; a text that does not parse as TOML gives an empty index.
-    fn of(text: &str) -> Self {
-        let mut out = Self::default();
-        if let Ok(doc) = toml::de::DeTable::parse(text) {
-            out.index(text, doc.get_ref(), "");
-        }
-        out
+        Self::from_text(&ConfigText::read(path)?)
     }
 
-    fn index(&mut self, text: &str, table: &toml::de::DeTable<'_>, prefix: &str) {
-        for (key, value) in table.iter() {
-            let name = format!("{prefix}{}", key.get_ref());
-            self.lines.insert(name.clone(), line_of(text, key.span().start));
-            let span = value.span();
-            self.spans.push((key.span().start.min(span.start)..span.end.max(key.span().end), name.clone()));
-            if let toml::de::DeValue::Table(inner) = value.get_ref() {
-                self.tables.push(name.clone());
-                self.index(text, inner, &format!("{name}."));
-            }
-        }
-    }
-
-    /// A table (`[name]`), not a value.
-    fn is_section(&self, name: &str) -> bool {
-        self.tables.iter().any(|t| t == name)
-    }
-
-    /// The innermost key whose span (key and value) contains `offset`.
-    fn at(&self, offset: usize) -> Option<&str> {
-        self.spans.iter().filter(|(r, _)| r.contains(&offset)).min_by_key(|(r, _)| r.len()).map(|(_, n)| n.as_str())
-    }
-
-    /// The line of the value key of `section` (`""`: the top level) that `message` names first
-    /// as a whole word (the longest of those named at one place); else the line of the section.
-    /// Tables are not candidates: `run setting ...` names no field `run`.
-    fn line_of_error(&self, section: &str, message: &str) -> Option<usize> {
-        let prefix = if section.is_empty() { String::new() } else { format!("{section}.") };
-        let word = |c: char| c.is_ascii_alphanumeric() || c == '_';
-        // Where `message` first names `key` as a whole word.
-        let named = |key: &str| {
-            if key.is_empty() {
-                return None;
-            }
-            message.match_indices(key).map(|(i, _)| i).find(|&i| {
-                let before = message[..i].chars().next_back().is_none_or(|c| !word(c));
-                let after = message[i + key.len()..].chars().next().is_none_or(|c| !word(c));
-                before && after
-            })
-        };
-        self.lines
-            .iter()
-            .filter(|(k, _)| !self.is_section(k))
-            .filter_map(|(k, line)| k.strip_prefix(&prefix).map(|rest| (rest, *line)))
-            .filter_map(|(rest, line)| named(rest).map(|at| (at, rest.len(), line)))
-            .min_by_key(|&(at, len, _)| (at, std::cmp::Reverse(len)))
-            .map(|(_, _, line)| line)
-            .or_else(|| self.lines.get(section).copied())
+    fn from_text(src: &ConfigText) -> Result<Self, ConfigFileError> {
+        let config: Self = src.parse()?;
+        config.check().map_err(|e| src.error_at(e.section, e.field.as_deref(), &e))?;
+        Ok(config)
     }
 }
 

@@ -28,7 +28,28 @@ pub enum SimError {
     /// The calibration experiment failed.
     #[error("calibration: {0}")]
     Calibration(#[from] crate::calibrate::CalibrationError),
+    /// A run or reference spec field out of range.
+    #[error(transparent)]
+    Spec(#[from] kfc_stack::SpecError),
+    /// `limit_speed_factor` outside (0, 1], or no calibrated limit for the car.
+    #[error("{0}")]
+    Limit(String),
     /// A grid worker stopped without a result.
     #[error("grid: {0}")]
     Grid(String),
+}
+
+impl From<kfc_stack::StackError> for SimError {
+    fn from(e: kfc_stack::StackError) -> Self {
+        use kfc_stack::StackError as E;
+        match e {
+            E::Track(e) => Self::Track(e),
+            E::Trajectory(e) => Self::Trajectory(e),
+            E::Controller(e) => Self::Controller(e),
+            E::Nmpc(e) => Self::Nmpc(e),
+            E::Vehicle(e) => Self::Vehicle(e),
+            E::Spec(e) => Self::Spec(e),
+            other => Self::Limit(other.to_string()),
+        }
+    }
 }

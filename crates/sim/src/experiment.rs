@@ -1,194 +1,35 @@
 //! One experiment cell: a track, a trajectory kind and speed, a controller and a plant, run
 //! several times with different seeds and summarized as mean and standard deviation.
 
-use kfc_core::{Controller, Kfc, Params};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use kfc_trajectory::{
-    CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, HyperbolaLimit, Kind, Samples, Scaled, Track, Trajectory,
-};
+use kfc_core::{Controller, Params};
+use kfc_stack::{ReferenceSpec, RunSpec, SpecError, StackConfig};
+use kfc_trajectory::{CurvatureSpeedLimit, HyperbolaLimit, Kind, Track, Trajectory};
 use serde::{Deserialize, Serialize};
 
 use crate::dynamic::{DynamicParams, DynamicPlant};
-use crate::metrics::{self, RunMetrics};
 use crate::noise::NoiseSettings;
 use crate::runner::{RunSettings, Start};
 use crate::{KinematicPlant, SimError, SimPlant};
+use kfc_stack::metrics::{self, RunMetrics};
 
-/// Which controller drives.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ControllerKind {
-    /// The Kinematic Flat Controller of SPEC section 4 (`kfc-core`).
-    Kfc,
-    /// The kinematic NMPC baseline of SPEC section 5 (`kfc-nmpc`).
-    Nmpc,
-    /// The path-frame flatness controller for racing speed (`kfc_core::PathKfc`).
-    KfcPath,
-    /// The NMPC with `kfc-path` as a safety net in the same tick (`kfc_core::Fallback`).
-    NmpcFallback,
-}
+pub use kfc_stack::{ControllerKind, MAX_RUNS, PlantKind, Sensing};
 
-impl ControllerKind {
-    /// Every controller, in table order.
-    pub const ALL: [Self; 4] = [Self::Kfc, Self::Nmpc, Self::KfcPath, Self::NmpcFallback];
-
-    /// Lower-case name, as on the command line and in JSON.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::Kfc => "kfc",
-            Self::Nmpc => "nmpc",
-            Self::KfcPath => "kfc-path",
-            Self::NmpcFallback => "nmpc-fallback",
-        }
-    }
-
-    /// Name as the paper's tables write it.
-    pub fn paper_name(&self) -> &'static str {
-        match self {
-            Self::Kfc => "KFC",
-            Self::Nmpc => "NMPC",
-            Self::KfcPath => "KFC-PATH",
-            Self::NmpcFallback => "NMPC-FALLBACK",
-        }
-    }
-}
-
-impl std::str::FromStr for ControllerKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL.into_iter().find(|c| c.as_str().eq_ignore_ascii_case(s)).ok_or_else(|| {
-            let names: Vec<&str> = Self::ALL.iter().map(|c| c.as_str()).collect();
-            format!("unknown controller `{s}` (one of {})", names.join(", "))
-        })
-    }
-}
-
-impl std::fmt::Display for ControllerKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// Which simulated car.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PlantKind {
-    /// The controllers' own kinematic bicycle: no model mismatch.
-    Kinematic,
-    /// The dynamic single-track model with tyres, load transfer and actuator limits.
-    Dynamic,
-}
-
-impl PlantKind {
-    /// Lower-case name.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::Kinematic => "kinematic",
-            Self::Dynamic => "dynamic",
-        }
-    }
-
-    /// Default measurement noise under `sensing`. [`Sensing::Default`]: none on the ideal plant,
-    /// an estimator's on the "real car". [`Sensing::Realistic`]: a real car's localisation
-    /// ([`NoiseSettings::REALISTIC`]) on both plants: asking for it is asking to see the
-    /// controller's answer to it, on the kinematic plant too (the noise without the model
-    /// mismatch).
-    pub fn default_noise(&self, sensing: Sensing) -> NoiseSettings {
-        match (sensing, self) {
-            (Sensing::Default, Self::Kinematic) => NoiseSettings::NONE,
-            (Sensing::Default, Self::Dynamic) => NoiseSettings::ESTIMATOR,
-            (Sensing::Realistic, _) => NoiseSettings::REALISTIC,
-        }
-    }
-
-    /// `kfc-path`'s car model for this plant. The dynamic plant is the car its defaults describe
-    /// (tyres, a speed and a steering loop); the kinematic plant has neither: no slip, no
-    /// understeer, the commanded speed at once, and no latency but the run's actuator delay.
-    pub fn kfc_path_model(&self, settings: kfc_core::PathSettings, run: &RunSettings) -> kfc_core::PathSettings {
-        match self {
-            Self::Dynamic => settings,
-            Self::Kinematic => kfc_core::PathSettings {
-                rear_slip_radpmps2: 0.0,
-                understeer_radpmps2: 0.0,
-                speed_lead_up_s: 0.0,
-                speed_lead_down_s: 0.0,
-                delay_s: f64::from(run.delay_steps) / run.rate_hz,
-                ..settings
-            },
-        }
-    }
-
-    /// Default actuator delay in control periods under `sensing`. [`Sensing::Default`]: none on
-    /// the ideal plant, one period (10 ms at 100 Hz, a ROS-style pipeline) on the "real car".
-    /// [`Sensing::Realistic`]: three periods (30 ms: a lidar scan at 40 Hz, the particle
-    /// filter's update and the motor controller's command latency) on both plants.
-    pub fn default_delay_steps(&self, sensing: Sensing) -> u32 {
-        match (sensing, self) {
-            (Sensing::Default, Self::Kinematic) => 0,
-            (Sensing::Default, Self::Dynamic) => 1,
-            (Sensing::Realistic, _) => 3,
-        }
-    }
-}
-
-impl std::str::FromStr for PlantKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.to_ascii_lowercase().as_str() {
-            "kinematic" => Ok(Self::Kinematic),
-            "dynamic" => Ok(Self::Dynamic),
-            other => Err(format!("unknown plant `{other}` (kinematic or dynamic)")),
-        }
-    }
-}
-
-impl std::fmt::Display for PlantKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// How the car is measured: the preset of measurement noise and actuator delay a run takes
-/// unless `noise` / `delay_steps` are given explicitly.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Sensing {
-    /// The plant's own defaults: noiseless and undelayed on the kinematic plant; on the dynamic
-    /// plant [`NoiseSettings::ESTIMATOR`] and one period of delay.
-    #[default]
-    Default,
-    /// A real car's localisation on either plant: [`NoiseSettings::REALISTIC`] (white noise and
-    /// a slowly wandering position bias) and three periods of delay.
-    Realistic,
-}
-
-impl Sensing {
-    /// Every preset.
-    pub const ALL: [Self; 2] = [Self::Default, Self::Realistic];
-
-    /// Lower-case name, as on the command line and in JSON.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::Default => "default",
-            Self::Realistic => "realistic",
-        }
-    }
-}
-
-impl std::str::FromStr for Sensing {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.as_str().eq_ignore_ascii_case(s))
-            .ok_or_else(|| format!("unknown sensing `{s}` (default or realistic)"))
-    }
-}
-
-impl std::fmt::Display for Sensing {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
+/// `kfc-path`'s car model for this plant. The dynamic plant is the car its defaults describe
+/// (tyres, a speed and a steering loop); the kinematic plant has neither: no slip, no
+/// understeer, the commanded speed at once, and no latency but the run's actuator delay.
+pub fn kfc_path_model(plant: PlantKind, settings: kfc_core::PathSettings, run: &RunSettings) -> kfc_core::PathSettings {
+    match plant {
+        PlantKind::Dynamic => settings,
+        PlantKind::Kinematic => kfc_core::PathSettings {
+            rear_slip_radpmps2: 0.0,
+            understeer_radpmps2: 0.0,
+            speed_lead_up_s: 0.0,
+            speed_lead_down_s: 0.0,
+            delay_s: f64::from(run.delay_steps) / run.rate_hz,
+            ..settings
+        },
     }
 }
 
@@ -199,14 +40,7 @@ pub enum ConfigError {
     /// `plant_mu_scale` outside (0, 2].
     #[error("plant_mu_scale must be finite and in (0, 2], got {0}")]
     PlantMuScale(f64),
-    /// A cell's `runs` outside 1 to [`MAX_RUNS`].
-    #[error("runs = {0} is out of range: 1 to {MAX_RUNS} runs of a cell (each a closed-loop lap or more)")]
-    Runs(u32),
 }
-
-/// Most runs of one cell: 10 000 laps are hours of simulation, far beyond the 5 to 20 runs a
-/// table's mean and standard deviation need.
-pub const MAX_RUNS: u32 = 10_000;
 
 /// Check a plant friction scale: finite and in (0, 2].
 ///
@@ -249,6 +83,9 @@ pub struct SimConfig {
     /// dynamic plant, friction on the kinematic one), dimensionless in (0, 1] (default 0.9: at
     /// most 81 % of the lateral acceleration the car can hold, see [`reference()`]).
     pub limit_speed_factor: f64,
+    /// The dynamic car's curvature speed limit as `kfc calibrate` fits it (`None`: the committed
+    /// fit of the default car, or a calibration of `vehicle` run once here).
+    pub calibrated_limit: Option<HyperbolaLimit>,
 }
 
 impl Default for SimConfig {
@@ -265,6 +102,7 @@ impl Default for SimConfig {
             delay_steps: None,
             plant_mu_scale: 1.0,
             limit_speed_factor: 0.9,
+            calibrated_limit: None,
         }
     }
 }
@@ -284,41 +122,26 @@ impl SimConfig {
         self.vehicle.controller_params()
     }
 
-    /// A fresh controller of `kind`, for the simulator: `nmpc-fallback` judges its NMPC's
-    /// steps on [`ModelledTime`](kfc_core::ModelledTime) (from the solver's iterations), so a
-    /// run does not depend on the machine's load.
+    /// The stack's part of the configuration: vehicle, tunings and the reference limit.
+    pub fn stack(&self) -> StackConfig {
+        StackConfig {
+            vehicle: self.vehicle,
+            kfc: self.kfc,
+            nmpc: self.nmpc,
+            kfc_path: self.kfc_path,
+            fallback: self.fallback,
+            limit_speed_factor: self.limit_speed_factor,
+            calibrated_limit: self.calibrated_limit,
+        }
+    }
+
+    /// A fresh controller of `kind`, for the simulator ([`StackConfig::controller`]: `nmpc-fallback`
+    /// judges its NMPC's steps on modelled time, so a run does not depend on the machine's load).
     ///
     /// # Errors
     /// [`SimError::Controller`] or [`SimError::Nmpc`] for invalid settings.
     pub fn controller(&self, kind: ControllerKind) -> Result<Box<dyn Controller + Send>, SimError> {
-        self.controller_timed(kind, self.fallback.modelled_time())
-    }
-
-    /// A fresh controller of `kind`, for a real-time loop: `nmpc-fallback` judges its NMPC's
-    /// steps on the monotonic clock (what `kfc-car` runs).
-    ///
-    /// # Errors
-    /// As [`SimConfig::controller`].
-    pub fn controller_on_clock(&self, kind: ControllerKind) -> Result<Box<dyn Controller + Send>, SimError> {
-        self.controller_timed(kind, kfc_core::WallTime::new(crate::clock::MonotonicClock::new()))
-    }
-
-    fn controller_timed<T: kfc_core::StepTimer + Send + 'static>(
-        &self,
-        kind: ControllerKind,
-        timer: T,
-    ) -> Result<Box<dyn Controller + Send>, SimError> {
-        Ok(match kind {
-            ControllerKind::Kfc => Box::new(Kfc::new(self.params(), self.kfc)?),
-            ControllerKind::Nmpc => Box::new(kfc_nmpc::Nmpc::new(self.params(), self.nmpc)?),
-            ControllerKind::KfcPath => Box::new(kfc_core::PathKfc::new(self.params(), self.kfc_path)?),
-            ControllerKind::NmpcFallback => Box::new(kfc_core::Fallback::new(
-                kfc_nmpc::Nmpc::new(self.params(), self.nmpc)?,
-                kfc_core::PathKfc::new(self.params(), self.kfc_path)?,
-                timer,
-                self.fallback,
-            )?),
-        })
+        Ok(self.stack().controller(kind)?)
     }
 
     /// A fresh plant of `kind`; the dynamic plant's μ is the vehicle's times `plant_mu_scale`.
@@ -348,94 +171,102 @@ impl SimConfig {
     }
 }
 
-/// One cell of an experiment grid.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Cell {
-    /// The paper's table this cell reproduces ("I" to "IV"), if any.
-    pub table: Option<String>,
-    /// Track name or path, resolved with the tracks directory.
-    pub track: String,
-    /// Trajectory kind.
-    pub kind: Kind,
-    /// V_max (feasible) or the average speed (infeasible), m/s.
-    pub speed_mps: f64,
-    /// Feasible only: a_max, m/s².
-    pub a_max_mps2: f64,
-    /// Feasible only: u_min, m/s.
-    pub u_min_mps: f64,
-    /// Controller.
-    pub controller: ControllerKind,
-    /// Plant.
-    pub plant: PlantKind,
-    /// Runs (each with its own noise seed).
-    pub runs: u32,
-    /// Seed of the first run; run `i` uses `seed + i`.
-    pub seed: u64,
-    /// Start flying or from rest.
-    pub start: Start,
-    /// NMPC only: horizon N override (default: the configuration's).
-    #[serde(default)]
-    pub nmpc_horizon: Option<usize>,
-    /// NMPC only: prediction step dt override, s (default: the configuration's).
-    #[serde(default)]
-    pub nmpc_dt_s: Option<f64>,
-    /// Race lines only: factor on the race line's speed profile (default 1).
-    #[serde(default = "one")]
-    pub speed_scale: f64,
-    /// The file the reference comes from: the race line (`kind` raceline; filled from the track
-    /// name by [`Cell::resolve_reference`]) or a CSV of timed samples (`kind` samples).
-    #[serde(default)]
-    pub reference: Option<PathBuf>,
+/// The command line's and Python's overrides of a configuration (`None` / `false`: the
+/// configuration's own), applied in one place by [`SimConfig::overridden`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// Measurement noise off (`--no-noise`).
+    pub no_noise: bool,
+    /// Actuator delay in control periods (`--delay-steps`).
+    pub delay_steps: Option<u32>,
+    /// The sensing preset (`--sensing`).
+    pub sensing: Option<Sensing>,
+    /// The dynamic plant's friction scale (`--plant-mu-scale`), checked by [`SimConfig::validate`].
+    pub plant_mu_scale: Option<f64>,
 }
 
-fn one() -> f64 {
-    1.0
+impl SimConfig {
+    /// This configuration with `overrides` applied; the result is checked
+    /// ([`SimConfig::validate`]).
+    ///
+    /// # Errors
+    /// [`ConfigError`] for an override out of range.
+    pub fn overridden(mut self, overrides: &Overrides) -> Result<Self, ConfigError> {
+        if let Some(sensing) = overrides.sensing {
+            self.sensing = sensing;
+        }
+        if let Some(scale) = overrides.plant_mu_scale {
+            self.plant_mu_scale = scale;
+        }
+        if overrides.no_noise {
+            self.noise = Some(NoiseSettings::NONE);
+        }
+        if overrides.delay_steps.is_some() {
+            self.delay_steps = overrides.delay_steps;
+        }
+        self.validate()?;
+        Ok(self)
+    }
 }
+
+/// One cell of an experiment grid: a [`RunSpec`] and the paper's table it reproduces. Its JSON
+/// is flat (`table`, `track`, `kind`, `speed_mps`, ..., `controller`, `plant`, `runs`, ...);
+/// every field is optional (the [`RunSpec`] defaults) and an unknown one is an error.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Cell {
+    /// The paper's table this cell reproduces ("I" to "IV", "R"), if any.
+    pub table: Option<String>,
+    /// What to run.
+    #[serde(flatten)]
+    pub run: RunSpec,
+}
+
+kfc_stack::read_fields!(Cell { table } beside run: RunSpec);
 
 impl Cell {
     /// One run of `controller` on `plant` along `track` (`kind` at `speed_mps`), the rest as
-    /// `kfc run` defaults them: a_max 2 m/s², u_min 0.5 m/s, seed 1, a flying start, the
+    /// [`RunSpec::default`] has it: a_max 2 m/s², u_min 0.5 m/s, seed 1, a flying start, the
     /// configuration's NMPC horizon and step, speed scale 1, the reference planned.
     pub fn new(track: &str, kind: Kind, speed_mps: f64, controller: ControllerKind, plant: PlantKind) -> Self {
-        let f = FeasibleSettings::default();
-        Self {
-            table: None,
-            track: track.into(),
-            kind,
-            speed_mps,
-            a_max_mps2: f.a_max_mps2,
-            u_min_mps: f.u_min_mps,
+        Self::of(RunSpec {
+            reference: ReferenceSpec::new(track, kind, speed_mps),
             controller,
             plant,
-            runs: 1,
-            seed: 1,
-            start: Start::Flying,
-            nmpc_horizon: None,
-            nmpc_dt_s: None,
-            speed_scale: 1.0,
-            reference: None,
-        }
+            ..RunSpec::default()
+        })
     }
 
-    /// Find the race line of a raceline cell by its track name in `tracks_dir` (like the centre
-    /// line, [`kfc_trajectory::find_file`]), unless the cell names its file already.
+    /// The cell of `run`, in no table.
+    pub fn of(run: RunSpec) -> Self {
+        Self { table: None, run }
+    }
+
+    /// This cell with `edit` applied to its run: `cell.with(|r| r.runs = 3)`.
+    #[must_use]
+    pub fn with(mut self, edit: impl FnOnce(&mut RunSpec)) -> Self {
+        edit(&mut self.run);
+        self
+    }
+
+    /// Find the race line of a raceline cell by its track name in `tracks_dir`
+    /// ([`ReferenceSpec::resolve_file`]).
     ///
     /// # Errors
     /// [`SimError::Track`] when there is no race line for the track.
     pub fn resolve_reference(&mut self, tracks_dir: Option<&Path>) -> Result<(), SimError> {
-        if self.kind == Kind::Raceline && self.reference.is_none() {
-            self.reference = Some(kfc_trajectory::find_file(&self.track, tracks_dir, "raceline")?);
-        }
-        Ok(())
+        Ok(self.run.reference.resolve_file(tracks_dir)?)
     }
 
-    /// Check the cell's own numbers: `runs` in 1 to [`MAX_RUNS`] (the reference settings are
-    /// checked when the reference is built).
+    /// Check the cell's own numbers: `runs` in 1 to [`MAX_RUNS`] (the reference's fields are
+    /// checked when the reference is built, [`kfc_stack::planner`]).
     ///
     /// # Errors
-    /// [`ConfigError::Runs`].
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if (1..=MAX_RUNS).contains(&self.runs) { Ok(()) } else { Err(ConfigError::Runs(self.runs)) }
+    /// [`SimError::Spec`] naming the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if !(1..=MAX_RUNS).contains(&self.run.runs) {
+            return Err(SpecError::Runs(self.run.runs).into());
+        }
+        Ok(())
     }
 
     /// The configuration this cell runs with: `config` with the cell's NMPC overrides, and on the
@@ -443,11 +274,11 @@ impl Cell {
     /// have (rear slip, understeer, speed-loop lead; delay compensation of the run's delay only).
     pub fn config(&self, config: &SimConfig) -> SimConfig {
         let mut c = config.clone();
-        c.kfc_path = self.plant.kfc_path_model(c.kfc_path, &c.run_settings(self.plant));
-        if let Some(n) = self.nmpc_horizon {
+        c.kfc_path = kfc_path_model(self.run.plant, c.kfc_path, &c.run_settings(self.run.plant));
+        if let Some(n) = self.run.nmpc_horizon {
             c.nmpc.horizon = n;
         }
-        if let Some(dt) = self.nmpc_dt_s {
+        if let Some(dt) = self.run.nmpc_dt_s {
             c.nmpc.dt_s = dt;
         }
         c
@@ -532,75 +363,40 @@ pub struct Summary {
     pub steer_saturated_steps: usize,
 }
 
-/// The calibrated curvature speed limit of the dynamic car (cached for the default car).
-fn calibrated(vehicle: &DynamicParams) -> Result<HyperbolaLimit, SimError> {
-    // The command cap does not change the car's physics: the cached fit holds for any cap.
-    let default = DynamicParams::default();
-    let physics = DynamicParams { command_speed_max_mps: default.command_speed_max_mps, ..*vehicle };
-    let fit = if physics == default {
-        crate::calibrate::default_hyperbola()
-    } else {
-        crate::calibrate::calibrate(vehicle, &crate::calibrate::CalibrationSettings::default()).map(|r| r.fit)
-    };
-    fit.map_err(SimError::Calibration)
+/// The stack's configuration for planning on `plant`: `config`'s, with the dynamic car's
+/// curvature speed limit calibrated here when it is neither given nor the default car's (the
+/// simulator can run the calibration; the car cannot).
+fn planning_config(plant: PlantKind, config: &SimConfig) -> Result<StackConfig, SimError> {
+    let mut stack = config.stack();
+    if plant == PlantKind::Dynamic
+        && stack.calibrated_limit.is_none()
+        && kfc_stack::calibration::known_fit(&stack.vehicle).is_none()
+    {
+        let settings = crate::calibrate::CalibrationSettings::default();
+        stack.calibrated_limit = Some(crate::calibrate::calibrate(&config.vehicle, &settings)?.fit);
+    }
+    Ok(stack)
 }
 
-/// The reference of `cell` on `track`: feasible trajectories use the friction bound on the
-/// kinematic plant and the calibrated hyperbola (SPEC section 3) on the dynamic plant, both
-/// scaled by `limit_speed_factor`.
-///
-/// Why a margin: the calibrated limit is the speed at which the car *just* holds a steady arc.
-/// This car is neutral at the limit (both axles saturate together) and a reference that brakes
-/// into a bend at exactly that limit shifts load forward and spins the car with any controller
-/// (measured: with a factor of 1, no controller, NMPC included, completes the feasible Table I
-/// cells of Monza, Silverstone and Oschersleben).
+/// The reference of `cell` on `track` ([`kfc_stack::planner::reference`], which says why the
+/// limit has a margin).
 ///
 /// # Errors
 /// [`SimError`] for bad trajectory settings or a failed calibration.
 pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Trajectory, SimError> {
-    let file = || {
-        cell.reference.as_deref().ok_or_else(|| {
-            SimError::Grid(format!("a {} cell needs its reference file (Cell::resolve_reference)", cell.kind))
-        })
-    };
-    Ok(match cell.kind {
-        Kind::Infeasible => Trajectory::infeasible(track, cell.speed_mps)?,
-        Kind::Raceline => {
-            let line = Track::resolve_raceline(&file()?.to_string_lossy(), None)?;
-            Trajectory::raceline(&line, &track.name, cell.speed_scale)?
-        }
-        Kind::Samples => Trajectory::from_samples(&track.name, &Samples::load_csv(file()?)?)?,
-        Kind::Feasible => {
-            let settings = FeasibleSettings {
-                v_max_mps: cell.speed_mps,
-                a_max_mps2: cell.a_max_mps2,
-                u_min_mps: cell.u_min_mps,
-                kappa_max_radpm: config.params().full_lock_curvature_radpm(),
-                ..FeasibleSettings::default()
-            };
-            Trajectory::feasible(track, &settings, feasible_limit(cell.plant, config)?.as_ref())?
-        }
-    })
+    let spec = &cell.run.reference;
+    let stack = if spec.kind == Kind::Feasible { planning_config(cell.run.plant, config)? } else { config.stack() };
+    Ok(kfc_stack::planner::reference(spec, track, cell.run.plant, &stack)?)
 }
 
-/// The curvature speed limit of feasible references, the one place that decides it for `kfc
-/// run`/`grid`/`compare`, `kfc traj` (by default), `kfc-car` and Python (`kfc.reference`,
-/// `kfc.Trajectory.feasible` without a `limit`): on the dynamic plant the calibrated hyperbola
-/// of `config.vehicle`, on the kinematic plant the friction bound `sqrt(μ g / |κ|)`, both
-/// scaled by `config.limit_speed_factor` (default 0.9). The reference records it
-/// ([`Trajectory::limit`]).
+/// The curvature speed limit of feasible references on `plant` ([`kfc_stack::planner::feasible_limit`];
+/// a car other than the default without a `calibrated_limit` is calibrated here).
 ///
 /// # Errors
 /// [`SimError`] for a `limit_speed_factor` outside (0, 1] or a failed calibration.
 pub fn feasible_limit(plant: PlantKind, config: &SimConfig) -> Result<Box<dyn CurvatureSpeedLimit>, SimError> {
-    let factor = config.limit_speed_factor;
-    if !(factor.is_finite() && factor > 0.0 && factor <= 1.0) {
-        return Err(SimError::Grid(format!("limit_speed_factor must be in (0, 1], got {factor}")));
-    }
-    Ok(match plant {
-        PlantKind::Kinematic => Box::new(Scaled { inner: FrictionLimit { mu: config.vehicle.mu }, factor }),
-        PlantKind::Dynamic => Box::new(Scaled { inner: calibrated(&config.vehicle)?, factor }),
-    })
+    kfc_stack::planner::check_limit_speed_factor(config.limit_speed_factor)?;
+    Ok(kfc_stack::planner::feasible_limit(plant, &planning_config(plant, config)?)?)
 }
 
 /// A cell ready to run: its configuration (with the cell's NMPC overrides) and its reference,
@@ -648,16 +444,16 @@ impl<'a> CellRun<'a> {
         record_trace: bool,
     ) -> Result<crate::RunResult, SimError> {
         let settings = RunSettings {
-            start: self.cell.start,
-            seed: self.cell.seed.wrapping_add(u64::from(i)),
+            start: self.cell.run.start,
+            seed: self.cell.run.seed.wrapping_add(u64::from(i)),
             record_trace,
-            ..self.config.run_settings(self.cell.plant)
+            ..self.config.run_settings(self.cell.run.plant)
         };
-        let mut plant = self.config.plant(self.cell.plant)?;
+        let mut plant = self.config.plant(self.cell.run.plant)?;
         let r = match controller {
             Some(c) => crate::run(c, plant.as_mut(), &self.traj, self.track, &settings)?,
             None => {
-                let mut c = self.config.controller(self.cell.controller)?;
+                let mut c = self.config.controller(self.cell.run.controller)?;
                 crate::run(c.as_mut(), plant.as_mut(), &self.traj, self.track, &settings)?
             }
         };
@@ -671,10 +467,10 @@ impl<'a> CellRun<'a> {
     /// [`SimError`] for invalid settings ([`ConfigError::Runs`] for a cell of 0 runs).
     pub fn run_all(&self, trace_first: bool) -> Result<(Summary, Vec<RunMetrics>, Option<crate::Trace>), SimError> {
         self.cell.validate()?;
-        let mut all = Vec::with_capacity(self.cell.runs as usize);
+        let mut all = Vec::with_capacity(self.cell.run.runs as usize);
         let mut step_ns = Vec::new();
         let mut trace = None;
-        for i in 0..self.cell.runs {
+        for i in 0..self.cell.run.runs {
             let r = self.run(i, None, trace_first && i == 0)?;
             step_ns.extend_from_slice(&r.step_ns);
             all.push(r.metrics);
@@ -704,7 +500,7 @@ fn summarize(
     step_ns: &[u64],
     config: &SimConfig,
 ) -> Summary {
-    let is_nmpc = matches!(cell.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback);
+    let is_nmpc = matches!(cell.run.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback);
     let col = |f: fn(&RunMetrics) -> f64| metrics::mean_std(&runs.iter().map(f).collect::<Vec<_>>());
     let (rmse_t_m_mean, rmse_t_m_std) = col(|m| m.rmse_t_m);
     let (rmse_p_m_mean, rmse_p_m_std) = col(|m| m.rmse_p_m);
@@ -715,25 +511,25 @@ fn summarize(
     Summary {
         table: cell.table.clone(),
         track: track.name.clone(),
-        controller: cell.controller.as_str().to_string(),
+        controller: cell.run.controller.as_str().to_string(),
         kind: traj.kind(),
-        plant: cell.plant.as_str().to_string(),
+        plant: cell.run.plant.as_str().to_string(),
         sensing: config.sensing.as_str().to_string(),
         plant_mu_scale: config.plant_mu_scale,
         speed_mps: match traj.kind() {
-            Kind::Feasible | Kind::Infeasible if cell.speed_mps > 0.0 => cell.speed_mps,
+            Kind::Feasible | Kind::Infeasible if cell.run.reference.speed_mps > 0.0 => cell.run.reference.speed_mps,
             // The reference's own top speed: a race line's, a sampled lap's, or one given as is.
             _ => traj.profile().speeds_mps().iter().fold(0.0, |m: f64, &v| m.max(v)),
         },
-        a_max_mps2: (traj.kind() == Kind::Feasible).then_some(cell.a_max_mps2),
-        speed_scale: (traj.kind() == Kind::Raceline).then_some(cell.speed_scale),
-        reference: cell.reference.as_ref().map(|p| p.display().to_string()),
+        a_max_mps2: (traj.kind() == Kind::Feasible).then_some(cell.run.reference.a_max_mps2),
+        speed_scale: (traj.kind() == Kind::Raceline).then_some(cell.run.reference.speed_scale),
+        reference: cell.run.reference.reference.as_ref().map(|p| p.display().to_string()),
         reference_limit: traj.limit().map(|l| l.to_string()),
-        start: cell.start,
+        start: cell.run.start,
         nmpc_horizon: is_nmpc.then_some(config.nmpc.horizon),
         nmpc_dt_s: is_nmpc.then_some(config.nmpc.dt_s),
-        seed: cell.seed,
-        runs: cell.runs,
+        seed: cell.run.seed,
+        runs: cell.run.runs,
         completed_runs: count(|m| m.completed),
         left_track_runs: count(|m| m.left_track),
         aborted_runs: count(|m| m.aborted),
@@ -806,15 +602,18 @@ mod tests {
     }
 
     #[test]
+    fn a_cell_reads_every_field_it_writes() {
+        kfc_stack::fields::check_fields::<Cell>();
+    }
+
+    #[test]
     fn plant_mu_scale_changes_the_plant_but_not_the_controllers_or_the_reference() {
         let nominal = SimConfig::default();
         let slippery = SimConfig { plant_mu_scale: 0.8, ..SimConfig::default() };
         assert_eq!(nominal.params(), slippery.params());
         let track = Track::resolve("figure8", None).unwrap();
-        let cell = Cell {
-            a_max_mps2: 0.5,
-            ..Cell::new("figure8", Kind::Feasible, 5.0, ControllerKind::KfcPath, PlantKind::Dynamic)
-        };
+        let cell = Cell::new("figure8", Kind::Feasible, 5.0, ControllerKind::KfcPath, PlantKind::Dynamic)
+            .with(|r| r.reference.a_max_mps2 = 0.5);
         let (a, b) = (reference(&cell, &track, &nominal).unwrap(), reference(&cell, &track, &slippery).unwrap());
         assert_eq!(a.lap_time_s(), b.lap_time_s());
         let (sa, _) = run_cell(&cell, &track, &nominal).unwrap();

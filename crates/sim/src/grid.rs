@@ -5,6 +5,7 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use kfc_stack::{MAX_RUNS, ReferenceSpec, RunSpec, SpecError};
 use kfc_trajectory::{Kind, Track};
 
 use crate::SimError;
@@ -24,7 +25,7 @@ pub fn paper_track_name(name: &str) -> String {
 /// Options of the paper grid.
 #[derive(Clone, Debug)]
 pub struct PaperGrid {
-    /// Controllers to run.
+    /// Controllers to run (default kfc and nmpc, the paper's two).
     pub controllers: Vec<ControllerKind>,
     /// Plant (the paper's simulator was a dynamic car; default dynamic).
     pub plant: PlantKind,
@@ -47,7 +48,7 @@ pub struct PaperGrid {
 impl Default for PaperGrid {
     fn default() -> Self {
         Self {
-            controllers: vec![ControllerKind::Kfc],
+            controllers: vec![ControllerKind::Kfc, ControllerKind::Nmpc],
             plant: PlantKind::Dynamic,
             runs: 5,
             seed: 1,
@@ -60,7 +61,41 @@ impl Default for PaperGrid {
     }
 }
 
+/// The largest feasible a_max a grid takes, m/s² (2 g; the planner's own bound is 100).
+pub const MAX_GRID_A_MAX_MPS2: f64 = 20.0;
+
 impl PaperGrid {
+    /// This grid with one feasible a_max for Tables I and III (`kfc grid --amax`,
+    /// `kfc.paper_cells(amax=)`).
+    #[must_use]
+    pub fn with_a_max(self, a_max_mps2: f64) -> Self {
+        Self { a_max_large_mps2: a_max_mps2, a_max_small_mps2: a_max_mps2, ..self }
+    }
+
+    /// Check the grid's own numbers: at least one controller, `runs` in 1 to [`MAX_RUNS`], each
+    /// a_max in (0, 20] m/s², the NMPC sweep's steps finite and > 0.
+    ///
+    /// # Errors
+    /// [`SimError::Spec`] naming the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if !(1..=MAX_RUNS).contains(&self.runs) {
+            return Err(SpecError::Runs(self.runs).into());
+        }
+        for (field, value) in [("a_max_large_mps2", self.a_max_large_mps2), ("a_max_small_mps2", self.a_max_small_mps2)]
+        {
+            if !(value.is_finite() && value > 0.0 && value <= MAX_GRID_A_MAX_MPS2) {
+                return Err(SpecError::OutOfRange { field, value, range: "(0, 20] m/s²" }.into());
+            }
+        }
+        if let Some(&dt) = self.nmpc_dts_s.iter().find(|dt| !(dt.is_finite() && **dt > 0.0)) {
+            return Err(SpecError::OutOfRange { field: "nmpc_dt_s", value: dt, range: "finite and > 0 s" }.into());
+        }
+        if self.controllers.is_empty() {
+            return Err(SimError::Grid("a grid needs at least one controller".into()));
+        }
+        Ok(())
+    }
+
     /// The cells of Tables I-IV:
     ///
     /// - I: feasible, V_max 8, 10, 12 m/s on IMS, Monza, Silverstone, Oschersleben;
@@ -78,13 +113,14 @@ impl PaperGrid {
         let large = ["IMS", "Monza", "Silverstone", "Oschersleben"];
         let mut add = |table: &str, track: &str, kind: Kind, speed: f64, a_max: f64, scale: f64| {
             for &controller in &self.controllers {
-                cells.push(Cell {
-                    table: Some(table.to_string()),
-                    track: track.to_string(),
-                    kind,
-                    speed_mps: speed,
+                let reference = ReferenceSpec {
                     a_max_mps2: a_max,
                     u_min_mps: 0.5,
+                    speed_scale: scale,
+                    ..ReferenceSpec::new(track, kind, speed)
+                };
+                let run = RunSpec {
+                    reference,
                     controller,
                     plant: self.plant,
                     runs: self.runs,
@@ -92,9 +128,8 @@ impl PaperGrid {
                     start: self.start,
                     nmpc_horizon: None,
                     nmpc_dt_s: None,
-                    speed_scale: scale,
-                    reference: None,
-                });
+                };
+                cells.push(Cell { table: Some(table.to_string()), ..Cell::of(run) });
             }
         };
         for track in large {
@@ -140,13 +175,15 @@ impl PaperGrid {
             if self.nmpc_dts_s.is_empty() { vec![None] } else { self.nmpc_dts_s.iter().map(|&d| Some(d)).collect() };
         let mut out = Vec::new();
         for c in cells {
-            if !matches!(c.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback) {
+            if !matches!(c.run.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback) {
                 out.push(c);
                 continue;
             }
             for &n in &ns {
                 for &dt in &dts {
-                    out.push(Cell { nmpc_horizon: n, nmpc_dt_s: dt, ..c.clone() });
+                    let mut c = c.clone();
+                    (c.run.nmpc_horizon, c.run.nmpc_dt_s) = (n, dt);
+                    out.push(c);
                 }
             }
         }
@@ -191,10 +228,10 @@ pub fn run_grid(
     let cells = &resolved[..];
     let mut tracks: HashMap<String, Track> = HashMap::new();
     for c in cells {
-        if !tracks.contains_key(&c.track) {
-            let mut t = Track::resolve(&c.track, tracks_dir)?;
+        if !tracks.contains_key(&c.run.reference.track) {
+            let mut t = Track::resolve(&c.run.reference.track, tracks_dir)?;
             t.name = paper_track_name(&t.name);
-            tracks.insert(c.track.clone(), t);
+            tracks.insert(c.run.reference.track.clone(), t);
         }
     }
     let next = AtomicUsize::new(0);
@@ -207,9 +244,9 @@ pub fn run_grid(
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(cell) = cells.get(i) else { break };
-                    let r = match tracks.get(&cell.track) {
+                    let r = match tracks.get(&cell.run.reference.track) {
                         Some(track) => run_cell(cell, track, config).map(|(s, _)| s),
-                        None => Err(SimError::Grid(format!("track {} was not loaded", cell.track))),
+                        None => Err(SimError::Grid(format!("track {} was not loaded", cell.run.reference.track))),
                     };
                     if let Ok(mut all) = results.lock() {
                         all[i] = Some(r);
@@ -529,7 +566,7 @@ pub fn summary_report(summaries: &[Summary]) -> String {
             mean(|s| s.rmse_p_m_mean),
             mean(|s| s.eps_m_mean),
             lap.map_or("—".into(), |d| format!("{d:+.2} %")),
-            crate::metrics::quantile_sorted(&steps, 0.5)
+            kfc_stack::metrics::quantile_sorted(&steps, 0.5)
         );
     }
     out

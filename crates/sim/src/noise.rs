@@ -16,51 +16,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-/// Standard deviations of the zero-mean Gaussian noise added to each measured state, and of the
-/// correlated position bias.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct NoiseSettings {
-    /// Position noise, each axis, m.
-    pub position_m: f64,
-    /// Heading noise, rad.
-    pub heading_rad: f64,
-    /// Speed noise, m/s.
-    pub speed_mps: f64,
-    /// Standard deviation σ_b of the correlated position bias, each axis, m (0: none, and no
-    /// random draws for it).
-    pub bias_position_m: f64,
-    /// Time constant τ_b of the position bias, s (> 0 when `bias_position_m` is > 0).
-    pub bias_time_constant_s: f64,
-}
-
-impl NoiseSettings {
-    /// No noise.
-    pub const NONE: Self =
-        Self { position_m: 0.0, heading_rad: 0.0, speed_mps: 0.0, bias_position_m: 0.0, bias_time_constant_s: 0.0 };
-
-    /// A motion-capture / particle-filter grade estimate: 5 mm, 0.005 rad, 0.02 m/s, no bias.
-    pub const ESTIMATOR: Self = Self { position_m: 0.005, heading_rad: 0.005, speed_mps: 0.02, ..Self::NONE };
-
-    /// A real F1tenth car's localisation (`--sensing realistic`): a particle filter on a 2D lidar
-    /// scan matched to the map, with odometry for the speed.
-    ///
-    /// - position 0.03 m each axis: the scatter of AMCL / particle-filter poses on F1tenth-size
-    ///   tracks is a few centimetres;
-    /// - heading 0.01 rad (0.6°): the scan match pins the heading better than the position;
-    /// - speed 0.05 m/s: wheel odometry from the motor's electrical RPM, quantised and slipping;
-    /// - a position bias of σ_b 0.02 m with τ_b 0.5 s: the filter's estimate wanders as the scan
-    ///   match slides along straight walls, and 0.5 s is 4-6 m of track at 8-12 m/s, so the
-    ///   offset changes within a bend rather than from step to step (white noise the controllers
-    ///   filter out) or from lap to lap (a constant the feedback cancels).
-    pub const REALISTIC: Self =
-        Self { position_m: 0.03, heading_rad: 0.01, speed_mps: 0.05, bias_position_m: 0.02, bias_time_constant_s: 0.5 };
-
-    /// True when no noise of any kind is added.
-    fn is_none(&self) -> bool {
-        self.position_m == 0.0 && self.heading_rad == 0.0 && self.speed_mps == 0.0 && self.bias_position_m == 0.0
-    }
-}
+pub use kfc_stack::NoiseSettings;
 
 /// Adds seeded noise to states, one call per control period: the same seed gives the same
 /// sequence.

@@ -7,34 +7,12 @@ use kfc_trajectory::{Track, Trajectory};
 use serde::{Deserialize, Serialize};
 
 use crate::SimPlant;
-use crate::metrics::{self, LapMeter, RunMetrics, SampleErrors};
 use crate::noise::{Delay, Noise, NoiseSettings};
+use kfc_stack::metrics::{self, LapMeter, RunMetrics, SampleErrors};
 
-/// A run along an open reference completes when the car is this close to its end, along the
-/// path, m.
-pub const OPEN_END_TOLERANCE_M: f64 = 0.05;
+pub use kfc_stack::metrics::OPEN_END_TOLERANCE_M;
 
-/// How a run starts.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Start {
-    /// On the reference's first sample, at its speed and heading.
-    #[default]
-    Flying,
-    /// At the reference's first position and heading, standing still.
-    Rest,
-}
-
-impl std::str::FromStr for Start {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "flying" => Ok(Self::Flying),
-            "rest" => Ok(Self::Rest),
-            other => Err(format!("unknown start `{other}` (rest or flying)")),
-        }
-    }
-}
+pub use kfc_stack::Start;
 
 /// Settings of a closed-loop run.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -153,19 +131,29 @@ impl RunSettings {
                 return Err(RunError::OutOfRange { field, value, range });
             }
         }
-        for (name, v) in [
-            ("noise.position_m", self.noise.position_m),
-            ("noise.heading_rad", self.noise.heading_rad),
-            ("noise.speed_mps", self.noise.speed_mps),
-            ("noise.bias_position_m", self.noise.bias_position_m),
+        // Standard deviations, at most what still leaves a localisation to speak of.
+        for (name, v, hi, range) in [
+            ("noise.position_m", self.noise.position_m, 10.0, "0 to 10 m (0: no noise of this kind)"),
+            (
+                "noise.heading_rad",
+                self.noise.heading_rad,
+                std::f64::consts::PI,
+                "0 to pi rad (0: no noise of this kind)",
+            ),
+            ("noise.speed_mps", self.noise.speed_mps, 10.0, "0 to 10 m/s (0: no noise of this kind)"),
+            ("noise.bias_position_m", self.noise.bias_position_m, 10.0, "0 to 10 m (0: no bias)"),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(RunError::OutOfRange {
-                    field: name,
-                    value: v,
-                    range: "finite and >= 0 (0: no noise of this kind)",
-                });
+            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                return Err(RunError::OutOfRange { field: name, value: v, range });
             }
+        }
+        let tau = self.noise.bias_time_constant_s;
+        if self.noise.bias_position_m > 0.0 && !(tau.is_finite() && tau <= 3600.0) {
+            return Err(RunError::OutOfRange {
+                field: "noise.bias_time_constant_s",
+                value: tau,
+                range: "(0, 3600] s when there is a bias",
+            });
         }
         if !(self.tick.stale_after_s.is_finite() && (1e-4..=60.0).contains(&self.tick.stale_after_s)) {
             return Err(RunError::OutOfRange {

@@ -2,28 +2,15 @@
 
 mod common;
 
-use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
-use kfc_sim::runner::Start;
+use kfc_sim::Start;
+use kfc_sim::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
 use kfc_trajectory::Kind;
 
 fn cell(seed: u64, start: Start) -> Cell {
-    Cell {
-        table: None,
-        track: "uloop".into(),
-        kind: Kind::Feasible,
-        speed_mps: 3.0,
-        a_max_mps2: 0.5,
-        u_min_mps: 0.5,
-        controller: ControllerKind::Kfc,
-        plant: PlantKind::Dynamic,
-        runs: 2,
-        seed,
-        start,
-        nmpc_horizon: None,
-        nmpc_dt_s: None,
-        speed_scale: 1.0,
-        reference: None,
-    }
+    Cell::new("uloop", Kind::Feasible, 3.0, ControllerKind::Kfc, PlantKind::Dynamic).with(|r| {
+        r.reference.a_max_mps2 = 0.5;
+        (r.runs, r.seed, r.start) = (2, seed, start);
+    })
 }
 
 fn without_timing(mut m: kfc_sim::RunMetrics) -> kfc_sim::RunMetrics {
@@ -39,7 +26,7 @@ fn same_seed_gives_identical_metrics_on_the_noisy_dynamic_plant() {
     // carry state from step to step, all of it reset with the run; nmpc-fallback's budget is
     // judged on the modelled time, never the machine's clock.
     for controller in ControllerKind::ALL {
-        let cell = |seed| Cell { controller, ..cell(seed, Start::Flying) };
+        let cell = |seed| cell(seed, Start::Flying).with(|r| r.controller = controller);
         let (a, runs_a) = run_cell(&cell(7), &track, &config).unwrap();
         let (b, runs_b) = run_cell(&cell(7), &track, &config).unwrap();
         let strip = |v: Vec<kfc_sim::RunMetrics>| v.into_iter().map(without_timing).collect::<Vec<_>>();
@@ -59,7 +46,7 @@ fn nmpc_fallback_judges_its_budget_on_the_modelled_time_so_runs_repeat() {
     // fall back, others do not, and which ones depends on the solver's work only.
     let f = config.fallback;
     config.fallback.budget_s = f.modelled_base_s + 4.5 * f.modelled_qp_iteration_s;
-    let cell = Cell { controller: ControllerKind::NmpcFallback, runs: 1, ..cell(7, Start::Flying) };
+    let cell = cell(7, Start::Flying).with(|r| (r.controller, r.runs) = (ControllerKind::NmpcFallback, 1));
     let (_, a) = run_cell(&cell, &track, &config).unwrap();
     let (_, b) = run_cell(&cell, &track, &config).unwrap();
     let (a, b) = (without_timing(a[0].clone()), without_timing(b[0].clone()));
@@ -71,7 +58,8 @@ fn nmpc_fallback_judges_its_budget_on_the_modelled_time_so_runs_repeat() {
 fn a_run_from_rest_completes_the_lap() {
     let track = common::track("loop");
     let (s, _) =
-        run_cell(&Cell { track: "loop".into(), ..cell(1, Start::Rest) }, &track, &SimConfig::default()).unwrap();
+        run_cell(&cell(1, Start::Rest).with(|r| r.reference.track = "loop".into()), &track, &SimConfig::default())
+            .unwrap();
     assert_eq!(s.completed_runs, s.runs, "{s:?}");
     assert!(s.lap_time_s_mean.unwrap() > s.ref_lap_time_s * 0.9);
 }

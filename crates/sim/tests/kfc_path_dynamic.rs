@@ -5,22 +5,26 @@
 
 mod common;
 
-use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
+use kfc_sim::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
 use kfc_trajectory::Kind;
 
 fn cell(track: &str, kind: Kind, speed_mps: f64) -> Cell {
-    Cell { runs: 2, ..Cell::new(track, kind, speed_mps, ControllerKind::KfcPath, PlantKind::Dynamic) }
+    Cell::new(track, kind, speed_mps, ControllerKind::KfcPath, PlantKind::Dynamic).with(|r| r.runs = 2)
 }
 
 fn assert_holds_the_line(cell: &Cell, config: &SimConfig, rmse_p_max_m: f64) {
-    let track = common::track(&cell.track);
+    let track = common::track(&cell.run.reference.track);
     let (summary, runs) = run_cell(cell, &track, config).unwrap();
     for (i, m) in runs.iter().enumerate() {
-        assert!(m.completed, "{} {:?} {}: run {i} did not complete: {m:?}", cell.track, cell.kind, cell.speed_mps);
-        assert!(m.eps_m < 0.8, "{} run {i}: ε {} m", cell.track, m.eps_m);
-        assert!(m.rmse_p_m < rmse_p_max_m, "{} run {i}: rmse_p {} m", cell.track, m.rmse_p_m);
+        assert!(
+            m.completed,
+            "{} {:?} {}: run {i} did not complete: {m:?}",
+            cell.run.reference.track, cell.run.reference.kind, cell.run.reference.speed_mps
+        );
+        assert!(m.eps_m < 0.8, "{} run {i}: ε {} m", cell.run.reference.track, m.eps_m);
+        assert!(m.rmse_p_m < rmse_p_max_m, "{} run {i}: rmse_p {} m", cell.run.reference.track, m.rmse_p_m);
     }
-    assert_eq!(summary.completed_runs, cell.runs);
+    assert_eq!(summary.completed_runs, cell.run.runs);
 }
 
 #[test]
@@ -42,6 +46,6 @@ fn without_the_speed_governor_the_infeasible_lap_spins_off() {
     let mut config = SimConfig::default();
     config.kfc_path.governor_lateral_grip = 0.0;
     let c = cell("Oschersleben", Kind::Infeasible, 7.0);
-    let (summary, _) = run_cell(&c, &common::track(&c.track), &config).unwrap();
-    assert!(summary.completed_runs < c.runs || summary.eps_m_mean > 0.8, "{summary:?}");
+    let (summary, _) = run_cell(&c, &common::track(&c.run.reference.track), &config).unwrap();
+    assert!(summary.completed_runs < c.run.runs || summary.eps_m_mean > 0.8, "{summary:?}");
 }

@@ -2,8 +2,8 @@
 
 mod common;
 
-use kfc_sim::experiment::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
-use kfc_sim::grid::{PAPER_TABLES_CSV, markdown_report, paper_rows};
+use kfc_sim::{Cell, ControllerKind, PlantKind, SimConfig, run_cell};
+use kfc_sim::{PAPER_TABLES_CSV, markdown_report, paper_rows};
 use kfc_trajectory::Kind;
 
 #[test]
@@ -14,8 +14,8 @@ fn the_report_notes_where_tables_i_and_ii_share_their_reference() {
         for (table, kind) in [("I", Kind::Feasible), ("II", Kind::Infeasible)] {
             let cell = Cell {
                 table: Some(table.into()),
-                a_max_mps2: 2.0,
                 ..Cell::new(track, kind, speed, ControllerKind::Kfc, PlantKind::Kinematic)
+                    .with(|r| r.reference.a_max_mps2 = 2.0)
             };
             summaries.push(run_cell(&cell, &common::track(track), &config).unwrap().0);
         }

@@ -4,11 +4,13 @@
 
 mod common;
 
-use kfc_sim::experiment::{Cell, CellRun, ControllerKind, PlantKind, SimConfig};
+use kfc_sim::{Cell, CellRun, ControllerKind, PlantKind, SimConfig};
 use kfc_trajectory::{Kind, Samples, Trajectory};
 
 fn cell(track: &str, kind: Kind, speed_mps: f64, a_max_mps2: f64) -> Cell {
-    Cell { a_max_mps2, runs: 2, ..Cell::new(track, kind, speed_mps, ControllerKind::KfcPath, PlantKind::Dynamic) }
+    Cell::new(track, kind, speed_mps, ControllerKind::KfcPath, PlantKind::Dynamic).with(|r| {
+        (r.reference.a_max_mps2, r.runs) = (a_max_mps2, 2);
+    })
 }
 
 /// `traj` sampled every 10 ms over one lap, with the closing sample at the lap time.
@@ -56,7 +58,7 @@ fn kfc_path_keeps_the_time_law_of_a_reference_planned_with_a_max_5() {
 #[test]
 fn kfc_path_laps_a_race_line_in_its_own_time() {
     let mut c = cell("Silverstone", Kind::Raceline, 0.0, 2.0);
-    c.speed_scale = 0.9;
+    c.run.reference.speed_scale = 0.9;
     c.resolve_reference(Some(&common::tracks_dir())).unwrap();
     let (s, _, _) =
         CellRun::new(&c, &common::track("Silverstone"), &SimConfig::default()).unwrap().run_all(false).unwrap();
@@ -94,7 +96,7 @@ fn on_the_kinematic_plant_kfc_path_drops_the_terms_of_a_car_with_tyres() {
     // No slip, no understeer, no speed loop, no delay: kfc-path holds the path within mm
     // (measured: rmse_t 0.035 m, rmse_p 0.003 m; with the f1tenth_gym car's tyre terms rmse_p
     // was 0.145 m on Table I).
-    let c = Cell { plant: PlantKind::Kinematic, runs: 1, ..cell("Monza", Kind::Feasible, 10.0, 5.0) };
+    let c = cell("Monza", Kind::Feasible, 10.0, 5.0).with(|r| (r.plant, r.runs) = (PlantKind::Kinematic, 1));
     let (s, _, _) = CellRun::new(&c, &common::track("Monza"), &SimConfig::default()).unwrap().run_all(false).unwrap();
     assert_eq!(s.completed_runs, 1);
     assert!(s.rmse_t_m_mean < 0.05 && s.rmse_p_m_mean < 0.01, "rmse_t {} rmse_p {}", s.rmse_t_m_mean, s.rmse_p_m_mean);

@@ -53,12 +53,8 @@ pub fn by_name(name: &str) -> Option<Track> {
     };
     let points = draw(&pieces, start.0, start.1);
     let n = points.len();
-    Some(Track {
-        name: canonical.to_string(),
-        points,
-        w_right_m: vec![HALF_WIDTH_M; n],
-        w_left_m: vec![HALF_WIDTH_M; n],
-    })
+    // Checked like any track; the built-in tracks pass (tested), so `None` never hides one.
+    Track::new(canonical, points, vec![HALF_WIDTH_M; n], vec![HALF_WIDTH_M; n]).ok()
 }
 
 /// All built-in tracks.
@@ -142,6 +138,16 @@ mod tests {
             assert!(gap > 0.05 && gap <= SPACING_M + 1e-9, "{name}: closing gap {gap}");
             assert!((t.polyline_length_m() - len).abs() < 0.15, "{name}: {}", t.polyline_length_m());
         }
+    }
+
+    #[test]
+    fn every_builtin_name_passes_the_track_checks() {
+        // `by_name` gives `None` for a known name only when `Track::new` refuses the drawing.
+        for name in NAMES {
+            let t = by_name(name).unwrap_or_else(|| panic!("{name} fails Track::new"));
+            assert_eq!(Track::new(name, t.points.clone(), t.w_right_m.clone(), t.w_left_m.clone()), Ok(t));
+        }
+        assert_eq!(all().len(), NAMES.len());
     }
 
     #[test]

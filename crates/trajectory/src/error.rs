@@ -133,6 +133,46 @@ pub enum TrackErrorKind {
         /// The value read.
         value: f64,
     },
+    /// A speed above 0 but outside [`SPEED_RANGE_MPS`](crate::SPEED_RANGE_MPS) (or infinite):
+    /// a wrong unit or a corrupted file, not a car.
+    #[error(
+        "field {field} (`{column}`) = {value:e} m/s is outside {} to {} m/s (no F1tenth car reaches 100 m/s; slower laps take days to simulate)",
+        crate::SPEED_RANGE_MPS.0,
+        crate::SPEED_RANGE_MPS.1
+    )]
+    SpeedOutOfRange {
+        /// 1-based field index of the file's format (0 for arrays).
+        field: usize,
+        /// Column name.
+        column: &'static str,
+        /// The value read, m/s.
+        value: f64,
+    },
+    /// A sample time beyond ±[`MAX_SAMPLE_TIME_S`](crate::MAX_SAMPLE_TIME_S).
+    #[error(
+        "field {field} (`{column}`) = {value:e} s is beyond ±{:e} s (times are in seconds: nanoseconds or microseconds?)",
+        crate::MAX_SAMPLE_TIME_S
+    )]
+    TimeOutOfRange {
+        /// 1-based field index of the file's format (0 for arrays).
+        field: usize,
+        /// Column name.
+        column: &'static str,
+        /// The value read, s.
+        value: f64,
+    },
+    /// An array that must hold one value per point (or per time) has another length.
+    #[error("{found} {what} for {points} point(s), need {expected}")]
+    CountMismatch {
+        /// What the array holds, with its field name.
+        what: &'static str,
+        /// Its length.
+        found: usize,
+        /// Number of points.
+        points: usize,
+        /// The length it must have.
+        expected: usize,
+    },
     /// A required column is not in the header.
     #[error("no column `{column}` in the header (found: {found})")]
     MissingColumn {
@@ -231,6 +271,10 @@ pub enum TrajectoryError {
     /// Samples of a reference that do not make a time law.
     #[error("reference samples: {0}")]
     BadSamples(String),
+    /// Samples (built by hand: [`Samples`](crate::Samples) has public fields) that break an
+    /// invariant of [`Samples::validate`](crate::Samples::validate).
+    #[error("reference samples: {0}")]
+    InvalidSamples(TrackError),
     /// The curvature speed limit returned a non-finite or non-positive speed.
     #[error("the curvature speed limit gave {limit_mps} m/s at waypoint {waypoint}")]
     BadLimit {

@@ -51,9 +51,7 @@ pub fn check_polyline(points: &[[f64; 2]], closed: bool) -> Result<(), (usize, T
     let n = points.len();
     for (i, p) in points.iter().enumerate() {
         for (k, (column, v)) in [("x_m", p[0]), ("y_m", p[1])].into_iter().enumerate() {
-            if !v.is_finite() || v.abs() > MAX_COORDINATE_M {
-                return Err((i, TrackErrorKind::CoordinateOutOfRange { field: k + 1, column, value: v }));
-            }
+            check_coordinate(k + 1, column, v).map_err(|kind| (i, kind))?;
         }
     }
     if n < 2 {
@@ -83,6 +81,20 @@ pub fn check_polyline(points: &[[f64; 2]], closed: bool) -> Result<(), (usize, T
         }
     }
     Ok(())
+}
+
+/// A coordinate `value` (field `field`, column `column` of its source) finite and within
+/// ±[`MAX_COORDINATE_M`]: the one rule of every loader (track files, sample files, arrays).
+///
+/// # Errors
+/// [`TrackErrorKind::CoordinateOutOfRange`] (also for NaN and infinities; the file loaders
+/// report those as [`TrackErrorKind::NotFinite`] first, with the text read).
+pub(crate) fn check_coordinate(field: usize, column: &'static str, value: f64) -> Result<(), TrackErrorKind> {
+    if value.is_finite() && value.abs() <= MAX_COORDINATE_M {
+        Ok(())
+    } else {
+        Err(TrackErrorKind::CoordinateOutOfRange { field, column, value })
+    }
 }
 
 /// The unsigned angle from direction `u` to direction `v`, in `[0, π]`, rad.

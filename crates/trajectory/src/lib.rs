@@ -13,8 +13,8 @@ mod trajectory;
 
 pub use error::{TrackError, TrackErrorKind, TrajectoryError};
 pub use limit::{CurvatureSpeedLimit, FrictionLimit, HyperbolaLimit, LateralLimit, LimitInfo, NoLimit, Scaled};
-pub use profile::{FeasibleSettings, Profile};
-pub use samples::{CLOSE_TOLERANCE_M, MAX_SAMPLE_SPEED_MPS, Samples};
+pub use profile::{FeasibleSettings, Profile, SPEED_RANGE_MPS};
+pub use samples::{CLOSE_TOLERANCE_M, MAX_SAMPLE_SPEED_MPS, MAX_SAMPLE_TIME_S, Samples};
 pub use spline::{PathPoint, PeriodicSpline};
 pub use track::{Track, TrackFormat, find_file};
 pub use trajectory::{Cursor, Kind, Sampler, Trajectory};

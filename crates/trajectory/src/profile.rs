@@ -80,9 +80,11 @@ fn constant_accels(d: &[f64], u: &[f64]) -> Vec<f64> {
     (0..d.len()).map(|i| (u[i + 1] * u[i + 1] - u[i] * u[i]) / (2.0 * d[i])).collect()
 }
 
-/// Speeds a reference may have, m/s: a lap slower than 1 cm/s takes days to simulate, and no
-/// F1tenth-scale car reaches 100 m/s.
-pub(crate) const SPEED_RANGE_MPS: (f64, f64) = (0.01, 100.0);
+/// Speeds a reference may have, `(lowest, highest)`, m/s: a lap slower than 1 cm/s takes days
+/// to simulate, and no F1tenth-scale car reaches 100 m/s (the f1tenth_gym car tops out at
+/// 20 m/s; the F1tenth race lines stay below 10 m/s). It bounds the constant speed, `V_max`, a
+/// race line's `vx_mps` and the race line's speeds times `speed_scale`.
+pub const SPEED_RANGE_MPS: (f64, f64) = (0.01, 100.0);
 const SPEED_RANGE: &str = "0.01 to 100 m/s (slower laps take days to simulate; no F1tenth car reaches 100 m/s)";
 
 /// `value` within `[lo, hi]`, or [`TrajectoryError::OutOfRange`] naming `field` and `range`.

@@ -7,21 +7,31 @@
 
 use std::path::Path;
 
-use crate::{TrackError, TrackErrorKind};
+use crate::{SPEED_RANGE_MPS, TrackError, TrackErrorKind};
 
 /// Samples faster than this between two points are a jump in the data (a missing stretch, a
 /// wrong unit), not a car: twice the top speed of the f1tenth_gym car (20 m/s), m/s.
 pub const MAX_SAMPLE_SPEED_MPS: f64 = 40.0;
+
+/// Largest sample time magnitude `|t_s|`, s: 1e10 s keeps UNIX times in seconds (1.7e9 s
+/// today, 1e10 s in the year 2286), where the spacing of `f64` is 2 µs, 5000 times below a 100 Hz
+/// step. Times in nanoseconds (a ROS stamp: 1.7e18) or microseconds are beyond it, and so is a
+/// garbage value such as 1e300, which would make a lap of 1e300 s.
+pub const MAX_SAMPLE_TIME_S: f64 = 1e10;
 
 /// A last point this close to the first closes the lap, m (1 cm: a lap written out by a
 /// program repeats its first point exactly; a recorded one ends within centimetres of it).
 pub const CLOSE_TOLERANCE_M: f64 = 0.01;
 
 /// Timed samples of a reference, checked: at least 4 distinct points, times increasing, every
-/// value finite, no two consecutive points equal, no implied speed above
-/// [`MAX_SAMPLE_SPEED_MPS`], and the polygon a track
+/// value finite, times within ±[`MAX_SAMPLE_TIME_S`], speeds (when given) within
+/// [`SPEED_RANGE_MPS`], no two consecutive points equal, no implied speed above
+/// [`MAX_SAMPLE_SPEED_MPS`] (between samples without speeds), and the polygon a track
 /// ([`check_polyline`](crate::geometry::check_polyline): coordinates within
 /// ±[`MAX_COORDINATE_M`](crate::geometry::MAX_COORDINATE_M), no fold-back).
+///
+/// The loaders check all of this; the fields are public, so samples built by hand are checked
+/// again by [`Trajectory::from_samples`](crate::Trajectory::from_samples) ([`Samples::validate`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Samples {
     /// Time of each point, s (increasing; for a closed lap one more than `points`: the last is
@@ -44,6 +54,27 @@ struct Row {
     v_mps: Option<f64>,
 }
 
+impl Row {
+    /// The values of a sample from arrays (fields numbered 0): every value finite, the time
+    /// within ±[`MAX_SAMPLE_TIME_S`], the coordinates within
+    /// ±[`MAX_COORDINATE_M`](crate::geometry::MAX_COORDINATE_M), a speed within
+    /// [`SPEED_RANGE_MPS`].
+    fn check_values(&self) -> Result<(), TrackErrorKind> {
+        for (column, v) in [("t_s", self.t_s), ("x_m", self.p[0]), ("y_m", self.p[1])] {
+            if !v.is_finite() {
+                return Err(TrackErrorKind::NotFinite { field: 0, column, text: v.to_string() });
+            }
+        }
+        check_time(0, self.t_s)?;
+        crate::geometry::check_coordinate(0, "x_m", self.p[0])?;
+        crate::geometry::check_coordinate(0, "y_m", self.p[1])?;
+        match self.v_mps {
+            Some(v) => check_speed(0, "speeds_mps", v),
+            None => Ok(()),
+        }
+    }
+}
+
 impl Samples {
     /// Samples from arrays of times, x and y (a notebook's numpy arrays). Errors give the sample's
     /// index + 1 as the line, and `source` as the file.
@@ -61,13 +92,9 @@ impl Samples {
         }
         let mut rows = Vec::with_capacity(t_s.len());
         for i in 0..t_s.len() {
-            for (column, v) in [("t_s", t_s[i]), ("x_m", x_m[i]), ("y_m", y_m[i])] {
-                if !v.is_finite() {
-                    let kind = TrackErrorKind::NotFinite { field: 0, column, text: v.to_string() };
-                    return Err(TrackError { file: file.to_path_buf(), line: i + 1, kind });
-                }
-            }
-            rows.push(Row { line: i + 1, t_s: t_s[i], p: [x_m[i], y_m[i]], v_mps: None });
+            let row = Row { line: i + 1, t_s: t_s[i], p: [x_m[i], y_m[i]], v_mps: None };
+            row.check_values().map_err(|kind| TrackError { file: file.to_path_buf(), line: row.line, kind })?;
+            rows.push(row);
         }
         Self::check(file, &rows)
     }
@@ -117,9 +144,12 @@ impl Samples {
                         TrackErrorKind::NotFinite { field: c + 1, column, text: text.to_string() },
                     ));
                 }
-                if k > 0 && value.abs() > crate::geometry::MAX_COORDINATE_M {
-                    return Err(err(line_no, TrackErrorKind::CoordinateOutOfRange { field: c + 1, column, value }));
-                }
+                let in_range = if k == 0 {
+                    check_time(c + 1, value)
+                } else {
+                    crate::geometry::check_coordinate(c + 1, column, value)
+                };
+                in_range.map_err(|kind| err(line_no, kind))?;
                 v[k] = value;
             }
             rows.push(Row { line: line_no, t_s: v[0], p: [v[1], v[2]], v_mps: None });
@@ -137,15 +167,21 @@ impl Samples {
 
     /// Samples of a race line: points and speeds, timed by `t = ∫ ds / v` along the polygon
     /// (each segment at the mean of its end speeds), always a closed lap (a file that does not
-    /// repeat its first point closes from its last). Used by the race-line loader.
-    pub(crate) fn from_raceline_rows(file: &Path, rows: &[(usize, [f64; 2], f64)]) -> Result<Self, TrackError> {
+    /// repeat its first point closes from its last). Used by the race-line loader; `rows` are
+    /// the 1-based line, the point and the speed of field `speed_field` (`vx_mps`) of each line.
+    pub(crate) fn from_raceline_rows(
+        file: &Path,
+        speed_field: usize,
+        rows: &[(usize, [f64; 2], f64)],
+    ) -> Result<Self, TrackError> {
         let mut out = Vec::with_capacity(rows.len());
         let mut t = 0.0;
         for (k, &(line, p, v)) in rows.iter().enumerate() {
-            if v.is_nan() || v <= 0.0 {
-                let kind = TrackErrorKind::NotPositiveSpeed { column: "vx_mps", value: v };
-                return Err(TrackError { file: file.to_path_buf(), line, kind });
-            }
+            check_speed(speed_field, "vx_mps", v).map_err(|kind| TrackError {
+                file: file.to_path_buf(),
+                line,
+                kind,
+            })?;
             if k > 0 {
                 let (_, q, u) = rows[k - 1];
                 t += (p[0] - q[0]).hypot(p[1] - q[1]) * 2.0 / (u + v);
@@ -164,12 +200,74 @@ impl Samples {
         Self::check(file, &out)
     }
 
-    /// Check the rows and close the lap when the last point returns to the first.
-    fn check(file: &Path, rows: &[Row]) -> Result<Self, TrackError> {
+    /// Check samples built by hand against the invariants of [`Samples`] (the loaders'
+    /// checks, in the same order): `t_s` one longer than `points` when `closed` (else as long),
+    /// `speeds_mps` as long as `t_s`; every value finite; times within ±[`MAX_SAMPLE_TIME_S`]
+    /// and increasing; speeds within [`SPEED_RANGE_MPS`]; the polygon a track. The closing
+    /// sample of a closed lap is taken at the first point. Errors name `source` as the file,
+    /// the sample's index + 1 as the line and field 0 (the arrays' numbering).
+    ///
+    /// # Errors
+    /// A [`TrackError`] naming the sample and the problem.
+    pub fn validate(&self, source: &str) -> Result<(), TrackError> {
+        let file = Path::new(source);
         let err = |line: usize, kind| TrackError { file: file.to_path_buf(), line, kind };
+        let n = self.points.len();
+        let times = n + usize::from(self.closed);
+        if self.t_s.len() != times {
+            let kind = TrackErrorKind::CountMismatch {
+                what: "times (`t_s`)",
+                found: self.t_s.len(),
+                points: n,
+                expected: times,
+            };
+            return Err(err(0, kind));
+        }
+        if let Some(u) = &self.speeds_mps
+            && u.len() != times
+        {
+            let kind = TrackErrorKind::CountMismatch {
+                what: "speeds (`speeds_mps`)",
+                found: u.len(),
+                points: n,
+                expected: times,
+            };
+            return Err(err(0, kind));
+        }
+        let speed = |i: usize| self.speeds_mps.as_ref().map(|u| u[i]);
+        let mut rows: Vec<Row> =
+            (0..n).map(|i| Row { line: i + 1, t_s: self.t_s[i], p: self.points[i], v_mps: speed(i) }).collect();
+        if self.closed && n > 0 {
+            rows.push(Row { line: n + 1, t_s: self.t_s[n], p: self.points[0], v_mps: speed(n) });
+        }
+        for r in &rows {
+            r.check_values().map_err(|kind| err(r.line, kind))?;
+        }
         if rows.is_empty() {
             return Err(err(0, TrackErrorKind::Empty));
         }
+        Self::check_rows(file, &rows, self.closed)
+    }
+
+    /// Check the rows and close the lap when the last point returns to the first.
+    fn check(file: &Path, rows: &[Row]) -> Result<Self, TrackError> {
+        if rows.is_empty() {
+            return Err(TrackError { file: file.to_path_buf(), line: 0, kind: TrackErrorKind::Empty });
+        }
+        let (first, last) = (rows[0], rows[rows.len() - 1]);
+        let closed = rows.len() > 1 && (last.p[0] - first.p[0]).hypot(last.p[1] - first.p[1]) <= CLOSE_TOLERANCE_M;
+        Self::check_rows(file, rows, closed)?;
+        let kept = if closed { &rows[..rows.len() - 1] } else { rows };
+        let points: Vec<[f64; 2]> = kept.iter().map(|r| r.p).collect();
+        let speeds_mps = if first.v_mps.is_some() { Some(rows.iter().filter_map(|r| r.v_mps).collect()) } else { None };
+        Ok(Self { t_s: rows.iter().map(|r| r.t_s).collect(), points, speeds_mps, closed })
+    }
+
+    /// The checks of [`Samples::check`] on non-empty rows whose last row closes the lap when
+    /// `closed`: points not all equal, times increasing, no repeated point, no jump, at least 4
+    /// points, the polygon a track.
+    fn check_rows(file: &Path, rows: &[Row], closed: bool) -> Result<(), TrackError> {
+        let err = |line: usize, kind| TrackError { file: file.to_path_buf(), line, kind };
         if rows.len() > 1 && rows.iter().all(|r| r.p == rows[0].p) {
             return Err(err(0, TrackErrorKind::AllPointsEqual { count: rows.len(), point: rows[0].p }));
         }
@@ -189,8 +287,6 @@ impl Samples {
                 return Err(err(b.line, kind));
             }
         }
-        let (first, last) = (rows[0], rows[rows.len() - 1]);
-        let closed = rows.len() > 1 && (last.p[0] - first.p[0]).hypot(last.p[1] - first.p[1]) <= CLOSE_TOLERANCE_M;
         let kept = if closed { &rows[..rows.len() - 1] } else { rows };
         if kept.len() < 4 {
             return Err(err(0, TrackErrorKind::TooFewPoints(kept.len())));
@@ -200,13 +296,38 @@ impl Samples {
             let lines: Vec<usize> = kept.iter().map(|r| r.line).collect();
             return Err(crate::track::polyline_error(file, &lines, problem));
         }
-        let speeds_mps = if first.v_mps.is_some() { Some(rows.iter().filter_map(|r| r.v_mps).collect()) } else { None };
-        Ok(Self { t_s: rows.iter().map(|r| r.t_s).collect(), points, speeds_mps, closed })
+        Ok(())
     }
 
     /// Duration from the first sample to the last, s.
     pub fn duration_s(&self) -> f64 {
         self.t_s[self.t_s.len() - 1] - self.t_s[0]
+    }
+}
+
+/// A sample time (field `field` of its source, column `t_s`) within ±[`MAX_SAMPLE_TIME_S`]: the
+/// one rule of sample files, arrays and [`Samples::validate`].
+fn check_time(field: usize, value: f64) -> Result<(), TrackErrorKind> {
+    if value.abs() <= MAX_SAMPLE_TIME_S {
+        Ok(())
+    } else {
+        Err(TrackErrorKind::TimeOutOfRange { field, column: "t_s", value })
+    }
+}
+
+/// A reference speed (field `field` of its source, column `column`) within [`SPEED_RANGE_MPS`]:
+/// the one rule of race-line files and [`Samples::validate`].
+///
+/// # Errors
+/// [`TrackErrorKind::NotPositiveSpeed`] for NaN, 0 and below; [`TrackErrorKind::SpeedOutOfRange`]
+/// for a positive speed outside the range (infinity included).
+fn check_speed(field: usize, column: &'static str, value: f64) -> Result<(), TrackErrorKind> {
+    if value.is_nan() || value <= 0.0 {
+        Err(TrackErrorKind::NotPositiveSpeed { column, value })
+    } else if (SPEED_RANGE_MPS.0..=SPEED_RANGE_MPS.1).contains(&value) {
+        Ok(())
+    } else {
+        Err(TrackErrorKind::SpeedOutOfRange { field, column, value })
     }
 }
 
@@ -290,8 +411,100 @@ mod tests {
         assert_eq!(e.line, 2);
     }
 
+    #[test]
+    fn absurd_times_and_coordinates_are_refused_naming_the_line_and_the_field() {
+        let e = parse("t_s,x_m,y_m\n0,0,0\n1,1,0\n2,1,1\n3,0,1\n1e300,0,0\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "ref.csv:6: field 1 (`t_s`) = 1e300 s is beyond ±1e10 s (times are in seconds: nanoseconds or microseconds?)"
+        );
+        // A ROS stamp in nanoseconds, in the second column.
+        let e = parse("x_m;t_s;y_m\n0;1700000000000000000;0\n").unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::TimeOutOfRange { field: 2, column: "t_s", .. }), "{e}");
+        assert_eq!(e.line, 2);
+        let e = parse("t_s,x_m,y_m\n0,0,0\n1,0,-1e300\n").unwrap_err();
+        assert!(e.to_string().starts_with("ref.csv:3: field 3 (`y_m`) = -1e300 m is beyond ±1e7 m"), "{e}");
+        // UNIX times in seconds load.
+        let s = parse("t_s,x_m,y_m\n1700000000,0,0\n1700000001,1,0\n1700000002,1,1\n1700000003,0,1\n1700000004,0,0\n")
+            .unwrap();
+        assert!(s.closed && (s.duration_s() - 4.0).abs() < 1e-12);
+        // Arrays: the sample's index + 1 as the line.
+        let t = [0.0, 1.0, 2.0, 3.0, 4.0];
+        let (x, y) = ([0.0, 1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0, 0.0]);
+        let e = Samples::from_arrays("a", &[0.0, 1.0, 2.0, 1e300, 4e300], &x, &y).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "a:4: field 0 (`t_s`) = 1e300 s is beyond ±1e10 s (times are in seconds: nanoseconds or microseconds?)"
+        );
+        let e = Samples::from_arrays("a", &t, &[0.0, 1e300, 1.0, 0.0, 0.0], &y).unwrap_err();
+        assert_eq!(e.line, 2);
+        assert!(matches!(e.kind, TrackErrorKind::CoordinateOutOfRange { column: "x_m", .. }), "{e}");
+        assert!(Samples::from_arrays("a", &t, &x, &y).unwrap().closed);
+    }
+
+    /// A closed square lap, checked by the loader.
+    fn square() -> Samples {
+        Samples::from_arrays("sq", &[0.0, 1.0, 2.0, 3.0, 4.0], &[0.0, 1.0, 1.0, 0.0, 0.0], &[0.0, 0.0, 1.0, 1.0, 0.0])
+            .unwrap()
+    }
+
+    #[test]
+    fn samples_built_by_hand_are_validated_like_loaded_ones() {
+        let ok = square();
+        assert_eq!(ok.validate("sq"), Ok(()));
+        let with_speeds = Samples { speeds_mps: Some(vec![2.0; 5]), ..ok.clone() };
+        assert_eq!(with_speeds.validate("sq"), Ok(()));
+        let refused = |s: Samples| s.validate("sq").unwrap_err();
+        let e = refused(Samples { points: vec![[0.0, 0.0], [1e300, 0.0], [1e300, 1e300], [0.0, 1e300]], ..ok.clone() });
+        assert_eq!(e.line, 2);
+        assert!(matches!(e.kind, TrackErrorKind::CoordinateOutOfRange { column: "x_m", .. }), "{e}");
+        let e = refused(Samples { t_s: vec![0.0, 1.0, f64::NAN, 3.0, 4.0], ..ok.clone() });
+        assert_eq!(e.to_string(), "sq:3: field 0 (`t_s`) is not finite: `NaN`");
+        let e = refused(Samples { t_s: vec![0.0, 1.0, 2.0, 3.0, 1e300], ..ok.clone() });
+        assert!(matches!(e.kind, TrackErrorKind::TimeOutOfRange { .. }) && e.line == 5, "{e}");
+        let e = refused(Samples { t_s: vec![0.0, 1.0, 2.0, 2.0, 4.0], ..ok.clone() });
+        assert!(matches!(e.kind, TrackErrorKind::TimeNotIncreasing { previous_line: 3, .. }) && e.line == 4, "{e}");
+        let e = refused(Samples { speeds_mps: Some(vec![2.0, 2.0, 1e300, 2.0, 2.0]), ..ok.clone() });
+        assert_eq!(e.line, 3);
+        assert!(
+            e.to_string().starts_with("sq:3: field 0 (`speeds_mps`) = 1e300 m/s is outside 0.01 to 100 m/s"),
+            "{e}"
+        );
+        let e = refused(Samples { speeds_mps: Some(vec![2.0, -1.0, 2.0, 2.0, 2.0]), ..ok.clone() });
+        assert_eq!(e.to_string(), "sq:2: `speeds_mps` must be > 0, got -1");
+        let e = refused(Samples { t_s: vec![0.0, 1.0, 2.0, 3.0], ..ok.clone() });
+        assert_eq!(e.to_string(), "sq: 4 times (`t_s`) for 4 point(s), need 5");
+        let e = refused(Samples { speeds_mps: Some(vec![2.0; 4]), ..ok.clone() });
+        assert!(matches!(e.kind, TrackErrorKind::CountMismatch { found: 4, expected: 5, .. }), "{e}");
+        let e = refused(Samples { t_s: vec![0.0, 1.0], points: vec![], speeds_mps: None, closed: true });
+        assert!(matches!(e.kind, TrackErrorKind::CountMismatch { found: 2, expected: 1, .. }), "{e}");
+        assert_eq!(
+            refused(Samples { t_s: vec![0.0], points: vec![], speeds_mps: None, closed: true }).kind,
+            TrackErrorKind::Empty
+        );
+        assert_eq!(
+            refused(Samples { t_s: vec![], points: vec![], speeds_mps: None, closed: false }).kind,
+            TrackErrorKind::Empty
+        );
+        let e = refused(Samples { t_s: vec![0.0, 1.0, 2.0, 3.0], points: ok.points[..3].to_vec(), ..ok.clone() });
+        assert_eq!(e.kind, TrackErrorKind::TooFewPoints(3));
+    }
+
+    #[test]
+    fn a_trajectory_from_bad_samples_built_by_hand_is_an_error_not_a_panic() {
+        let ok = square();
+        let huge = Samples { points: vec![[0.0, 0.0], [1e300, 0.0], [1e300, 1e300], [0.0, 1e300]], ..ok.clone() };
+        let fast = Samples { speeds_mps: Some(vec![1e300; 5]), ..ok.clone() };
+        let empty = Samples { t_s: vec![], points: vec![], speeds_mps: None, closed: false };
+        for bad in [huge, fast, empty] {
+            let e = crate::Trajectory::from_samples("hand", &bad).unwrap_err();
+            assert!(matches!(e, crate::TrajectoryError::InvalidSamples(_)), "{e}");
+            assert!(e.to_string().starts_with("reference samples: hand"), "{e}");
+        }
+        assert!(crate::Trajectory::from_samples("hand", &ok).is_ok());
+    }
+
     proptest::proptest! {
-        #[test]
         #[test]
         fn mutated_sample_files_never_crash_the_parser(
             edits in proptest::collection::vec((0usize..2000, proptest::num::u8::ANY), 0..8),

@@ -20,7 +20,7 @@ pub enum TrackFormat {
 impl TrackFormat {
     fn columns(self) -> &'static [&'static str] {
         match self {
-            Self::CenterLine => &["x_m", "y_m", "w_tr_right_m", "w_tr_left_m"],
+            Self::CenterLine => &COLUMN_NAMES,
             Self::RaceLine => &["s_m", "x_m", "y_m", "psi_rad", "kappa_radpm", "vx_mps", "ax_mps2"],
         }
     }
@@ -91,7 +91,7 @@ impl Track {
             return Err(TrackError { file: path, line: 0, kind: TrackErrorKind::NotARaceLine(format.name()) });
         }
         let rows: Vec<(usize, [f64; 2], f64)> = rows.iter().map(|(line, v)| (*line, [v[1], v[2]], v[5])).collect();
-        Samples::from_raceline_rows(&path, &rows)
+        Samples::from_raceline_rows(&path, 6, &rows)
     }
 
     /// Load a track file; the format is told by the separator of the first data line.
@@ -105,30 +105,63 @@ impl Track {
         Self::parse(name, path, &text)
     }
 
-    /// Parse track text. `file` is only used in error messages.
+    /// A track from its centre line and widths, checked as a track file is: one width to the
+    /// right and one to the left of each point; coordinates finite; widths finite and not
+    /// negative; then the polygon rules of [`Track::parse`] (a last point equal to the first is
+    /// dropped; not all points equal, no repeated or too close point, no fold-back, coordinates
+    /// within ±[`MAX_COORDINATE_M`](crate::geometry::MAX_COORDINATE_M), at least 4 points).
+    /// The points and widths are kept as given (bit for bit), so a track built here and the same
+    /// track read from a file are equal.
     ///
-    /// A last point equal to the first (an explicitly closed loop) is dropped. The polygon must
-    /// make a track ([`check_polyline`](crate::geometry::check_polyline)): coordinates within
-    /// ±[`MAX_COORDINATE_M`](crate::geometry::MAX_COORDINATE_M), not all points equal, no point
-    /// equal (or within [`MIN_SEGMENT_M`](crate::geometry::MIN_SEGMENT_M)) to its predecessor,
-    /// no turn above [`MAX_TURN_DEG`](crate::geometry::MAX_TURN_DEG) at a point (a fold-back).
+    /// Every loader ([`Track::parse`], [`Track::load`], [`Track::resolve`], the built-in
+    /// tracks) runs these checks, in this one function. The fields stay public for reading; a
+    /// `Track { .. }` literal skips the checks.
     ///
     /// # Errors
-    /// A [`TrackError`] with the file, the line and the problem.
-    pub fn parse(name: &str, file: &Path, text: &str) -> Result<Self, TrackError> {
+    /// A [`TrackError`] with `name` as the file, the point's index + 1 as the line (0 for the
+    /// track as a whole) and the problem, the fields numbered as in the centre-line format
+    /// (1 `x_m`, 2 `y_m`, 3 `w_tr_right_m`, 4 `w_tr_left_m`).
+    pub fn new(
+        name: impl Into<String>,
+        points: Vec<[f64; 2]>,
+        w_right_m: Vec<f64>,
+        w_left_m: Vec<f64>,
+    ) -> Result<Self, TrackError> {
+        let name = name.into();
+        let file = PathBuf::from(&name);
+        let lines = (1..=points.len()).collect();
+        Self::checked(name, &file, lines, points, w_right_m, w_left_m)
+    }
+
+    /// [`Track::new`] with errors naming `file` and the 1-based `lines` the points came from.
+    fn checked(
+        name: String,
+        file: &Path,
+        mut lines: Vec<usize>,
+        mut points: Vec<[f64; 2]>,
+        mut w_right_m: Vec<f64>,
+        mut w_left_m: Vec<f64>,
+    ) -> Result<Self, TrackError> {
         let err = |line: usize, kind| TrackError { file: file.to_path_buf(), line, kind };
-        let (format, rows) = read_rows(file, text)?;
-        let mut lines = Vec::new();
-        let (mut points, mut w_right_m, mut w_left_m) = (Vec::new(), Vec::new(), Vec::new());
-        for &(line_no, values) in &rows {
-            let (p, wr, wl) = match format {
-                TrackFormat::CenterLine => ([values[0], values[1]], values[2], values[3]),
-                TrackFormat::RaceLine => ([values[1], values[2]], RACELINE_HALF_WIDTH_M, RACELINE_HALF_WIDTH_M),
-            };
-            points.push(p);
-            w_right_m.push(wr);
-            w_left_m.push(wl);
-            lines.push(line_no);
+        let n = points.len();
+        for (what, found) in
+            [("right widths (`w_tr_right_m`)", w_right_m.len()), ("left widths (`w_tr_left_m`)", w_left_m.len())]
+        {
+            if found != n {
+                return Err(err(0, TrackErrorKind::CountMismatch { what, found, points: n, expected: n }));
+            }
+        }
+        let line_of = |i: usize| lines.get(i).copied().unwrap_or(0);
+        for (i, p) in points.iter().enumerate() {
+            for (k, v) in [p[0], p[1]].into_iter().enumerate() {
+                if !v.is_finite() {
+                    let kind = TrackErrorKind::NotFinite { field: k + 1, column: COLUMN_NAMES[k], text: v.to_string() };
+                    return Err(err(line_of(i), kind));
+                }
+            }
+            for (k, v) in [(2, w_right_m[i]), (3, w_left_m[i])] {
+                check_width(k + 1, COLUMN_NAMES[k], v).map_err(|kind| err(line_of(i), kind))?;
+            }
         }
         if points.is_empty() {
             return Err(err(0, TrackErrorKind::Empty));
@@ -153,7 +186,36 @@ impl Track {
         if points.len() < 4 {
             return Err(err(0, TrackErrorKind::TooFewPoints(points.len())));
         }
-        Ok(Self { name: name.to_string(), points, w_right_m, w_left_m })
+        Ok(Self { name, points, w_right_m, w_left_m })
+    }
+
+    /// Parse track text. `file` is only used in error messages.
+    ///
+    /// Every field must be a finite number, widths not negative. A last point equal to the first
+    /// (an explicitly closed loop) is dropped. The polygon must make a track
+    /// ([`check_polyline`](crate::geometry::check_polyline)): coordinates within
+    /// ±[`MAX_COORDINATE_M`](crate::geometry::MAX_COORDINATE_M), not all points equal, no point
+    /// equal (or within [`MIN_SEGMENT_M`](crate::geometry::MIN_SEGMENT_M)) to its predecessor,
+    /// no turn above [`MAX_TURN_DEG`](crate::geometry::MAX_TURN_DEG) at a point (a fold-back).
+    /// The checks after reading are [`Track::new`]'s.
+    ///
+    /// # Errors
+    /// A [`TrackError`] with the file, the line and the problem.
+    pub fn parse(name: &str, file: &Path, text: &str) -> Result<Self, TrackError> {
+        let (format, rows) = read_rows(file, text)?;
+        let mut lines = Vec::with_capacity(rows.len());
+        let (mut points, mut w_right_m, mut w_left_m) = (Vec::new(), Vec::new(), Vec::new());
+        for &(line_no, values) in &rows {
+            let (p, wr, wl) = match format {
+                TrackFormat::CenterLine => ([values[0], values[1]], values[2], values[3]),
+                TrackFormat::RaceLine => ([values[1], values[2]], RACELINE_HALF_WIDTH_M, RACELINE_HALF_WIDTH_M),
+            };
+            points.push(p);
+            w_right_m.push(wr);
+            w_left_m.push(wl);
+            lines.push(line_no);
+        }
+        Self::checked(name.to_string(), file, lines, points, w_right_m, w_left_m)
     }
 
     /// The periodic cubic spline through the centre line.
@@ -288,6 +350,21 @@ pub(crate) fn read(path: &Path) -> Result<String, TrackError> {
     })
 }
 
+/// Column names of the centre-line format, the field names of [`Track::new`]'s errors.
+const COLUMN_NAMES: [&str; 4] = ["x_m", "y_m", "w_tr_right_m", "w_tr_left_m"];
+
+/// A track width `value` (field `field`, column `column`) finite and not negative: the one rule
+/// of track files and [`Track::new`].
+fn check_width(field: usize, column: &'static str, value: f64) -> Result<(), TrackErrorKind> {
+    if !value.is_finite() {
+        Err(TrackErrorKind::NotFinite { field, column, text: value.to_string() })
+    } else if value < 0.0 {
+        Err(TrackErrorKind::NegativeWidth { field, column, value })
+    } else {
+        Ok(())
+    }
+}
+
 /// A data line of a track file: its 1-based line and its values (the format's columns).
 type Row = (usize, [f64; 7]);
 
@@ -331,19 +408,11 @@ fn read_rows(file: &Path, text: &str) -> Result<(TrackFormat, Vec<Row>), TrackEr
             TrackFormat::RaceLine => [1, 2],
         };
         for k in xy {
-            if values[k].abs() > crate::geometry::MAX_COORDINATE_M {
-                let kind = TrackErrorKind::CoordinateOutOfRange { field: k + 1, column: columns[k], value: values[k] };
-                return Err(err(line_no, kind));
-            }
+            crate::geometry::check_coordinate(k + 1, columns[k], values[k]).map_err(|kind| err(line_no, kind))?;
         }
         if fmt == TrackFormat::CenterLine {
             for k in [2, 3] {
-                if values[k] < 0.0 {
-                    return Err(err(
-                        line_no,
-                        TrackErrorKind::NegativeWidth { field: k + 1, column: columns[k], value: values[k] },
-                    ));
-                }
+                check_width(k + 1, columns[k], values[k]).map_err(|kind| err(line_no, kind))?;
             }
         }
         rows.push((line_no, values));
@@ -438,6 +507,99 @@ mod tests {
             let again = Track::parse(&t.name, Path::new("x.csv"), &t.to_centerline_csv()).unwrap();
             assert_eq!(again.points.len(), t.points.len());
         }
+    }
+
+    const CORNERS: [[f64; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+
+    fn new(points: &[[f64; 2]], w_right_m: &[f64], w_left_m: &[f64]) -> Result<Track, TrackError> {
+        Track::new("sq", points.to_vec(), w_right_m.to_vec(), w_left_m.to_vec())
+    }
+
+    #[test]
+    fn new_makes_the_track_a_file_makes() {
+        let t = new(&CORNERS, &[1.0; 4], &[1.0; 4]).unwrap();
+        assert_eq!(t, Track::parse("sq", Path::new("sq.csv"), SQUARE).unwrap());
+        // An explicit closing point is dropped, as in a file.
+        let closed = [CORNERS[0], CORNERS[1], CORNERS[2], CORNERS[3], CORNERS[0]];
+        assert_eq!(new(&closed, &[1.0; 5], &[1.0; 5]).unwrap(), t);
+        // Zero widths pass, as in a file.
+        assert!(new(&CORNERS, &[0.0; 4], &[1.0; 4]).is_ok());
+    }
+
+    #[test]
+    fn new_refuses_what_a_file_is_refused_for_naming_the_point_and_the_field() {
+        let e = new(&CORNERS, &[1.0; 3], &[1.0; 4]).unwrap_err();
+        assert_eq!(e.to_string(), "sq: 3 right widths (`w_tr_right_m`) for 4 point(s), need 4");
+        let e = new(&CORNERS, &[1.0; 4], &[1.0; 5]).unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::CountMismatch { found: 5, expected: 4, .. }), "{e}");
+        let mut bad = CORNERS;
+        bad[1][1] = f64::NAN;
+        assert_eq!(
+            new(&bad, &[1.0; 4], &[1.0; 4]).unwrap_err().to_string(),
+            "sq:2: field 2 (`y_m`) is not finite: `NaN`"
+        );
+        bad[1][1] = 1e300;
+        let e = new(&bad, &[1.0; 4], &[1.0; 4]).unwrap_err();
+        assert_eq!(e.line, 2);
+        assert!(matches!(e.kind, TrackErrorKind::CoordinateOutOfRange { field: 2, column: "y_m", .. }), "{e}");
+        let e = new(&CORNERS, &[1.0; 4], &[1.0, 1.0, -1.0, 1.0]).unwrap_err();
+        assert_eq!(e.to_string(), "sq:3: field 4 (`w_tr_left_m`) is a negative width: -1");
+        let e = new(&CORNERS, &[1.0, f64::INFINITY, 1.0, 1.0], &[1.0; 4]).unwrap_err();
+        assert_eq!(e.to_string(), "sq:2: field 3 (`w_tr_right_m`) is not finite: `inf`");
+        let e = new(&CORNERS, &[f64::NAN; 4], &[1.0; 4]).unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::NotFinite { field: 3, .. }), "{e}");
+        assert_eq!(new(&[], &[], &[]).unwrap_err().kind, TrackErrorKind::Empty);
+        assert_eq!(new(&CORNERS[..3], &[1.0; 3], &[1.0; 3]).unwrap_err().kind, TrackErrorKind::TooFewPoints(3));
+        let e = new(&[[2.0, 3.0]; 4], &[1.0; 4], &[1.0; 4]).unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::AllPointsEqual { count: 4, .. }), "{e}");
+        let repeat = [CORNERS[0], CORNERS[1], CORNERS[1], CORNERS[2], CORNERS[3]];
+        assert_eq!(
+            new(&repeat, &[1.0; 5], &[1.0; 5]).unwrap_err().to_string(),
+            "sq:3: point repeats the point of line 2"
+        );
+        let out_and_back = [[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0], [20.0, 1e-4], [10.0, 1e-4]];
+        let e = new(&out_and_back, &[1.0; 6], &[1.0; 6]).unwrap_err();
+        assert!(matches!(e.kind, TrackErrorKind::FoldBack { .. }), "{e}");
+    }
+
+    /// A square race line in a temporary file, with `vx_mps` of its third data line (line 5 of
+    /// the file) `vx`.
+    fn raceline_file(tag: &str, vx: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("kfc-raceline-speeds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join(format!("{tag}_raceline.csv"));
+        let text = format!(
+            "# a race line\n# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2\n\
+             0;0;0;0;0;2;0\n1;1;0;0;0;2;0\n2;1;1;0;0;{vx};0\n3;0;1;0;0;2;0\n4;0;0;0;0;2;0\n"
+        );
+        std::fs::write(&file, text).unwrap();
+        file
+    }
+
+    #[test]
+    fn race_lines_with_absurd_speeds_are_refused_naming_the_file_the_line_and_the_field() {
+        for (tag, vx, message) in [
+            ("huge", "1e300", "field 6 (`vx_mps`) = 1e300 m/s is outside 0.01 to 100 m/s"),
+            ("fast", "100.5", "field 6 (`vx_mps`) = 1.005e2 m/s is outside 0.01 to 100 m/s"),
+            ("crawl", "0.001", "field 6 (`vx_mps`) = 1e-3 m/s is outside 0.01 to 100 m/s"),
+            ("tiny", "1e-300", "field 6 (`vx_mps`) = 1e-300 m/s is outside"),
+            ("negative", "-3", "`vx_mps` must be > 0, got -3"),
+            ("zero", "0", "`vx_mps` must be > 0, got 0"),
+            ("infinite", "inf", "field 6 (`vx_mps`) is not finite: `inf`"),
+            ("nan", "NaN", "field 6 (`vx_mps`) is not finite: `NaN`"),
+        ] {
+            let file = raceline_file(tag, vx);
+            let e = Track::resolve_raceline(file.to_str().unwrap(), None).unwrap_err();
+            assert_eq!((&e.file, e.line), (&file, 5), "{tag}: {e}");
+            assert!(e.to_string().starts_with(&format!("{}:5: {message}", file.display())), "{tag}: {e}");
+        }
+        // The bounds themselves load.
+        for (tag, vx) in [("top", "100"), ("bottom", "0.01")] {
+            let line = Track::resolve_raceline(raceline_file(tag, vx).to_str().unwrap(), None).unwrap();
+            assert!(crate::Trajectory::raceline(&line, tag, 1.0).is_ok(), "{tag}");
+        }
+        std::fs::remove_dir_all(std::env::temp_dir().join(format!("kfc-raceline-speeds-{}", std::process::id())))
+            .unwrap();
     }
 
     #[test]

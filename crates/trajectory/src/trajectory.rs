@@ -149,9 +149,16 @@ impl Trajectory {
     /// ([`PeriodicSpline::open_through`]): it ends at its last sample, where it stands still
     /// from then on, and [`Trajectory::is_closed`] is false.
     ///
+    /// The samples are checked first ([`Samples::validate`], errors naming `name` as the
+    /// file): the loaders have checked theirs, but the fields of [`Samples`] are public.
+    ///
     /// # Errors
-    /// [`TrajectoryError::BadSamples`] for samples whose times and speeds make no time law.
+    /// [`TrajectoryError::InvalidSamples`] for samples that break an invariant of [`Samples`]
+    /// (a count, a non-finite or out-of-range value, a time that does not increase, a polygon
+    /// that is no track); [`TrajectoryError::BadSamples`] for samples whose times and speeds
+    /// make no time law.
     pub fn from_samples(name: &str, samples: &Samples) -> Result<Self, TrajectoryError> {
+        samples.validate(name).map_err(TrajectoryError::InvalidSamples)?;
         let path = if samples.closed {
             PeriodicSpline::through(&samples.points)
         } else {
@@ -171,8 +178,16 @@ impl Trajectory {
 
     /// The race line `line` driven at its own speed profile times `speed_scale`.
     ///
+    /// `speed_scale` is a factor from 1e-3 to 10, and the scaled speeds must stay within
+    /// [`SPEED_RANGE_MPS`](crate::SPEED_RANGE_MPS), 0.01 to 100 m/s, as every reference speed
+    /// (the F1tenth race lines, at most 8 m/s, allow any factor up to 10).
+    ///
     /// # Errors
-    /// [`TrajectoryError::NotPositive`] for a scale that is not finite and > 0.
+    /// [`TrajectoryError::NotPositive`] for a scale that is not finite and > 0;
+    /// [`TrajectoryError::OutOfRange`] (field `speed_scale`) for a scale outside 1e-3 to 10 or
+    /// one that takes a speed of the line outside 0.01 to 100 m/s;
+    /// [`TrajectoryError::BadSamples`] for a line without speeds; the errors of
+    /// [`Trajectory::from_samples`].
     pub fn raceline(line: &Samples, name: &str, speed_scale: f64) -> Result<Self, TrajectoryError> {
         if !(speed_scale.is_finite() && speed_scale > 0.0) {
             return Err(TrajectoryError::NotPositive("speed_scale"));
@@ -186,8 +201,59 @@ impl Trajectory {
         let Some(speeds) = &line.speeds_mps else {
             return Err(TrajectoryError::BadSamples("a race line needs its speeds (`vx_mps`)".into()));
         };
-        let scaled = Samples { speeds_mps: Some(speeds.iter().map(|v| v * speed_scale).collect()), ..line.clone() };
+        let scaled: Vec<f64> = speeds.iter().map(|v| v * speed_scale).collect();
+        let (lo, hi) = crate::SPEED_RANGE_MPS;
+        let in_range = |v: &f64| (lo..=hi).contains(v);
+        // A line within the range that the factor takes out of it (a line out of range by
+        // itself is refused by `from_samples`, naming its sample).
+        if speeds.iter().all(in_range) && !scaled.iter().all(in_range) {
+            return Err(TrajectoryError::OutOfRange {
+                field: "speed_scale",
+                value: speed_scale,
+                range: "a factor that keeps the race line's speeds within 0.01 to 100 m/s",
+            });
+        }
+        let scaled = Samples { speeds_mps: Some(scaled), ..line.clone() };
         Self::from_samples(name, &scaled)
+    }
+
+    /// The reference time within the lap, `[0, lap)`, at which the trajectory passes path
+    /// parameter `q` (wrapped by [`PeriodicSpline::wrap`]), s: the inverse of the time law.
+    ///
+    /// On segment `i` (the one [`PeriodicSpline::segment_of`] finds for `q`, knots `q_i`,
+    /// `q_{i+1}`, `h_i = q_{i+1} − q_i`, arc length `D_i`) the trajectory passes
+    /// `q = q_i + σ h_i / D_i` at time `t_i + τ`, with the arc length into the segment
+    ///
+    /// ```text
+    /// σ(τ) = u_i τ + a_i τ² / 2 + j_i τ³ / 6,    0 ≤ τ ≤ t_{i+1} − t_i
+    /// ```
+    ///
+    /// (`j_i = 0` for the planned laws). The speed is not negative, so σ does not decrease in τ,
+    /// and 60 bisection steps on `[0, t_{i+1} − t_i]` find the `τ` with `σ(τ) = (q − q_i) D_i / h_i`
+    /// (clamped to `[0, D_i]`) to the precision of `f64`; the time returned is the midpoint of
+    /// the last bracket. A NaN `q` gives a time at the start of the lap; never panics. For
+    /// `q` from the projection of a point ([`PeriodicSpline::project`]) this is the reference
+    /// time of the path point nearest to it.
+    pub fn time_at(&self, q: f64) -> f64 {
+        let path = &self.path;
+        let prof = &self.profile;
+        let q = path.wrap(q);
+        let i = path.segment_of(q);
+        let knots = path.knots();
+        let (t, d) = (prof.times_s(), prof.segment_lengths_m());
+        let (u, a, j) = (prof.speeds_mps()[i], prof.accels_mps2()[i], prof.jerks_mps3()[i]);
+        let h = knots[i + 1] - knots[i];
+        let sigma = if h > 0.0 { ((q - knots[i]) * d[i] / h).clamp(0.0, d[i]) } else { 0.0 };
+        let (mut lo, mut hi) = (0.0, t[i + 1] - t[i]);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if u * mid + 0.5 * a * mid * mid + j * mid * mid * mid / 6.0 < sigma {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        t[i] + 0.5 * (lo + hi)
     }
 
     /// A closed lap (`false`: an open reference from samples, which ends at its last sample).
@@ -373,4 +439,97 @@ impl Trajectory {
 
 fn segment_lengths(path: &PeriodicSpline) -> Vec<f64> {
     (0..path.segments()).map(|i| path.segment_length(i)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{FrictionLimit, Track};
+
+    /// The spline parameter the reference is at at time `t` (within the lap), by the law of the
+    /// [`Trajectory`] doc: `q = q_i + σ h_i / D_i`.
+    fn param_at(traj: &Trajectory, t: f64) -> f64 {
+        let p = traj.profile();
+        let i = traj.segment_at(t);
+        let tau = (t - p.t[i]).max(0.0);
+        let sigma = (p.u[i] * tau + 0.5 * p.a[i] * tau * tau + p.jerk[i] * tau * tau * tau / 6.0).clamp(0.0, p.d[i]);
+        let knots = traj.path().knots();
+        knots[i] + sigma * (knots[i + 1] - knots[i]) / p.d[i]
+    }
+
+    #[test]
+    fn the_time_at_the_path_parameter_of_a_sample_is_its_time() {
+        let track = Track::resolve("loop", None).unwrap();
+        let feasible = Trajectory::feasible(&track, &FeasibleSettings::default(), &FrictionLimit::default()).unwrap();
+        // Resampled: a cubic law in time (non-zero jerk).
+        let n = 400;
+        let times: Vec<f64> = (0..=n).map(|k| feasible.lap_time_s() * f64::from(k) / f64::from(n)).collect();
+        let (x, y): (Vec<f64>, Vec<f64>) = times.iter().map(|&t| feasible.sample(t)).map(|s| (s.x_m, s.y_m)).unzip();
+        let resampled =
+            Trajectory::from_samples("loop", &Samples::from_arrays("loop", &times, &x, &y).unwrap()).unwrap();
+        assert!(resampled.profile().jerks_mps3().iter().any(|&j| j != 0.0));
+        assert!(feasible.profile().accels_mps2().iter().any(|&a| a != 0.0));
+        for traj in [Trajectory::infeasible(&track, 2.0).unwrap(), feasible, resampled] {
+            let lap = traj.lap_time_s();
+            for k in 0..50 {
+                let t = lap * (f64::from(k) + 0.3) / 50.0;
+                let found = traj.time_at(param_at(&traj, t));
+                assert!((found - t).abs() < 1e-9, "{}: t {t}: found {found}", traj.kind());
+                // Through the projection of the sample's point, as the car finds itself.
+                let s = traj.sample(t);
+                let (q, dist) = traj.path().project([s.x_m, s.y_m], None, 0);
+                assert!(dist < 1e-9);
+                assert!((traj.time_at(q) - t).abs() < 1e-6, "{}: t {t}", traj.kind());
+                // Any lap of the parameter: the time within the lap.
+                assert!((traj.time_at(q + 3.0 * traj.path().period()) - traj.time_at(q)).abs() < 1e-9);
+            }
+            assert!(traj.time_at(0.0).abs() < 1e-12);
+            assert!(traj.time_at(f64::NAN) < 1e-12);
+        }
+    }
+
+    /// A race line around a circle of radius 5 at `speed_mps`.
+    fn circle_line(speed_mps: f64) -> Samples {
+        let n = 40;
+        let points = (0..n)
+            .map(|i| {
+                let a = std::f64::consts::TAU * f64::from(i) / f64::from(n);
+                [5.0 * a.cos(), 5.0 * a.sin()]
+            })
+            .collect();
+        let t_s = (0..=n).map(f64::from).collect();
+        Samples { t_s, points, speeds_mps: Some(vec![speed_mps; 41]), closed: true }
+    }
+
+    #[test]
+    fn speed_scales_that_make_absurd_speeds_are_refused() {
+        let line = circle_line(20.0);
+        for scale in [f64::NAN, f64::INFINITY, 0.0, -1.0] {
+            assert_eq!(
+                Trajectory::raceline(&line, "c", scale).unwrap_err(),
+                TrajectoryError::NotPositive("speed_scale")
+            );
+        }
+        for scale in [1e-4, 10.5, 1e300] {
+            let e = Trajectory::raceline(&line, "c", scale).unwrap_err();
+            assert!(matches!(e, TrajectoryError::OutOfRange { field: "speed_scale", .. }), "{scale}: {e}");
+        }
+        // 20 m/s × 6 = 120 m/s and 1 m/s × 0.005 = 5 mm/s: factors within 1e-3 to 10, speeds not.
+        for (line, scale) in [(circle_line(20.0), 6.0), (circle_line(1.0), 0.005)] {
+            let e = Trajectory::raceline(&line, "c", scale).unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "trajectory setting `speed_scale` = {scale:?} is out of range: a factor that keeps the race line's speeds within 0.01 to 100 m/s"
+                )
+            );
+        }
+        let full = Trajectory::raceline(&line, "c", 1.0).unwrap();
+        let top = Trajectory::raceline(&line, "c", 5.0).unwrap();
+        assert!((full.lap_time_s() - 10.0 * std::f64::consts::PI / 20.0).abs() < 0.01, "{}", full.lap_time_s());
+        assert!((full.lap_time_s() / 5.0 - top.lap_time_s()).abs() < 1e-12);
+        // A line out of range by itself is the line's fault, not the factor's.
+        let e = Trajectory::raceline(&circle_line(1e300), "c", 1.0).unwrap_err();
+        assert!(matches!(e, TrajectoryError::InvalidSamples(_)), "{e}");
+    }
 }

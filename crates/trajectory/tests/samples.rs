@@ -159,7 +159,7 @@ fn bends_tighter_than_full_lock_get_u_min_with_any_limit() {
         })
         .collect();
     let n = points.len();
-    let track = Track { name: "tight".into(), points, w_right_m: vec![0.5; n], w_left_m: vec![0.5; n] };
+    let track = Track::new("tight", points, vec![0.5; n], vec![0.5; n]).unwrap();
     let limit = FrictionLimit::default();
     assert!(limit.u_max(2.0) > 2.0);
     let settings = FeasibleSettings::default();

@@ -17,6 +17,8 @@ observation dict and returns its action, ``numpy.array([[steer, speed]])``.
 from typing import Any, Iterable, List, Optional
 
 from ._kfc import (
+    BridgeSim,
+    BridgeTick,
     Controller,
     KfcError,
     LogError,
@@ -33,10 +35,13 @@ from ._kfc import (
     TrajectoryError,
     __version__,
     calibrate,
+    car_config,
+    car_reference,
     controller,
     controller_names,
     default_config,
     paper_cells,
+    quantile,
     read_log,
     reference,
     rear_axle_state,
@@ -47,6 +52,8 @@ from ._kfc import (
 )
 
 __all__ = [
+    "BridgeSim",
+    "BridgeTick",
     "Controller",
     "KfcError",
     "LogError",
@@ -63,10 +70,13 @@ __all__ = [
     "TrajectoryError",
     "__version__",
     "calibrate",
+    "car_config",
+    "car_reference",
     "controller",
     "controller_names",
     "default_config",
     "paper_cells",
+    "quantile",
     "read_log",
     "reference",
     "run",

@@ -255,28 +255,33 @@ def run(
     track: Union[Track, str],
     kind: Union[str, Trajectory],
     speed: Optional[float] = None,
-    controller: str = "kfc",
-    plant: str = "dynamic",
-    runs: int = ...,  # default 1
-    seed: int = ...,  # default 1
-    start: str = "flying",
-    amax: Optional[float] = None,
-    umin: Optional[float] = None,
-    nmpc_n: Optional[int] = None,
-    nmpc_dt: Optional[float] = None,
+    *,
     config: Optional[_Dict] = None,
     no_noise: bool = False,
     delay_steps: Optional[int] = None,
     tracks_dir: Optional[_Path] = None,
     sensing: Optional[str] = None,
     plant_mu_scale: Optional[float] = None,
-    speed_scale: float = 1.0,
+    controller: str = ...,  # default "kfc"
+    plant: str = ...,  # default "dynamic"
+    runs: int = ...,  # default 1
+    seed: int = ...,  # default 1
+    start: str = ...,  # default "flying"
+    amax: Optional[float] = ...,  # a_max_mps2, default 2
+    umin: Optional[float] = ...,  # u_min_mps, default 0.5
+    nmpc_n: Optional[int] = ...,  # nmpc_horizon, default: the config's
+    nmpc_dt: Optional[float] = ...,  # nmpc_dt_s, default: the config's
+    speed_scale: float = ...,  # default 1
+    **spec: Any,
 ) -> Dict[str, Any]:
     """Summary of ``runs`` closed-loop runs: the dict ``kfc run --json`` prints.
 
     ``kind``: ``"feasible"``, ``"infeasible"`` (both need ``speed``), ``"raceline"`` (the
     track's race line times ``speed_scale``), or a ``Trajectory`` to follow as it is (ε is
-    measured against ``track``'s centre line).
+    measured against ``track``'s centre line). The keywords after ``plant_mu_scale`` are the
+    run's ``RunSpec`` fields (``amax``, ``umin``, ``nmpc_n``, ``nmpc_dt`` are the CLI's names of
+    ``a_max_mps2``, ``u_min_mps``, ``nmpc_horizon``, ``nmpc_dt_s``; any field may be given by
+    its own name); an unknown keyword raises ``SettingsError`` naming it.
 
     ``sensing``: ``"default"`` or ``"realistic"``; ``plant_mu_scale``: the dynamic plant's
     friction scale in (0, 2] (``None``: the ``config``'s, ``"default"`` and 1)."""
@@ -285,46 +290,54 @@ def run_trace(
     track: Union[Track, str],
     kind: Union[str, Trajectory],
     speed: Optional[float] = None,
+    *,
     controller: Union[Controller, str, None] = None,
-    plant: str = "dynamic",
-    seed: int = ...,  # default 1
-    start: str = "flying",
-    amax: Optional[float] = None,
-    umin: Optional[float] = None,
-    nmpc_n: Optional[int] = None,
-    nmpc_dt: Optional[float] = None,
     config: Optional[_Dict] = None,
     no_noise: bool = False,
     delay_steps: Optional[int] = None,
     tracks_dir: Optional[_Path] = None,
     sensing: Optional[str] = None,
     plant_mu_scale: Optional[float] = None,
-    speed_scale: float = 1.0,
+    plant: str = ...,  # default "dynamic"
+    seed: int = ...,  # default 1
+    start: str = ...,  # default "flying"
+    amax: Optional[float] = ...,
+    umin: Optional[float] = ...,
+    nmpc_n: Optional[int] = ...,
+    nmpc_dt: Optional[float] = ...,
+    speed_scale: float = ...,
+    **spec: Any,
 ) -> Tuple[Dict[str, npt.NDArray[Any]], Dict[str, Any]]:
-    """One run: ``(trace, metrics)``, the trace a dict of numpy arrays per control step."""
+    """One run: ``(trace, metrics)``, the trace a dict of numpy arrays per control step;
+    keywords as :func:`run`'s (one run: no ``runs``)."""
 
 def reference(
     track: Union[Track, str],
     kind: str,
-    speed: float,
-    plant: str = "dynamic",
-    amax: Optional[float] = None,
-    umin: Optional[float] = None,
+    speed: Optional[float] = None,
+    *,
     config: Optional[_Dict] = None,
     tracks_dir: Optional[_Path] = None,
+    plant: str = ...,  # default "dynamic"
+    amax: Optional[float] = ...,
+    umin: Optional[float] = ...,
+    speed_scale: float = ...,
+    **spec: Any,
 ) -> Trajectory:
     """The reference a run of these arguments follows."""
 
 def paper_cells(
     controllers: Optional[Sequence[str]] = None,
-    plant: str = "dynamic",
-    runs: int = ...,  # default 5
-    seed: int = ...,  # default 1
-    amax: float = 2.0,
-    start: str = "flying",
+    plant: Optional[str] = None,
+    runs: Optional[int] = None,
+    seed: Optional[int] = None,
+    amax: Optional[float] = None,
+    start: Optional[str] = None,
     tables: Optional[Sequence[str]] = None,
 ) -> List[Dict[str, Any]]:
-    """The cells of the paper's Tables I-IV as dicts."""
+    """The cells of the paper's Tables I-IV and R as dicts, with ``kfc grid``'s defaults:
+    controllers kfc and nmpc, dynamic plant, 5 runs, seed 1, the paper's a_max (``amax`` sets
+    Tables I and III), flying start."""
 
 def run_grid(
     cells: Sequence[_Dict],
@@ -359,3 +372,84 @@ def rear_axle_state(
 ) -> Tuple[float, float, float, float]:
     """The rear axle's ``(x_m, y_m, theta_rad, v_mps)`` from the centre of gravity's pose, speed
     and side slip: ``x − lr cos ψ``, ``y − lr sin ψ``, ``ψ``, ``v cos β``."""
+
+# ---- the car's TOML file and python -m kfc.bridge's simulated car (src/bridge.rs) -----------
+
+__all__ += ["BridgeSim", "BridgeTick", "car_config", "car_reference", "quantile"]
+
+def car_config(path: Optional[_Path] = None) -> Dict[str, Any]:
+    """The car's TOML file (``kfc-car --config``), read and validated as kfc-car reads it, as a
+    dict of every section with the defaults filled (``None``: the defaults). A bad file raises
+    :class:`SettingsError` (``file:line: [section] field: problem``) whose attributes ``file``,
+    ``line`` (``None`` when not at a line) and ``field`` (``transport.command_timeout_s``) hold
+    the place."""
+
+def car_reference(path: Optional[_Path] = None) -> Tuple[Track, Trajectory]:
+    """The track and the reference of the car's TOML file's ``[trajectory]``, planned exactly as
+    kfc-car plans them (timed samples when ``reference`` is set). Errors as :func:`car_config`."""
+
+def quantile(values: Sequence[float], p: float) -> float:
+    """The ``p``-quantile (``p`` in [0, 1]) by nearest rank, the project's: the value of rank
+    ``ceil(p n)`` (at least 1) in ascending order; 0 when ``values`` is empty."""
+
+@final
+class BridgeTick:
+    """One step of :class:`BridgeSim`: the state to publish (when ``publish``) and the watchdog."""
+
+    @property
+    def index(self) -> int: ...
+    @property
+    def publish(self) -> bool: ...
+    @property
+    def seq(self) -> int: ...
+    @property
+    def stamp_ns(self) -> int: ...
+    @property
+    def x_m(self) -> float: ...
+    @property
+    def y_m(self) -> float: ...
+    @property
+    def theta_rad(self) -> float: ...
+    @property
+    def v_mps(self) -> float: ...
+    @property
+    def yaw_rate_radps(self) -> float: ...
+    @property
+    def steer_rad(self) -> float: ...
+    @property
+    def braking(self) -> bool: ...
+    @property
+    def notice(self) -> Optional[str]: ...
+    @property
+    def done(self) -> bool: ...
+
+@final
+class BridgeSim:
+    """The car of ``python -m kfc.bridge`` without its wire: the dynamic plant of the car's TOML
+    file ``config``, stepped on a 1 ms grid (sleep until ``deadline_ns``, then ``step``), its
+    state published every ``1 / state_rate_hz``, braking when commands stop."""
+
+    def __new__(
+        cls,
+        config: Optional[_Path] = None,
+        prefix: Optional[str] = None,
+        start_t_s: float = 0.0,
+        duration_s: Optional[float] = None,
+    ) -> Self: ...
+    @property
+    def prefix(self) -> str: ...
+    @property
+    def command_timeout_s(self) -> float: ...
+    @property
+    def publish_every(self) -> int: ...
+    @property
+    def start(self) -> Tuple[float, float, float, float]:
+        """Rear-axle ``(x_m, y_m, theta_rad, v_mps)`` the car starts at."""
+    @property
+    def deadline_ns(self) -> int:
+        """When the next step is due, ``CLOCK_MONOTONIC`` ns (0 before the first step)."""
+    def step(self, now_ns: int, command: Optional[Any] = None) -> BridgeTick:
+        """One step at ``now_ns`` with the newest command (``mode``, ``speed_mps``,
+        ``steer_rad``, ``accel_mps2``, as ``kfc.bridge.Command``) or ``None``."""
+    def report(self, now_ns: int, bad_version: int = 0) -> Dict[str, Any]:
+        """The run's report: ``python -m kfc.bridge --report-json``'s fields."""

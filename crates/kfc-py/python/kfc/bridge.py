@@ -16,6 +16,10 @@ ns, ``version`` 1. It needs the ``iceoryx2`` package of the Rust crate's version
 
 The state is the rear axle's (``kfc.rear_axle_state`` turns a centre-of-gravity state into it). A
 bridge must brake by itself when commands stop (``Bridge.command_age_s``).
+
+``python -m kfc.bridge`` (:func:`serve`) is this wire around ``kfc.BridgeSim``, the Rust part:
+the car's TOML file read and validated as kfc-car reads it, its reference, the plant, the
+watchdog, the pacing grid and the report; nothing of that is restated here.
 """
 
 from __future__ import annotations
@@ -227,12 +231,16 @@ class Bridge:
             yaw_rate_radps=0.0 if yaw_rate_radps is None else yaw_rate_radps,
             steer_rad=0.0 if steer_rad is None else steer_rad,
         )
+        self._send(msg)
+        return self._seq
+
+    def _send(self, msg: StateMsg) -> None:
+        """Write ``msg`` as it is into a loaned shared-memory sample and send it."""
         try:
             self._publisher.loan_uninit().write_payload(msg).send()
         except Exception as e:
             raise BridgeError(f"kfc.bridge: publishing {self.prefix}/state: {e!r}") from e
         self.stats["published"] += 1
-        return self._seq
 
     def latest_command(self) -> Optional[Command]:
         """The newest command received since the last call (older ones are dropped, as are
@@ -277,107 +285,31 @@ class Bridge:
 
 # ---- python -m kfc.bridge: the dynamic plant behind the bridge --------------------------------
 
-STEP_NS = 1_000_000
 
-
-def _load_config(path: Optional[str]) -> dict:
-    if path is None:
-        return {}
-    try:
-        import tomllib
-    except ImportError:  # Python < 3.11
-        try:
-            import tomli as tomllib  # type: ignore[no-redef]
-        except ImportError as e:
-            raise BridgeError("reading --config needs Python 3.11 (tomllib) or the tomli package") from e
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except OSError as e:
-        raise BridgeError(f"{path}: {e.strerror}") from e
-    except tomllib.TOMLDecodeError as e:
-        raise BridgeError(f"{path}: {e}") from e
-
-
-def _samples(path: str) -> Any:
-    import csv
-
-    import numpy as np
-
-    from ._kfc import Trajectory
-
-    with open(path, newline="") as f:
-        text = f.read()
-    rows = list(csv.reader(text.splitlines(), delimiter=";" if ";" in text.splitlines()[0] else ","))
-    header = [h.strip() for h in rows[0]]
-    cols = {k: header.index(k) for k in ("t_s", "x_m", "y_m")}
-    data = np.array([[float(r[cols[k]]) for k in ("t_s", "x_m", "y_m")] for r in rows[1:] if r], dtype=float)
-    return Trajectory.from_samples(data[:, 0], data[:, 1], data[:, 2], name=path)
-
-
-def reference_of(config: dict) -> Any:
-    """The reference of a kfc-car configuration's ``[trajectory]`` (as kfc-car builds it: a
-    feasible one with the vehicle's calibrated limit), for the start pose."""
-    from . import _kfc
-
-    traj = config.get("trajectory", {})
-    vehicle = config.get("vehicle")
-    tracks_dir = traj.get("tracks_dir")
-    if traj.get("reference"):
-        return _samples(traj["reference"])
-    kind = traj.get("kind", "infeasible")
-    track = traj.get("track", "loop")
-    if kind == "raceline":
-        return _kfc.Trajectory.raceline(track, traj.get("speed_scale", 1.0), tracks_dir)
-    return _kfc.reference(
-        track,
-        kind,
-        float(traj.get("speed_mps", 2.0)),
-        plant="dynamic",
-        amax=traj.get("a_max_mps2"),
-        umin=traj.get("u_min_mps"),
-        config=None if vehicle is None else {"vehicle": vehicle},
-        tracks_dir=tracks_dir,
-    )
-
-
-def _percentile(sorted_values: list, q: float) -> float:
-    if not sorted_values:
-        return float("nan")
-    i = min(len(sorted_values) - 1, max(0, int(round(q * (len(sorted_values) - 1)))))
-    return float(sorted_values[i])
-
-
-def serve(config: dict, prefix: Optional[str] = None, duration_s: Optional[float] = None, start_t_s: float = 0.0) -> dict:
-    """Run the project's dynamic plant (``kfc.Plant("dynamic")`` with the config's
-    ``[vehicle]``) behind a :class:`Bridge`: 1 ms plant steps on absolute deadlines, the state
-    published every ``1 / [transport] state_rate_hz``, the newest command applied (anything but
-    drive brakes), braking by itself when no command came for ``[transport]
-    command_timeout_s``; the car starts where the reference is at ``start_t_s``, at rest or at
-    its speed (``[trajectory] start``), and does not move before the first command. Stops after
-    ``duration_s`` (or on SIGINT / SIGTERM) and returns its report: steps, states published,
-    commands received, watchdog episodes and the publication period's jitter (``period_us_*``,
-    the interval between publications; ``jitter_us_*``, its distance from the nominal period)."""
+def serve(
+    config: Optional[str] = None, prefix: Optional[str] = None, duration_s: Optional[float] = None, start_t_s: float = 0.0
+) -> dict:
+    """Run the project's dynamic plant behind a :class:`Bridge`: ``kfc.BridgeSim`` (Rust) reads
+    and validates the car's TOML file ``config`` (``None``: the defaults) as kfc-car does, plans
+    its reference, places the car where the reference is at ``start_t_s`` (at rest or at its
+    speed, ``[trajectory] start``), steps the plant in 1 ms steps on absolute deadlines, says
+    when to publish the state (every ``1 / [transport] state_rate_hz``) and brakes by itself
+    when no command came for ``[transport] command_timeout_s``; this loop only sleeps, moves
+    the messages and prints. Stops after ``duration_s`` (or on SIGINT / SIGTERM) and returns its
+    report: steps, states published, commands received, watchdog episodes and the publication
+    period's jitter (``period_us_*``, the interval between publications; ``jitter_us_*``, its
+    distance from the nominal period; quantiles by nearest rank, :func:`kfc.quantile`). A bad
+    file raises :class:`kfc.SettingsError` naming ``file:line``, the section and the field."""
     import signal
 
-    from ._kfc import Plant
+    from ._kfc import BridgeSim
 
-    transport = config.get("transport", {})
-    prefix = prefix or transport.get("prefix", "kfc")
-    timeout_ns = int(float(transport.get("command_timeout_s", 0.1)) * 1e9)
-    rate_hz = float(transport.get("state_rate_hz", 100.0))
-    publish_every = max(1, round(1e9 / rate_hz / STEP_NS))
-    ref = reference_of(config)
-    first = ref.sample(float(start_t_s))
-    start = config.get("trajectory", {}).get("start", "rest")
-    v0 = first["speed_mps"] if start == "flying" else 0.0
-    vehicle = config.get("vehicle")
-    plant = Plant("dynamic", None if vehicle is None else {"vehicle": vehicle})
-    plant.reset(first["x_m"], first["y_m"], first["heading_rad"], v0)
-    bridge = Bridge(prefix, "kfc-bridge-py")
+    sim = BridgeSim(config, prefix, start_t_s, duration_s)
+    bridge = Bridge(sim.prefix, "kfc-bridge-py")
+    x, y, _, _ = sim.start
     print(
-        f"kfc.bridge: dynamic car at ({first['x_m']:.2f}, {first['y_m']:.2f}), services {prefix}/state and "
-        f"{prefix}/command, watchdog {timeout_ns / 1e6:.0f} ms",
+        f"kfc.bridge: dynamic car at ({x:.2f}, {y:.2f}), services {sim.prefix}/state and {sim.prefix}/command, "
+        f"watchdog {sim.command_timeout_s * 1e3:.0f} ms",
         file=sys.stderr,
         flush=True,
     )
@@ -387,81 +319,44 @@ def serve(config: dict, prefix: Optional[str] = None, duration_s: Optional[float
         stop["flag"] = True
 
     old = [signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)]
-    applied = ("brake", 0.0, 0.0)
-    commanded = watchdog = False
-    episodes = 0
-    periods: list = []
-    last_pub: Optional[int] = None
-    t0 = monotonic_ns()
-    index = last_index = 0
-    next_publish = publish_every
-    end_index = None if duration_s is None else int(duration_s * 1e9 / STEP_NS)
+    flags = STATE_HAS_YAW_RATE | STATE_HAS_STEER
     try:
         while not stop["flag"]:
-            index += 1
-            deadline = t0 + index * STEP_NS
-            now = monotonic_ns()
-            if deadline > now:
-                time.sleep((deadline - now) * 1e-9)
-            else:  # late: take the steps missed in one go, on the same grid
-                index = max(index, (now - t0) // STEP_NS)
-            now = monotonic_ns()
-            c = bridge.latest_command()
-            if c is not None:
-                applied = (c.mode, c.speed_mps, c.steer_rad) if c.mode == "drive" else ("brake", 0.0, c.steer_rad)
-                commanded = True
-                if watchdog:
-                    watchdog = False
-                    print("kfc.bridge: commands again: watchdog released", file=sys.stderr, flush=True)
-            age = bridge.command_age_s()
-            if age is not None and age * 1e9 > timeout_ns:
-                if not watchdog:
-                    watchdog = True
-                    episodes += 1
-                    applied = ("brake", 0.0, applied[2])
-                    print(f"kfc.bridge: WATCHDOG: no command for {age * 1e3:.1f} ms: braking", file=sys.stderr, flush=True)
+            wait_ns = sim.deadline_ns - monotonic_ns()
+            if wait_ns > 0:
+                time.sleep(wait_ns * 1e-9)
+            command = bridge.latest_command()
+            tick = sim.step(monotonic_ns(), command)
+            if tick.notice is not None:
+                print(f"kfc.bridge: {tick.notice}", file=sys.stderr, flush=True)
+            if tick.braking:
                 bridge.cleanup_dead_nodes()
-            steps = max(1, index - last_index) if commanded else 1
-            last_index = index
-            if commanded:
-                mode, speed, steer = applied
-                plant.advance(speed, steer, steps * STEP_NS * 1e-9, mode=mode)
-            if index >= next_publish:  # on the publication grid, also after a late wake-up
-                next_publish = (index // publish_every + 1) * publish_every
-                x, y, theta, v = plant.state()
-                stamp = monotonic_ns()
-                bridge.publish_state(x, y, theta, v, plant.yaw_rate_radps, plant.steer_rad, stamp)
-                if last_pub is not None:
-                    periods.append(stamp - last_pub)
-                last_pub = stamp
-            if end_index is not None and index >= end_index:
+            if tick.publish:
+                bridge._send(
+                    StateMsg(
+                        version=WIRE_VERSION,
+                        flags=flags,
+                        seq=tick.seq,
+                        stamp_ns=tick.stamp_ns,
+                        x_m=tick.x_m,
+                        y_m=tick.y_m,
+                        theta_rad=tick.theta_rad,
+                        v_mps=tick.v_mps,
+                        yaw_rate_radps=tick.yaw_rate_radps,
+                        steer_rad=tick.steer_rad,
+                    )
+                )
+            if tick.done:
                 break
     finally:
         for s, h in zip((signal.SIGINT, signal.SIGTERM), old):
             signal.signal(s, h)
-    nominal_ns = publish_every * STEP_NS
-    p = sorted(periods)
-    jitter = sorted(abs(d - nominal_ns) for d in periods)
-    report = {
-        "prefix": prefix,
-        "steps": index,
-        "run_s": (monotonic_ns() - t0) * 1e-9,
-        "states_published": bridge.stats["published"],
-        "commands_received": bridge.stats["received"],
-        "bad_version": bridge.stats["bad_version"],
-        "watchdog_episodes": episodes,
-        "period_nominal_us": nominal_ns / 1e3,
-        "period_us_median": _percentile(p, 0.5) / 1e3,
-        "period_us_p99": _percentile(p, 0.99) / 1e3,
-        "period_us_max": (p[-1] / 1e3) if p else float("nan"),
-        "jitter_us_median": _percentile(jitter, 0.5) / 1e3,
-        "jitter_us_p99": _percentile(jitter, 0.99) / 1e3,
-        "jitter_us_max": (jitter[-1] / 1e3) if jitter else float("nan"),
-    }
+    report = sim.report(monotonic_ns(), bridge.stats["bad_version"])
     print(
         f"kfc.bridge: {report['states_published']} states published, {report['commands_received']} commands "
-        f"received, {episodes} watchdog episode(s); state period median {report['period_us_median']:.0f} us, "
-        f"jitter p99 {report['jitter_us_p99']:.0f} us, max {report['jitter_us_max']:.0f} us",
+        f"received, {report['watchdog_episodes']} watchdog episode(s); state period median "
+        f"{report['period_us_median']:.0f} us, jitter p99 {report['jitter_us_p99']:.0f} us, max "
+        f"{report['jitter_us_max']:.0f} us",
         file=sys.stderr,
         flush=True,
     )
@@ -485,7 +380,7 @@ def main(argv: Optional[list] = None) -> int:
     ap.add_argument("--report-json", metavar="FILE", help="write the report (steps, counts, period jitter) as JSON")
     args = ap.parse_args(argv)
     try:
-        report = serve(_load_config(args.config), args.prefix, args.duration, args.start_t)
+        report = serve(args.config, args.prefix, args.duration, args.start_t)
     except KfcError as e:
         print(f"kfc.bridge: error: {e}", file=sys.stderr)
         return 1

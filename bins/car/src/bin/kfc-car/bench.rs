@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use kfc_car::config::CarConfig;
 use kfc_car::report::Report;
-use kfc_sim::experiment::ControllerKind;
+use kfc_stack::ControllerKind;
 
 use crate::Res;
 

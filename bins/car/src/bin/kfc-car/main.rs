@@ -36,9 +36,9 @@ use kfc_car::reference;
 use kfc_car::report::{Episodes, Report};
 use kfc_car::transport::{CarLink, LinkStats, Services};
 use kfc_core::{BrakeReason, Command, Controller, FlatSample, Output, Plant, StateMonitor, Status, TickOutcome, tick};
-use kfc_sim::experiment::ControllerKind;
-use kfc_sim::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
-use kfc_sim::metrics::{LapMeter, LatencyHistogram};
+use kfc_stack::ControllerKind;
+use kfc_stack::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
+use kfc_stack::metrics::{LapMeter, LatencyHistogram};
 use kfc_trajectory::{Kind, PeriodicSpline, Sampler, Track, Trajectory};
 
 /// The KFC control loop over iceoryx2 shared memory.
@@ -120,7 +120,19 @@ fn limit_heap_growth() {
     let _ = unsafe { libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024) };
 }
 
+/// A seconds flag: finite and in (0, 1e9] s (31 years: "until stopped" is no flag).
+fn check_seconds(flag: &str, value: Option<f64>) -> Res<()> {
+    match value {
+        Some(s) if !(s.is_finite() && s > 0.0 && s <= 1e9) => {
+            Err(format!("--{flag} {s}: must be finite and in (0, 1e9] s").into())
+        }
+        _ => Ok(()),
+    }
+}
+
 fn load(args: &RunArgs) -> Res<CarConfig> {
+    check_seconds("duration", args.duration)?;
+    check_seconds("wait-first-state", args.wait_first_state)?;
     let mut c = CarConfig::load(args.config.as_deref())?;
     if let Some(k) = args.controller {
         c.controller.kind = k;
@@ -241,10 +253,10 @@ impl<'a> Loop<'a> {
         centre: &'a PeriodicSpline,
         traj: &'a Trajectory,
     ) -> Res<Self> {
-        let sim = config.sim_config()?;
+        let stack = config.stack();
         let kind = config.controller.kind;
         // The wall clock judges nmpc-fallback's budget here: on the car a late command is late.
-        let controller: Box<dyn Controller + Send> = sim.controller_on_clock(kind)?;
+        let controller: Box<dyn Controller + Send> = stack.controller_on_clock(kind)?;
         let period_ns = (1e9 / config.controller.rate_hz).round() as u64;
         let monitor =
             config.tick_settings().monitor_for(&config.vehicle.controller_params(), period_ns as f64 * 1e-9)?;
@@ -278,8 +290,8 @@ impl<'a> Loop<'a> {
             "kfc-car: {} on {} ({} {} m/s, lap {:.2} s), {} Hz, services {}/state and {}/command; waiting for state",
             kind,
             track.name,
-            config.trajectory.kind,
-            config.trajectory.speed_mps,
+            config.trajectory.reference.kind,
+            config.trajectory.reference.speed_mps,
             traj.lap_time_s(),
             config.controller.rate_hz,
             config.transport.prefix,
@@ -567,7 +579,7 @@ impl<'a> Loop<'a> {
                 eprintln!(
                     "kfc-car: LOG ERROR: {reason}: logging paused, retried in a new part every {} ms (a device or \
                      FIFO: stopped); the loop goes on",
-                    kfc_sim::log::RETRY_INTERVAL.as_millis()
+                    kfc_stack::log::RETRY_INTERVAL.as_millis()
                 );
             } else {
                 eprintln!("kfc-car: LOG ERROR again ({errors} so far): logging paused, retrying");
@@ -669,7 +681,7 @@ fn open_log(path: &Path, config: &CarConfig, track: &Track, traj: &Trajectory) -
     md.insert("controller".to_string(), config.controller.kind.as_str().to_string());
     md.insert("track".to_string(), track.name.clone());
     md.insert("kind".to_string(), traj.kind().as_str().to_string());
-    md.insert("speed_mps".to_string(), config.trajectory.speed_mps.to_string());
+    md.insert("speed_mps".to_string(), config.trajectory.reference.speed_mps.to_string());
     md.insert("rate_hz".to_string(), config.controller.rate_hz.to_string());
     md.insert("config".to_string(), toml::to_string(config).unwrap_or_default());
     let header = LogHeader {

@@ -20,7 +20,7 @@ fn a_loop_started_mid_lap_follows_from_the_nearest_reference_point() {
     assert!((t0 - 3.0).abs() < 0.05, "started at t_ref {t0}\n{text}");
     assert_eq!(r["stop_brake_ticks"].as_u64(), Some(5));
 
-    let log = kfc_sim::log::summarize(&s.log).unwrap();
+    let log = kfc_stack::log::summarize(&s.log).unwrap();
     assert!(log.metrics.completed, "{log:?}");
     eprintln!(
         "from t_ref {t0:.3} s: rmse_t {:.4} m, rmse_p {:.4} m, eps {:.4} m, lap {:?} s",

@@ -21,7 +21,7 @@ fn the_loop_brakes_when_the_bridge_dies_and_resumes_with_a_new_one() {
     std::thread::sleep(std::time::Duration::from_secs(1));
     car.sigterm();
     assert!(car.wait(20.0).success(), "{text}");
-    let log = kfc_sim::log::summarize(&s.log).unwrap();
+    let log = kfc_stack::log::summarize(&s.log).unwrap();
     assert!(!log.truncated);
     assert!(log.brake_ticks >= 1, "the log records the brake while the bridge was gone");
     assert!(log.state_ticks > 300, "states before the kill and after the restart");

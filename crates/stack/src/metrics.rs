@@ -3,6 +3,10 @@
 use kfc_trajectory::{PeriodicSpline, Track};
 use serde::Serialize;
 
+/// A run along an open reference completes when the car is this close to its end, along the
+/// path, m.
+pub const OPEN_END_TOLERANCE_M: f64 = 0.05;
+
 /// Metrics of one closed-loop run.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct RunMetrics {
@@ -211,10 +215,10 @@ impl<'a> LapMeter<'a> {
 
 /// Distance along `path` at which a run of `laps` laps is done, m: `laps` times the loop's length
 /// (infinite for `laps` 0, an open-ended run), or, on an open path, its length less
-/// [`crate::runner::OPEN_END_TOLERANCE_M`] (an open path is driven once).
+/// [`OPEN_END_TOLERANCE_M`] (an open path is driven once).
 pub fn goal_m(path: &PeriodicSpline, laps: u32) -> f64 {
     match (laps, path.is_closed()) {
-        (_, false) => path.period() - crate::runner::OPEN_END_TOLERANCE_M,
+        (_, false) => path.period() - OPEN_END_TOLERANCE_M,
         (0, true) => f64::INFINITY,
         (laps, true) => f64::from(laps) * path.period(),
     }

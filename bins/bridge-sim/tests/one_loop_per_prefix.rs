@@ -11,7 +11,7 @@ use std::process::{Command, Stdio};
 fn car_in(s: &common::Scenario, name: &str, tmpdir: &std::path::Path, extra: &[&str]) -> common::Proc {
     let path = s.dir.path().join(format!("{name}.err"));
     let f = std::fs::File::create(&path).unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_kfc-car"))
+    let child = Command::new(common::kfc_car_exe())
         .args(["run", "--wait-first-state", "30", "--config"])
         .arg(&s.config)
         .args(extra)
@@ -61,7 +61,7 @@ fn prefixes_that_a_lock_file_name_would_confuse_are_distinct() {
         std::fs::write(&config, text.replace(&format!("prefix = \"{base}\""), &format!("prefix = \"{prefix}\"")))
             .unwrap();
         let path = s.dir.path().join(format!("loop-{k}.err"));
-        let child = Command::new(env!("CARGO_BIN_EXE_kfc-car"))
+        let child = Command::new(common::kfc_car_exe())
             .args(["run", "--no-log", "--wait-first-state", "30", "--config"])
             .arg(&config)
             .env("TMPDIR", &tmp)

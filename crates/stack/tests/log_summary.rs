@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use kfc_core::{BrakeReason, Command, DriveMode, FaultCount, StateFault, StepError};
-use kfc_sim::log::{LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, summarize};
+use kfc_stack::log::{LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, summarize};
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("kfc-log-summary-{name}-{}", std::process::id()));

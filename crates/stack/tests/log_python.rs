@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use kfc_sim::log::{LogCompression, LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, summarize};
+use kfc_stack::log::{LogCompression, LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, summarize};
 
 fn python() -> Option<String> {
     let py = std::env::var("KFC_PYTHON").unwrap_or_else(|_| "python3".into());

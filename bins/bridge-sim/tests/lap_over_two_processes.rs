@@ -4,9 +4,8 @@
 
 mod common;
 
-use kfc_sim::experiment::ControllerKind;
-use kfc_sim::runner::Start;
-use kfc_sim::{NoiseSettings, RunSettings};
+use kfc_sim::{DynamicPlant, NoiseSettings, RunSettings, Start};
+use kfc_stack::ControllerKind;
 
 #[test]
 fn a_lap_over_shared_memory_matches_the_in_process_run() {
@@ -19,7 +18,7 @@ fn a_lap_over_shared_memory_matches_the_in_process_run() {
         assert!(status.success() && car.text().contains("lap(s) done"), "{}", car.text());
     }
 
-    let log = kfc_sim::log::summarize(&s.log).unwrap();
+    let log = kfc_stack::log::summarize(&s.log).unwrap();
     assert!(!log.truncated);
     assert!(log.times_increasing);
     assert!(log.metrics.completed, "{log:?}");
@@ -57,12 +56,12 @@ fn a_lap_over_shared_memory_matches_the_in_process_run() {
     // The same run in-process: dynamic plant from rest, no noise, one period of delay.
     let config = kfc_car::config::CarConfig::load(Some(&s.config)).unwrap();
     let (track, traj) = config.trajectory().unwrap();
-    let sim = config.sim_config().unwrap();
+    let stack = config.stack();
     let settings =
         RunSettings { start: Start::Rest, noise: NoiseSettings::NONE, delay_steps: 1, ..RunSettings::default() };
-    let mut controller = sim.controller(ControllerKind::Kfc).unwrap();
-    let mut plant = sim.plant(kfc_sim::PlantKind::Dynamic).unwrap();
-    let r = kfc_sim::run(controller.as_mut(), plant.as_mut(), &traj, &track, &settings).unwrap().metrics;
+    let mut controller = stack.controller(ControllerKind::Kfc).unwrap();
+    let mut plant = DynamicPlant::new(config.vehicle).unwrap();
+    let r = kfc_sim::run(controller.as_mut(), &mut plant, &traj, &track, &settings).unwrap().metrics;
     let (a, b) = (&log.metrics, &r);
     eprintln!(
         "two processes: rmse_t {:.4} rmse_p {:.4} eps {:.4} lap {:?}; in-process: rmse_t {:.4} rmse_p {:.4} eps {:.4} lap {:?}",

@@ -6,6 +6,35 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+/// The `kfc-car` binary under test: built beside `kfc-bridge-sim` by a workspace build
+/// (`cargo test --workspace` and `cargo nextest run --workspace` build it, since the kfc-car
+/// package has integration tests of its own). A missing binary, or one older than a source file
+/// it was built from (its cargo dep-info, `kfc-car.d`), is an error saying how to build it,
+/// never a run of stale code.
+pub fn kfc_car_exe() -> PathBuf {
+    static CHECKED: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    CHECKED
+        .get_or_init(|| {
+            let exe = Path::new(env!("CARGO_BIN_EXE_kfc-bridge-sim")).with_file_name("kfc-car");
+            let built = std::fs::metadata(&exe).and_then(|m| m.modified()).unwrap_or_else(|e| {
+                panic!("{}: {e}: build it first (`cargo build -p kfc-car`, or test the workspace)", exe.display())
+            });
+            let deps = std::fs::read_to_string(exe.with_extension("d")).unwrap_or_default();
+            let sources = deps.split_once(": ").map_or("", |(_, s)| s).replace("\\ ", "\u{0}");
+            for source in sources.split_whitespace().map(|s| PathBuf::from(s.replace('\u{0}', " "))) {
+                let newer = std::fs::metadata(&source).and_then(|m| m.modified()).is_ok_and(|m| m > built);
+                assert!(
+                    !newer,
+                    "{} is older than {}: rebuild it (`cargo build -p kfc-car`, or test the workspace)",
+                    exe.display(),
+                    source.display()
+                );
+            }
+            exe
+        })
+        .clone()
+}
+
 /// A scenario's files and service names.
 pub struct Scenario {
     pub dir: tempfile::TempDir,
@@ -78,7 +107,7 @@ impl Scenario {
     /// Start `kfc-car run` with `args`; its stderr goes to `<name>.err`.
     pub fn car(&self, name: &str, args: &[&str]) -> Proc {
         let (path, f) = self.stderr_file(&format!("{name}.err"));
-        let child = Command::new(env!("CARGO_BIN_EXE_kfc-car"))
+        let child = Command::new(kfc_car_exe())
             .arg("run")
             .arg("--config")
             .arg(&self.config)
@@ -458,9 +487,9 @@ impl FaultRun {
     /// The log reads with kfc-sim's reader, complete; and with the Python `mcap` reader when it
     /// is there (see [`python_read`]). The error, if any.
     pub fn log_readable(&self) -> Result<(), String> {
-        let s = kfc_sim::log::summarize(&self.log).map_err(|e| format!("kfc_sim::log::summarize: {e}"))?;
+        let s = kfc_stack::log::summarize(&self.log).map_err(|e| format!("kfc_stack::log::summarize: {e}"))?;
         if s.truncated {
-            return Err("kfc_sim::log::summarize: truncated".into());
+            return Err("kfc_stack::log::summarize: truncated".into());
         }
         if let Some((counts, increasing)) = python_read(&self.log) {
             if !increasing {

@@ -30,7 +30,7 @@ fn a_lap_of_timed_samples_over_shared_memory_completes_on_its_own_path() {
         "compression = \"zstd\"\n",
     );
     s.drive_one_lap();
-    let log = kfc_sim::log::summarize(&s.log).unwrap();
+    let log = kfc_stack::log::summarize(&s.log).unwrap();
     assert!(log.metrics.completed, "{log:?}");
     assert_eq!(log.run.get("kind").map(String::as_str), Some("samples"));
     // The KFC on the loop at 2 m/s from rest holds the path within a few cm.

@@ -16,7 +16,7 @@ fn sigterm_leaves_a_complete_readable_log() {
     let text = car.text();
     assert!(status.success(), "{text}");
     assert!(text.contains("SIGINT/SIGTERM"), "{text}");
-    let log = kfc_sim::log::summarize(&s.log).unwrap();
+    let log = kfc_stack::log::summarize(&s.log).unwrap();
     assert!(!log.truncated, "complete file with its summary");
     assert!(log.ticks > 100 && !log.metrics.completed);
     // The run's ticks and the five stop brakes after the signal, told apart.

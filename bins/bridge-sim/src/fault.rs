@@ -43,7 +43,7 @@
 use core::fmt;
 use core::str::FromStr;
 
-use crate::wire::{StateMsg, WIRE_VERSION};
+use kfc_car::wire::{StateMsg, WIRE_VERSION};
 
 /// How far ahead `future` and `future-once` stamp, ns (10 s).
 pub const FUTURE_NS: u64 = 10_000_000_000;

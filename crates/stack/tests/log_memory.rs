@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicI64, Ordering};
 use std::time::Duration;
 
-use kfc_sim::log::{CHUNKS_PER_FILE, LogCompression, LogHeader, Recorder, RecorderSettings, TickRecord};
+use kfc_stack::log::{CHUNKS_PER_FILE, LogCompression, LogHeader, Recorder, RecorderSettings, TickRecord};
 
 /// Live heap bytes of the whole process (every thread: the logger's too).
 static LIVE: AtomicI64 = AtomicI64::new(0);

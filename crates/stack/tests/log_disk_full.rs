@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use kfc_sim::log::{LogCompression, LogHeader, Recorder, RecorderSettings, TickRecord, summarize};
+use kfc_stack::log::{LogCompression, LogHeader, Recorder, RecorderSettings, TickRecord, summarize};
 
 /// A tmpfs of `size` mounted on a fresh directory, unmounted (and the directory removed) on
 /// drop.

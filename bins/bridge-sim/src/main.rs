@@ -12,21 +12,22 @@
 //!
 //! `--fault KIND[=VALUE][@T0..T1]` (repeatable) corrupts what it publishes on `<prefix>/state`
 //! for `[T0, T1)`, seconds since the first command it received: the kinds, what each publishes
-//! and the stderr lines that mark each window are in [`kfc_car::fault`]. The car itself moves
+//! and the stderr lines that mark each window are in [`fault`]. The car itself moves
 //! as commanded throughout; only its reported state is wrong.
+
+mod fault;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use fault::{FaultKind, FaultSpec, Injector, Transition, transition_line};
 use kfc_car::clock::{Pacer, monotonic_ns};
 use kfc_car::config::CarConfig;
-use kfc_car::fault::{FaultKind, FaultSpec, Injector, Transition, transition_line};
 use kfc_car::transport::{BridgeLink, Services};
 use kfc_car::wire::{STATE_HAS_STEER, STATE_HAS_YAW_RATE, StateMsg};
-use kfc_core::{Command, DriveMode, State, TransportError};
-use kfc_sim::runner::Start;
-use kfc_sim::{DynamicPlant, SimPlant};
+use kfc_core::{State, TransportError};
+use kfc_sim::{CommandWatch, DynamicPlant, SimPlant, Start};
 
 /// A simulated car behind the kfc-car wire messages.
 #[derive(Parser)]
@@ -38,7 +39,7 @@ struct Args {
     /// Override `[transport] prefix`.
     #[arg(long)]
     prefix: Option<String>,
-    /// Exit after this many seconds.
+    /// Exit after this many seconds (finite and > 0; default: run until SIGINT / SIGTERM).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
     /// Place the car where the reference is at this time, s (default 0: the lap's start), on
@@ -97,6 +98,11 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0 && d <= 1e9)
+    {
+        return Err(format!("--duration {d}: must be finite and in (0, 1e9] s").into());
+    }
     let mut config = CarConfig::load(args.config.as_deref())?;
     if let Some(p) = &args.prefix {
         config.transport.prefix.clone_from(p);
@@ -143,7 +149,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             break;
         };
         let now = monotonic_ns();
-        commands.poll(&mut link, now);
+        poll_commands(&mut commands, &mut link, now);
         if commands.commanded {
             faults.injector.start_clock(now);
         }
@@ -247,49 +253,21 @@ impl Faults {
     }
 }
 
-/// The bridge's command side: the newest command applied, and braking by itself when commands
-/// stop for longer than the timeout (a real car's bridge must do the same).
-struct CommandWatch {
-    /// What the car does now.
-    applied: Command,
-    /// A command has arrived since the start (until then the car is held).
-    commanded: bool,
-    last_rx_ns: Option<u64>,
-    tripped: bool,
-    timeout_ns: u64,
-}
-
-impl CommandWatch {
-    fn new(timeout_ns: u64) -> Self {
-        Self { applied: Command::brake(0.0), commanded: false, last_rx_ns: None, tripped: false, timeout_ns }
+/// Take the newest command, if any, into `watch` and run its watchdog at `now`, saying on stderr
+/// what it does; while it brakes, remove a killed loop's resources so a restarted one connects
+/// cleanly.
+fn poll_commands(watch: &mut CommandWatch, link: &mut BridgeLink, now: u64) {
+    let command = match link.receive() {
+        Ok(m) => m.map(|msg| msg.command()),
+        Err(e) => {
+            eprintln!("kfc-bridge-sim: command receive: {e}");
+            None
+        }
+    };
+    if let Some(notice) = watch.poll(command, now) {
+        eprintln!("kfc-bridge-sim: {notice}");
     }
-
-    /// Take the newest command, if any, and run the watchdog at `now`.
-    fn poll(&mut self, link: &mut BridgeLink, now: u64) {
-        match link.receive() {
-            Ok(Some(msg)) => {
-                let c = msg.command();
-                self.applied = if c.mode == DriveMode::Drive { c } else { Command::brake(c.steer_rad) };
-                self.last_rx_ns = Some(now);
-                self.commanded = true;
-                if self.tripped {
-                    self.tripped = false;
-                    eprintln!("kfc-bridge-sim: commands again: watchdog released");
-                }
-            }
-            Ok(None) => {}
-            Err(e) => eprintln!("kfc-bridge-sim: command receive: {e}"),
-        }
-        let Some(rx) = self.last_rx_ns else { return };
-        let silent = now.saturating_sub(rx);
-        if silent > self.timeout_ns && !self.tripped {
-            self.tripped = true;
-            self.applied = Command::brake(self.applied.steer_rad);
-            eprintln!("kfc-bridge-sim: WATCHDOG: no command for {:.1} ms: braking", silent as f64 * 1e-6);
-        }
-        if self.tripped {
-            // Removes a killed loop's resources so a restarted one connects cleanly.
-            let _ = link.peer_gone();
-        }
+    if watch.tripped {
+        let _ = link.peer_gone();
     }
 }

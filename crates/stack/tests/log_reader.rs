@@ -6,7 +6,7 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use kfc_core::{Command, FlatSample, Output, Status};
-use kfc_sim::log::{
+use kfc_stack::log::{
     LogCompression, LogError, LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, TimingRecord, summarize,
     summarize_bytes,
 };

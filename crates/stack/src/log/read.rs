@@ -39,39 +39,21 @@ pub fn summarize(path: &Path) -> Result<LogSummary, LogError> {
 /// # Panics
 /// Never.
 pub fn summarize_bytes(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
-    quiet_panics::catch(|| read_summary(path, buf))
+    caught::catch(|| read_summary(path, buf))
         .unwrap_or_else(|what| Err(LogError::Malformed { path: path.to_path_buf(), reason: what }))
 }
 
-/// Catching a panic of the `mcap` reader without the default hook printing it: a hook,
-/// installed once, stays silent while this thread is inside [`quiet_panics::catch`] and hands
-/// every other panic to the hook that was there before.
-mod quiet_panics {
-    use std::cell::Cell;
+/// Catching a panic of the `mcap` reader on a malformed file as the file's error. The library
+/// sets no panic hook (that is the program's to choose): the process's hook reports the panic
+/// as it reports any, and the caller gets [`LogError::Malformed`].
+mod caught {
     use std::panic::{AssertUnwindSafe, catch_unwind};
-    use std::sync::Once;
-
-    thread_local! {
-        static QUIET: Cell<bool> = const { Cell::new(false) };
-    }
 
     /// `f()`, or the panic's message when it panicked.
     pub fn catch<T>(f: impl FnOnce() -> T) -> Result<T, String> {
-        static HOOK: Once = Once::new();
-        HOOK.call_once(|| {
-            let previous = std::panic::take_hook();
-            std::panic::set_hook(Box::new(move |info| {
-                if !QUIET.with(Cell::get) {
-                    previous(info);
-                }
-            }));
-        });
-        let was = QUIET.with(|q| q.replace(true));
         // The reader only reads `buf` and builds its own values: nothing it leaves half-done
         // is seen after a panic.
-        let result = catch_unwind(AssertUnwindSafe(f));
-        QUIET.with(|q| q.set(was));
-        result.map_err(|payload| {
+        catch_unwind(AssertUnwindSafe(f)).map_err(|payload| {
             payload
                 .downcast_ref::<&str>()
                 .map(|s| (*s).to_string())
@@ -245,7 +227,7 @@ fn read_summary(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
     out.truncated = truncated || out.ticks_dropped.is_none();
     out.controller = out.run.get("controller").cloned();
     let track = track.ok_or_else(|| LogError::NoTrack(path.to_path_buf()))?;
-    check_track(&track).map_err(|reason| LogError::BadTrack { path: path.to_path_buf(), reason })?;
+    let centre = check_track(&track).map_err(|reason| LogError::BadTrack { path: path.to_path_buf(), reason })?;
     out.track = track.name.clone();
     let laps = track.laps;
     let reference = match (&track.reference_x_m, &track.reference_y_m) {
@@ -254,17 +236,13 @@ fn read_summary(path: &Path, buf: &[u8]) -> Result<LogSummary, LogError> {
         }
         _ => None,
     };
-    let track = Track {
-        name: track.name,
-        points: track.x_m.iter().zip(&track.y_m).map(|(&x, &y)| [x, y]).collect(),
-        w_right_m: track.w_right_m,
-        w_left_m: track.w_left_m,
-    };
-    tally(&mut out, &track, reference.as_ref().map(|(p, c)| (&p[..], *c)), laps, &ticks);
+    tally(&mut out, &centre, reference.as_ref().map(|(p, c)| (&p[..], *c)), laps, &ticks);
     Ok(out)
 }
 
-fn check_track(t: &json::Track) -> Result<(), String> {
+/// The `/track` message's track: equal lengths, the centre line checked as every track is
+/// ([`Track::new`]), and a reference path a path can be made of.
+fn check_track(t: &json::Track) -> Result<Track, String> {
     let n = t.x_m.len();
     if t.y_m.len() != n || t.w_right_m.len() != n || t.w_left_m.len() != n {
         return Err(format!(
@@ -292,14 +270,13 @@ fn check_track(t: &json::Track) -> Result<(), String> {
         kfc_trajectory::geometry::check_polyline(&polygon, closed)
             .map_err(|(i, kind)| format!("{what}: point {i}: {kind}"))
     };
-    points(&t.x_m, &t.y_m, true, "centre line")?;
-    if let Some(i) = (0..n).find(|&i| !(t.w_right_m[i] >= 0.0 && t.w_left_m[i] >= 0.0)) {
-        return Err(format!("centre line: the width at point {i} is negative or not a number"));
-    }
+    let centre = t.x_m.iter().zip(&t.y_m).map(|(&x, &y)| [x, y]).collect();
+    let track = Track::new(t.name.clone(), centre, t.w_right_m.clone(), t.w_left_m.clone())
+        .map_err(|e| format!("centre line: {e}"))?;
     if let (Some(x), Some(y)) = (&t.reference_x_m, &t.reference_y_m) {
         points(x, y, t.reference_closed.unwrap_or(true), "reference path")?;
     }
-    Ok(())
+    Ok(track)
 }
 
 #[cfg(test)]
@@ -308,11 +285,11 @@ mod tests {
 
     #[test]
     fn a_panic_in_the_reader_is_caught_with_its_message() {
-        assert_eq!(quiet_panics::catch(|| 7), Ok(7));
-        let e = quiet_panics::catch(|| -> u8 { panic!("overflow in a length") }).unwrap_err();
+        assert_eq!(caught::catch(|| 7), Ok(7));
+        let e = caught::catch(|| -> u8 { panic!("overflow in a length") }).unwrap_err();
         assert_eq!(e, "overflow in a length");
         let n = 3;
-        let e = quiet_panics::catch(|| -> u8 { panic!("{n} bytes") }).unwrap_err();
+        let e = caught::catch(|| -> u8 { panic!("{n} bytes") }).unwrap_err();
         assert_eq!(e, "3 bytes");
     }
 
@@ -330,18 +307,21 @@ mod tests {
             reference_closed: None,
         };
         assert!(check_track(&track(5)).is_ok());
-        assert!(check_track(&track(0)).unwrap_err().contains("0 point(s)"));
-        assert!(check_track(&track(1)).unwrap_err().contains("1 point(s)"));
+        for n in [0, 1] {
+            let e = check_track(&track(n)).unwrap_err();
+            assert!(e.starts_with("centre line: "), "{n} points: {e}");
+        }
         let mut t = track(5);
         t.y_m.pop();
         assert!(check_track(&t).unwrap_err().contains("different lengths"));
         let mut t = track(5);
         t.w_left_m[2] = -1.0;
-        assert!(check_track(&t).unwrap_err().contains("width at point 2"));
+        let e = check_track(&t).unwrap_err();
+        assert!(e.starts_with("centre line: ") && e.contains("negative width"), "{e}");
         let mut t = track(5);
         t.x_m = vec![1.0; 5];
         t.y_m = vec![1.0; 5];
-        assert!(check_track(&t).unwrap_err().contains("repeats"));
+        assert!(check_track(&t).unwrap_err().starts_with("centre line: "));
         let mut t = track(5);
         t.reference_x_m = Some(vec![0.0, 1.0]);
         t.reference_y_m = Some(vec![0.0, 1.0]);
@@ -351,7 +331,7 @@ mod tests {
         t.x_m = vec![0.0, 10.0, 20.0, 30.0, 20.0, 10.0];
         t.y_m = vec![0.0, 0.0, 0.0, 0.0, 1e-4, 1e-4];
         let e = check_track(&t).unwrap_err();
-        assert!(e.starts_with("centre line: point 0: the track turns by 180.0°"), "{e}");
+        assert!(e.starts_with("centre line: ") && e.contains("turns by 180.0°"), "{e}");
         let mut t = track(5);
         t.reference_x_m = Some(vec![0.0, 1.0, 2.0, 1.0]);
         t.reference_y_m = Some(vec![0.0, 0.0, 0.0, 0.001]);

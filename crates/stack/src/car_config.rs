@@ -1,12 +1,13 @@
-//! The one TOML file both binaries read.
+//! The car's TOML file, read by `kfc-car`, the bridges (`kfc-bridge-sim`, `python -m
+//! kfc.bridge`) and Python alike.
 //!
 //! ```toml
-//! [vehicle]            # kfc_sim::DynamicParams: the simulated car; the controllers' Params derive from it
+//! [vehicle]            # crate::DynamicParams: the car; the controllers' Params derive from it
 //! mu = 1.0489
 //!
 //! [controller]
-//! kind = "kfc"         # a kfc_sim::ControllerKind name: "kfc", "nmpc", "kfc-path", "nmpc-fallback"
-//! rate_hz = 100.0      # control rate, Hz (0 < rate <= 1000)
+//! kind = "kfc"         # a crate::ControllerKind name: "kfc", "nmpc", "kfc-path", "nmpc-fallback"
+//! rate_hz = 100.0      # control rate, Hz (1 to 1000)
 //! stale_after_s = 0.05 # a state older than this is stale: brake
 //!
 //! [kfc]                # kfc_core::Settings
@@ -16,7 +17,7 @@
 //! [kfc_path]           # kfc_core::PathSettings
 //! [fallback]           # kfc_core::FallbackSettings (nmpc-fallback)
 //!
-//! [trajectory]
+//! [trajectory]         # a crate::ReferenceSpec, and where the bridge starts and how many laps
 //! track = "loop"       # built-in name, CSV file, or a name in tracks_dir
 //! kind = "infeasible"  # or "feasible", or "raceline" (<track>_raceline.csv, speed_scale = 1.0)
 //! # reference = "lap.csv"  # timed samples (t_s,x_m,y_m) instead of a planned reference
@@ -26,6 +27,12 @@
 //! start = "rest"       # where the simulated bridge puts the car: "rest" or "flying"
 //! laps = 1             # the loop brakes and stops after this many laps; 0 = until stopped
 //!
+//! # limit_speed_factor = 0.9   # feasible references use this fraction of the curvature limit
+//! # [calibrated_limit]         # another car's u_max(κ): the `fit` of `kfc calibrate --config car.toml --json`
+//! # u0_mps = 0.98
+//! # kappa0_radpm = -0.095
+//! # c = 1.81
+//!
 //! [monitor]          # kfc_core::MonitorSettings: how every state is judged before use
 //! # clear_after_states = 3  # good new states that clear a fault
 //! # speed_max_mps = 23.5    # plausibility bounds; unset: derived from [vehicle]
@@ -34,11 +41,11 @@
 //! prefix = "kfc"             # services <prefix>/state and <prefix>/command
 //! use_sender_stamp = true    # judge staleness by the bridge's stamp_ns (same CLOCK_MONOTONIC)
 //! command_timeout_s = 0.1    # the bridge brakes when commands stop this long
-//! state_rate_hz = 100.0      # how often the simulated bridge publishes the state
+//! state_rate_hz = 100.0      # how often the simulated bridge publishes the state (1 to 10000 Hz)
 //!
 //! [log]
 //! path = "run.mcap"    # no path: no log
-//! queue = 4096
+//! queue = 4096         # records queued for the writer thread (1 to 1048576)
 //! flush_every_s = 1.0
 //! compression = "none" # or "zstd", "lz4"
 //! # max_bytes = 50_000_000  # rotate: run.mcap, run.1.mcap, run.2.mcap, ... (each complete)
@@ -52,89 +59,20 @@
 //! ```
 //!
 //! Every section and field is optional. Every error names the file, the line and the field
-//! (`car.toml:12: [log] queue = 0: must be > 0`), whether TOML rejected it (unknown field, wrong
-//! type) or a range check did.
+//! (`car.toml:12: [log] queue = 0: must be in 1..=1048576`), whether TOML rejected it (unknown
+//! field, wrong type) or a range check did: the one loader of `crate::config_file`.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use crate::log::{LogCompression, RecorderSettings};
+use crate::{ConfigText, ControllerKind, DynamicParams, PlantKind, ReferenceSpec, StackConfig, Start};
 use kfc_core::TickSettings;
-use kfc_sim::experiment::{self, Cell, ControllerKind, PlantKind, SimConfig};
-use kfc_sim::log::{LogCompression, RecorderSettings};
-use kfc_sim::runner::Start;
-use kfc_sim::{DynamicParams, DynamicPlant};
-use kfc_trajectory::{FeasibleSettings, Kind, Track, Trajectory};
+use kfc_trajectory::{HyperbolaLimit, Kind, Track, Trajectory};
 use serde::{Deserialize, Serialize};
 
-/// A configuration that cannot be used.
-#[derive(Debug, thiserror::Error)]
-#[error("{file}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
-pub struct ConfigError {
-    /// The file (or `<defaults>`).
-    pub file: String,
-    /// The line of the field (or of its section) in the file, 1-based, when it is in the file.
-    pub line: Option<usize>,
-    /// What is wrong, naming the section and field.
-    pub message: String,
-}
-
-/// Lines of the sections and fields of a TOML text: `"log"` → line of `[log]`, `"log.queue"`
-/// → line of `queue = ...` in it; and the byte spans of the values, to place a TOML error.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Lines {
-    lines: BTreeMap<String, usize>,
-    spans: Vec<(std::ops::Range<usize>, String)>,
-}
-
-impl Lines {
-    /// Index `text`; an unparsable text gives an empty index.
-    pub fn of(text: &str) -> Self {
-        let mut out = Self::default();
-        let Ok(doc) = toml::de::DeTable::parse(text) else { return out };
-        let line = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
-        for (section, value) in doc.get_ref().iter() {
-            let name = section.get_ref().to_string();
-            out.lines.insert(name.clone(), line(section.span().start));
-            out.spans.push((value.span(), name.clone()));
-            if let toml::de::DeValue::Table(table) = value.get_ref() {
-                for (key, v) in table.iter() {
-                    let field = format!("{name}.{}", key.get_ref());
-                    out.lines.insert(field.clone(), line(key.span().start));
-                    out.spans.push((key.span().start..v.span().end.max(key.span().end), field));
-                }
-            }
-        }
-        out
-    }
-
-    /// The line of `section.field`, else of `section`.
-    pub fn line(&self, section: &str, field: Option<&str>) -> Option<usize> {
-        field.and_then(|f| self.lines.get(&format!("{section}.{f}"))).or_else(|| self.lines.get(section)).copied()
-    }
-
-    /// The innermost `section` or `section.field` whose span contains `offset`.
-    fn at(&self, offset: usize) -> Option<&str> {
-        self.spans.iter().filter(|(r, _)| r.contains(&offset)).min_by_key(|(r, _)| r.len()).map(|(_, n)| n.as_str())
-    }
-
-    /// The field of `section` that `message` names (the longest, as a whole word), if any.
-    fn field_named_in(&self, section: &str, message: &str) -> Option<String> {
-        let prefix = format!("{section}.");
-        let word = |c: char| c.is_ascii_alphanumeric() || c == '_';
-        self.lines
-            .keys()
-            .filter_map(|k| k.strip_prefix(&prefix))
-            .filter(|f| {
-                message.match_indices(*f).any(|(i, _)| {
-                    let before = message[..i].chars().next_back().is_none_or(|c| !word(c));
-                    let after = message[i + f.len()..].chars().next().is_none_or(|c| !word(c));
-                    before && after
-                })
-            })
-            .max_by_key(|f| f.len())
-            .map(str::to_string)
-    }
-}
+/// A configuration that cannot be used: the file, the line, the field and the problem (the
+/// stack's one configuration error).
+pub use crate::ConfigFileError as ConfigError;
 
 /// `[controller]`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -154,28 +92,17 @@ impl Default for ControllerSection {
     }
 }
 
-/// `[trajectory]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+/// `[trajectory]`: the reference ([`ReferenceSpec`]: `track`, `kind`, `speed_mps`,
+/// `a_max_mps2`, `u_min_mps`, `speed_scale`, `reference`) beside where its track is looked up,
+/// how the simulated bridge starts the car and how many laps the loop drives.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TrajectorySection {
-    /// Built-in name, CSV file, or a name in `tracks_dir` (default `loop`).
-    pub track: String,
+    /// The reference (`reference` given: a CSV of timed samples, `kind` then ignored and `track`
+    /// naming the track ε is measured against).
+    #[serde(flatten)]
+    pub reference: ReferenceSpec,
     /// Where track names are looked up (default `$KFC_TRACKS_DIR`).
     pub tracks_dir: Option<PathBuf>,
-    /// Time law (default infeasible): `feasible`, `infeasible`, or `raceline` (the track's
-    /// `<Name>_raceline.csv`, found like the centre line, at its own speed profile).
-    pub kind: Kind,
-    /// Average speed (infeasible) or `V_max` (feasible), m/s (default 2).
-    pub speed_mps: f64,
-    /// Raceline: factor on the race line's speed profile (default 1).
-    pub speed_scale: f64,
-    /// A CSV of timed samples to follow instead (a header line, then rows with at least
-    /// `t_s,x_m,y_m`); `kind` is then ignored and `track` names the track ε is measured against.
-    pub reference: Option<PathBuf>,
-    /// Feasible: `a_max`, m/s² (default 2).
-    pub a_max_mps2: f64,
-    /// Feasible: `u_min`, m/s (default 0.5).
-    pub u_min_mps: f64,
     /// How the simulated bridge starts the car (default rest).
     pub start: Start,
     /// Laps before the loop brakes and exits; 0 runs until stopped (default 1).
@@ -184,21 +111,11 @@ pub struct TrajectorySection {
 
 impl Default for TrajectorySection {
     fn default() -> Self {
-        let f = FeasibleSettings::default();
-        Self {
-            track: "loop".into(),
-            tracks_dir: None,
-            kind: Kind::Infeasible,
-            speed_mps: 2.0,
-            speed_scale: 1.0,
-            reference: None,
-            a_max_mps2: f.a_max_mps2,
-            u_min_mps: f.u_min_mps,
-            start: Start::Rest,
-            laps: 1,
-        }
+        Self { reference: ReferenceSpec::default(), tracks_dir: None, start: Start::Rest, laps: 1 }
     }
 }
+
+crate::read_fields!(TrajectorySection { tracks_dir, start, laps } beside reference: ReferenceSpec);
 
 /// `[transport]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -287,8 +204,12 @@ pub struct RealtimeSection {
 /// Highest CPU number `[realtime] cpu` accepts (the size of a Linux `cpu_set_t`).
 pub const MAX_CPU: i64 = 1023;
 
+/// Most records `[log] queue` holds: 2^20 (about 0.5 GB of queued ticks at most; 4096 hold 40 s
+/// of a writer stall at 100 Hz).
+pub const MAX_LOG_QUEUE: usize = 1 << 20;
+
 /// The whole file.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CarConfig {
     /// The car (the simulated bridge's plant; the controllers' `Params` derive from it).
@@ -314,12 +235,37 @@ pub struct CarConfig {
     pub log: LogSection,
     /// Scheduling of the loop thread.
     pub realtime: RealtimeSection,
-    /// The file it came from (not a TOML field).
+    /// Feasible references use this fraction of the curvature speed limit, in (0, 1] (default
+    /// 0.9, the simulator's).
+    pub limit_speed_factor: f64,
+    /// This car's curvature speed limit as `kfc calibrate --config FILE --json` fits it (its
+    /// `fit`); needed for a feasible reference on a `[vehicle]` other than the default car.
+    pub calibrated_limit: Option<HyperbolaLimit>,
+    /// The file it came from, indexed (not a TOML field).
     #[serde(skip)]
-    pub file: String,
-    /// Where its sections and fields are in the file (not a TOML field).
-    #[serde(skip)]
-    pub lines: Lines,
+    pub source: ConfigText,
+}
+
+impl Default for CarConfig {
+    fn default() -> Self {
+        let stack = StackConfig::default();
+        Self {
+            vehicle: stack.vehicle,
+            controller: ControllerSection::default(),
+            kfc: stack.kfc,
+            kfc_path: stack.kfc_path,
+            fallback: stack.fallback,
+            nmpc: stack.nmpc,
+            trajectory: TrajectorySection::default(),
+            monitor: kfc_core::MonitorSettings::default(),
+            transport: TransportSection::default(),
+            log: LogSection::default(),
+            realtime: RealtimeSection::default(),
+            limit_speed_factor: stack.limit_speed_factor,
+            calibrated_limit: stack.calibrated_limit,
+            source: ConfigText::defaults(),
+        }
+    }
 }
 
 impl CarConfig {
@@ -328,18 +274,11 @@ impl CarConfig {
     /// # Errors
     /// [`ConfigError`] naming the file and the field.
     pub fn load(path: Option<&Path>) -> Result<Self, ConfigError> {
-        let Some(path) = path else {
-            let c = Self { file: "<defaults>".into(), ..Self::default() };
-            c.validate()?;
-            return Ok(c);
+        let source = match path {
+            Some(path) => ConfigText::read(path)?,
+            None => ConfigText::defaults(),
         };
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-            file: file.clone(),
-            line: None,
-            message: format!("cannot read: {e}"),
-        })?;
-        Self::parse(&text, &file)
+        Self::from_source(source)
     }
 
     /// Parse and validate TOML text that came from `file`.
@@ -347,52 +286,33 @@ impl CarConfig {
     /// # Errors
     /// [`ConfigError`] naming the file and the field.
     pub fn parse(text: &str, file: &str) -> Result<Self, ConfigError> {
-        let lines = Lines::of(text);
-        let mut c: Self = toml::from_str(text).map_err(|e| {
-            let offset = e.span().map(|r| r.start);
-            let line = offset.map(|o| text[..o.min(text.len())].matches('\n').count() + 1);
-            let place = offset.and_then(|o| lines.at(o)).map(|name| match name.split_once('.') {
-                Some((section, field)) => format!("[{section}] {field}: "),
-                None => format!("[{name}]: "),
-            });
-            ConfigError {
-                file: file.into(),
-                line,
-                message: format!("{}{}", place.unwrap_or_default(), e.message().trim_end()),
-            }
-        })?;
-        c.file = file.into();
-        c.lines = lines;
+        Self::from_source(ConfigText::new(text, file))
+    }
+
+    fn from_source(source: ConfigText) -> Result<Self, ConfigError> {
+        let mut c: Self = source.parse()?;
+        c.source = source;
         c.validate()?;
         Ok(c)
     }
 
     /// An error about `[section] field`, at its line (or its section's) when it is in the file.
-    fn err_at(&self, section: &str, field: &str, message: impl Into<String>) -> ConfigError {
-        ConfigError { file: self.file.clone(), line: self.lines.line(section, Some(field)), message: message.into() }
+    fn err_at(&self, section: &str, field: &str, message: impl std::fmt::Display) -> ConfigError {
+        self.source.error_at(section, Some(field), message)
     }
 
-    /// An error of a settings type's own `validate` in `[section]`: at the line of the field its
-    /// message names.
-    fn err_in(&self, section: &str, e: impl std::fmt::Display) -> ConfigError {
-        let message = format!("[{section}] {e}");
-        let field = self.lines.field_named_in(section, &message);
-        ConfigError { file: self.file.clone(), line: self.lines.line(section, field.as_deref()), message }
-    }
-
-    /// Check the fields no type can: ranges, names, and that the simulator accepts the vehicle
-    /// and controller settings.
+    /// Check every field: the loop's own ranges here, each settings type's by its `validate`
+    /// (the error placed at the field it names), and that every controller builds.
     ///
     /// # Errors
     /// [`ConfigError`] naming the first bad field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let positive = |v: f64| v.is_finite() && v > 0.0;
         let c = &self.controller;
-        if !(positive(c.rate_hz) && c.rate_hz <= 1000.0) {
+        if !(c.rate_hz.is_finite() && (1.0..=1000.0).contains(&c.rate_hz)) {
             return Err(self.err_at(
                 "controller",
                 "rate_hz",
-                format!("[controller] rate_hz = {}: must be in (0, 1000]", c.rate_hz),
+                format!("[controller] rate_hz = {}: must be in [1, 1000] Hz", c.rate_hz),
             ));
         }
         if !(0.005..=0.5).contains(&c.stale_after_s) {
@@ -406,21 +326,34 @@ impl CarConfig {
                 ),
             ));
         }
-        let t = &self.trajectory;
-        for (name, v) in [
-            ("speed_mps", t.speed_mps),
-            ("speed_scale", t.speed_scale),
-            ("a_max_mps2", t.a_max_mps2),
-            ("u_min_mps", t.u_min_mps),
-        ] {
-            if !positive(v) {
-                return Err(self.err_at(
-                    "trajectory",
-                    name,
-                    format!("[trajectory] {name} = {v}: must be finite and > 0"),
-                ));
-            }
+        self.source.check("trajectory", self.trajectory.reference.validate())?;
+        self.validate_transport()?;
+        self.validate_log()?;
+        self.validate_realtime()?;
+        let src = &self.source;
+        src.check(
+            "monitor",
+            self.tick_settings().monitor_for(&self.vehicle.controller_params(), 1.0 / c.rate_hz).map(drop),
+        )?;
+        src.check("vehicle", self.vehicle.validate())?;
+        src.check("kfc", self.kfc.validate())?;
+        src.check("kfc_path", self.kfc_path.validate())?;
+        src.check("fallback", self.fallback.validate())?;
+        src.check("nmpc", self.nmpc.validate())?;
+        src.check("", crate::planner::check_limit_speed_factor(self.limit_speed_factor).map(drop))?;
+        if let Some(fit) = &self.calibrated_limit {
+            fit.validate().map_err(|e| src.error_at("calibrated_limit", None, format!("[calibrated_limit] {e}")))?;
         }
+        self.stack().controller(c.kind).map(drop).map_err(|e| {
+            let section = match c.kind {
+                ControllerKind::Nmpc | ControllerKind::NmpcFallback => "nmpc",
+                _ => "kfc",
+            };
+            src.error_at(section, None, format!("[{section}] for controller {}: {e}", c.kind))
+        })
+    }
+
+    fn validate_transport(&self) -> Result<(), ConfigError> {
         let tr = &self.transport;
         let name_ok = !tr.prefix.is_empty()
             && tr.prefix.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '-' | '_' | '/' | '.'));
@@ -442,32 +375,13 @@ impl CarConfig {
                 ),
             ));
         }
-        if !(positive(tr.state_rate_hz) && tr.state_rate_hz <= 10_000.0) {
+        if !(tr.state_rate_hz.is_finite() && (1.0..=10_000.0).contains(&tr.state_rate_hz)) {
             return Err(self.err_at(
                 "transport",
                 "state_rate_hz",
-                format!("[transport] state_rate_hz = {}: must be in (0, 10000] Hz", tr.state_rate_hz),
+                format!("[transport] state_rate_hz = {}: must be in [1, 10000] Hz", tr.state_rate_hz),
             ));
         }
-        self.validate_log()?;
-        self.validate_realtime()?;
-        self.tick_settings()
-            .monitor_for(&self.vehicle.controller_params(), 1.0 / c.rate_hz)
-            .map_err(|e| self.err_at("monitor", e.0, format!("[monitor] {e}")))?;
-        self.vehicle.validate().map_err(|e| self.err_in("vehicle", e))?;
-        DynamicPlant::new(self.vehicle).map_err(|e| self.err_in("vehicle", e))?;
-        self.kfc.validate().map_err(|e| self.err_in("kfc", e))?;
-        self.kfc_path.validate().map_err(|e| self.err_in("kfc_path", e))?;
-        self.fallback.validate().map_err(|e| self.err_in("fallback", e))?;
-        self.nmpc.validate().map_err(|e| self.err_in("nmpc", e))?;
-        let sim = self.sim_config()?;
-        sim.controller(c.kind).map_err(|e| {
-            let section = match c.kind {
-                ControllerKind::Nmpc | ControllerKind::NmpcFallback => "nmpc",
-                _ => "kfc",
-            };
-            self.err_in(section, format!("for controller {}: {e}", c.kind))
-        })?;
         Ok(())
     }
 
@@ -481,8 +395,12 @@ impl CarConfig {
 
     fn validate_log(&self) -> Result<(), ConfigError> {
         let l = &self.log;
-        if l.queue == 0 {
-            return Err(self.err_at("log", "queue", "[log] queue = 0: must be > 0 (records)"));
+        if !(1..=MAX_LOG_QUEUE).contains(&l.queue) {
+            return Err(self.err_at(
+                "log",
+                "queue",
+                format!("[log] queue = {}: must be in 1..={MAX_LOG_QUEUE} (records)", l.queue),
+            ));
         }
         if !(l.flush_every_s.is_finite() && (0.01..=3600.0).contains(&l.flush_every_s)) {
             return Err(self.err_at(
@@ -527,52 +445,40 @@ impl CarConfig {
         Ok(())
     }
 
-    /// The simulator's configuration: vehicle, KFC, NMPC and fallback settings.
-    ///
-    /// # Errors
-    /// None today; kept for settings that may need checking against each other.
-    pub fn sim_config(&self) -> Result<SimConfig, ConfigError> {
-        Ok(SimConfig {
+    /// The stack's configuration: vehicle, tunings and the reference limit.
+    pub fn stack(&self) -> StackConfig {
+        StackConfig {
             vehicle: self.vehicle,
             kfc: self.kfc,
             nmpc: self.nmpc,
             kfc_path: self.kfc_path,
             fallback: self.fallback,
-            ..SimConfig::default()
-        })
+            limit_speed_factor: self.limit_speed_factor,
+            calibrated_limit: self.calibrated_limit,
+        }
     }
 
-    /// The track and the reference trajectory, built as the simulator builds them (feasible
-    /// trajectories with the dynamic car's calibrated speed limit).
+    /// The track and the reference trajectory, planned as the simulator plans them
+    /// ([`crate::planner::reference`]: feasible trajectories with the car's calibrated
+    /// curvature speed limit, as data; nothing is simulated).
     ///
     /// # Errors
     /// [`ConfigError`] naming `[trajectory]` for an unknown track or bad trajectory settings.
     pub fn trajectory(&self) -> Result<(Track, Trajectory), ConfigError> {
         let t = &self.trajectory;
-        let dir = t.tracks_dir.clone().or_else(|| std::env::var_os("KFC_TRACKS_DIR").map(PathBuf::from));
-        let track = Track::resolve(&t.track, dir.as_deref())
+        let dir = crate::tracks_dir(t.tracks_dir.clone());
+        let mut spec = t.reference.clone();
+        if spec.reference.is_some() {
+            spec.kind = Kind::Samples;
+        }
+        let track = Track::resolve(&spec.track, dir.as_deref())
             .map_err(|e| self.err_at("trajectory", "track", format!("[trajectory] track: {e}")))?;
-        // Built through serde so that fields kfc-sim adds to `Cell` later take their defaults.
-        let kind = if t.reference.is_some() { Kind::Samples } else { t.kind };
-        let mut cell: Cell = serde_json::from_value(serde_json::json!({
-            "table": null,
-            "track": t.track,
-            "kind": kind,
-            "speed_scale": t.speed_scale,
-            "reference": t.reference,
-            "speed_mps": t.speed_mps,
-            "a_max_mps2": t.a_max_mps2,
-            "u_min_mps": t.u_min_mps,
-            "controller": self.controller.kind,
-            "plant": PlantKind::Dynamic,
-            "runs": 1,
-            "seed": 0,
-            "start": t.start,
-        }))
-        .map_err(|e| self.err_in("trajectory", e))?;
-        cell.resolve_reference(dir.as_deref()).map_err(|e| self.err_in("trajectory", e))?;
-        let sim = self.sim_config()?;
-        let traj = experiment::reference(&cell, &track, &sim).map_err(|e| self.err_in("trajectory", e))?;
+        let place = |e: crate::StackError| {
+            use crate::FieldOf;
+            self.source.error_at("trajectory", e.field().as_deref(), format!("[trajectory] {e}"))
+        };
+        spec.resolve_file(dir.as_deref()).map_err(|e| place(e.into()))?;
+        let traj = crate::planner::reference(&spec, &track, PlantKind::Dynamic, &self.stack()).map_err(place)?;
         Ok((track, traj))
     }
 }
@@ -600,11 +506,11 @@ mod tests {
         let text = "[controller]\nkind = \"kfc-path\"\n[kfc_path]\nomega_n_radps = 4.0\n[fallback]\nbudget_s = 0.004\n";
         let c = CarConfig::parse(text, "x.toml").unwrap();
         assert_eq!(c.controller.kind, ControllerKind::KfcPath);
-        let sim = c.sim_config().unwrap();
-        assert_eq!(sim.kfc_path.omega_n_radps, 4.0);
-        assert_eq!(sim.fallback.budget_s, 0.004);
+        let stack = c.stack();
+        assert_eq!(stack.kfc_path.omega_n_radps, 4.0);
+        assert_eq!(stack.fallback.budget_s, 0.004);
         for kind in ControllerKind::ALL {
-            assert!(sim.controller(kind).is_ok(), "{kind}");
+            assert!(stack.controller(kind).is_ok(), "{kind}");
         }
     }
 
@@ -655,6 +561,12 @@ mod tests {
             ("[trajectory]\n# c\nlaps = -1\n", "laps"),
             ("[transport]\n# c\ncommand_timeout_s = 9.0\n", "command_timeout_s"),
             ("[log]\n# c\nqueue = 0\n", "queue"),
+            ("[log]\n# c\nqueue = 4000000000000\n", "queue"),
+            ("[controller]\n# c\nrate_hz = 1e-300\n", "rate_hz"),
+            ("[transport]\n# c\nstate_rate_hz = 1e-300\n", "state_rate_hz"),
+            ("[trajectory]\n# c\nspeedmps = 2.0\n", "speedmps"),
+            ("[trajectory]\n# c\nspeed_mps = \"fast\"\n", "speed_mps"),
+            ("[trajectory]\n# c\nspeed_scale = nan\n", "speed_scale"),
             ("[log]\n# c\nqueue = \"big\"\n", "queue"),
             ("[log]\n# c\nmax_bytes = 10\n", "max_bytes"),
             ("[log]\n# c\ncompression = \"gzip\"\n", "compression"),
@@ -683,5 +595,25 @@ mod tests {
         assert_eq!(c.log.recorder().max_bytes, Some(100_000));
         let again = CarConfig::parse(&toml::to_string(&c).unwrap(), "b.toml").unwrap();
         assert_eq!((again.nmpc, again.log.clone(), again.realtime), (c.nmpc, c.log.clone(), c.realtime));
+    }
+}
+
+#[cfg(test)]
+mod spec_tests {
+    use super::*;
+
+    #[test]
+    fn the_trajectory_section_reads_every_field_it_writes() {
+        crate::fields::check_fields::<TrajectorySection>();
+    }
+
+    #[test]
+    fn a_feasible_reference_on_another_car_needs_its_calibrated_limit() {
+        let text = "[vehicle]\nmass_kg = 4.0\n[trajectory]\nkind = \"feasible\"\nspeed_mps = 3.0\n";
+        let e = CarConfig::parse(text, "car.toml").unwrap().trajectory().unwrap_err().to_string();
+        assert!(e.contains("calibrated_limit"), "{e}");
+        let fit = "[calibrated_limit]\nu0_mps = 1.0\nkappa0_radpm = -0.1\nc = 1.8\n";
+        let c = CarConfig::parse(&format!("{text}{fit}"), "car.toml").unwrap();
+        assert!(c.trajectory().unwrap().1.limit().is_some_and(|l| l.to_string().contains("hyperbola")));
     }
 }

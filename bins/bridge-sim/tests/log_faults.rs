@@ -116,7 +116,7 @@ fn a_log_on_a_full_tmpfs_says_why_at_once_and_the_files_before_are_complete() {
     let files: Vec<PathBuf> = r["log_files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap().into()).collect();
     assert!(files.len() >= 2, "{files:?}");
     for f in &files[..files.len() - 1] {
-        let summary = kfc_sim::log::summarize(f).unwrap();
+        let summary = kfc_stack::log::summarize(f).unwrap();
         assert!(!summary.truncated, "{} is complete", f.display());
         assert_eq!(summary.messages["/track"], 1);
     }
@@ -134,7 +134,7 @@ fn max_bytes_rotates_into_numbered_files_that_each_read_on_their_own() {
     assert_eq!(files[1], dir.path().join("run.1.mcap"));
     let mut ticks = 0;
     for f in &files {
-        let s = kfc_sim::log::summarize(f).unwrap();
+        let s = kfc_stack::log::summarize(f).unwrap();
         assert!(!s.truncated, "{}", f.display());
         assert_eq!(s.messages["/track"], 1, "{}", f.display());
         assert_eq!(s.messages["/reference/path"], 1, "{}", f.display());
@@ -185,7 +185,7 @@ fn a_restart_after_a_crash_never_overwrites_or_mixes_with_the_crashed_runs_log()
     let mut ticks = 0;
     for f in &files {
         assert!(!before.contains_key(f), "{} was the crashed run's", f.display());
-        let summary = kfc_sim::log::summarize(f).unwrap();
+        let summary = kfc_stack::log::summarize(f).unwrap();
         ticks += summary.ticks + summary.stop_brake_ticks;
     }
     assert_eq!(Some(ticks), r["log_ticks_written"].as_u64(), "{r}");
@@ -242,6 +242,6 @@ fn a_disk_full_for_a_second_then_free_resumes_logging_within_a_second_and_counts
     assert_eq!(written + dropped, ticks, "{r}");
     assert!(dropped > 0, "the full second lost ticks: {r}");
     let readable: u64 =
-        files.iter().map(|f| kfc_sim::log::summarize(f).map(|s| s.ticks + s.stop_brake_ticks).unwrap_or(0)).sum();
+        files.iter().map(|f| kfc_stack::log::summarize(f).map(|s| s.ticks + s.stop_brake_ticks).unwrap_or(0)).sum();
     assert_eq!(readable, written, "the files hold exactly the ticks counted written: {r}");
 }
