@@ -117,7 +117,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         Start::Flying => first.speed_mps(),
         Start::Rest => 0.0,
     };
-    let mut plant = DynamicPlant::new(config.vehicle)?;
+    let mut plant = DynamicPlant::new(config.stack.vehicle)?;
     plant.reset(&State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 });
     let prefix = config.transport.prefix.clone();
     let mut link = Services::open(&prefix, "kfc-bridge-sim")?.bridge_link()?;

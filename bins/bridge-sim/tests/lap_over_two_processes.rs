@@ -56,11 +56,11 @@ fn a_lap_over_shared_memory_matches_the_in_process_run() {
     // The same run in-process: dynamic plant from rest, no noise, one period of delay.
     let config = kfc_car::config::CarConfig::load(Some(&s.config)).unwrap();
     let (track, traj) = config.trajectory().unwrap();
-    let stack = config.stack();
+    let stack = &config.stack;
     let settings =
         RunSettings { start: Start::Rest, noise: NoiseSettings::NONE, delay_steps: 1, ..RunSettings::default() };
     let mut controller = stack.controller(ControllerKind::Kfc).unwrap();
-    let mut plant = DynamicPlant::new(config.vehicle).unwrap();
+    let mut plant = DynamicPlant::new(config.stack.vehicle).unwrap();
     let r = kfc_sim::run(controller.as_mut(), &mut plant, &traj, &track, &settings).unwrap().metrics;
     let (a, b) = (&log.metrics, &r);
     eprintln!(

@@ -199,9 +199,6 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
     if !args.paper && args.tables.is_empty() {
         return Err("give --paper (the paper's Tables I-IV) or --tables (I, II, III, IV, R)".into());
     }
-    if let Some(t) = args.tables.iter().find(|t| !kfc_sim::TABLES.iter().any(|x| x.eq_ignore_ascii_case(t))) {
-        return Err(format!("--tables: unknown table `{t}` (one of {})", kfc_sim::TABLES.join(", ")).into());
-    }
     let config = args.sim.config()?;
     let defaults = PaperGrid::default();
     let mut spec = PaperGrid {
@@ -217,16 +214,12 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
     if let Some(a) = args.amax {
         spec = spec.with_a_max(a);
     }
-    spec.validate()?;
-    let mut cells = spec.cells();
+    let cells = spec.cells_of(&args.tables).map_err(|e| format!("--tables: {e}"))?;
     if cells.iter().all(|c| !matches!(c.run.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback))
         && !(args.nmpc_n.is_empty() && args.nmpc_dt.is_empty())
     {
         return Err("--nmpc-n / --nmpc-dt sweep the NMPC: add nmpc to --controllers".into());
     }
-    let tables: Vec<String> =
-        if args.tables.is_empty() { ["I", "II", "III", "IV"].map(String::from).to_vec() } else { args.tables.clone() };
-    cells.retain(|c| c.table.as_ref().is_some_and(|t| tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
     if args.jobs == Some(0) {
         return Err("--jobs must be at least 1 (worker threads)".into());
     }
@@ -245,8 +238,16 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
         kfc_sim::run_grid(&cells, ctx.tracks_dir.as_deref(), &config, jobs, &|done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
+    print_grid(ctx, &args, &spec, &summaries)?;
+    eprintln!("grid: {} cells x {} runs in {wall:.1} s wall time on {jobs} thread(s)", cells.len(), spec.runs);
+    Ok(())
+}
+
+/// `kfc grid`'s output: JSON (without the timing fields with --no-timing), the summary, the
+/// markdown report beside the paper's numbers, the CSV, or the text table.
+fn print_grid(ctx: &Ctx, args: &GridArgs, spec: &PaperGrid, summaries: &[Summary]) -> CmdResult {
     if ctx.json {
-        let mut values = serde_json::to_value(&summaries)?;
+        let mut values = serde_json::to_value(summaries)?;
         if args.no_timing
             && let Some(list) = values.as_array_mut()
         {
@@ -258,23 +259,22 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
         }
         output::print_json(&values)?;
     } else if args.summary {
-        print!("{}", kfc_sim::summary_report(&summaries));
+        print!("{}", kfc_sim::summary_report(summaries));
     } else if args.markdown {
         let paper = kfc_sim::paper_rows(kfc_sim::PAPER_TABLES_CSV);
         println!(
             "Our results (mean over {} run(s), {} plant) beside the paper's: rmse_t / rmse_p / ε in m; ✗ = did not complete the lap.\n",
             spec.runs, spec.plant
         );
-        print!("{}", kfc_sim::markdown_report(&summaries, &paper));
+        print!("{}", kfc_sim::markdown_report(summaries, &paper));
     } else if args.csv {
         println!("{}", kfc_sim::CSV_HEADER);
-        for s in &summaries {
+        for s in summaries {
             println!("{}", kfc_sim::csv_row(s));
         }
     } else {
-        print_table(&summaries);
+        print_table(summaries);
     }
-    eprintln!("grid: {} cells x {} runs in {wall:.1} s wall time on {jobs} thread(s)", cells.len(), spec.runs);
     Ok(())
 }
 
@@ -404,7 +404,8 @@ pub fn calibrate(ctx: &Ctx, args: CalibrateArgs) -> CmdResult {
         plant_mu_scale: args.plant_mu_scale,
     };
     let config = opts.config()?;
-    let vehicle = kfc_sim::DynamicParams { mu: config.vehicle.mu * config.plant_mu_scale, ..config.vehicle };
+    let vehicle =
+        kfc_sim::DynamicParams { mu: config.stack.vehicle.mu * config.plant_mu_scale, ..config.stack.vehicle };
     let result = kfc_sim::calibrate(&vehicle, &kfc_sim::CalibrationSettings::default())?;
     if ctx.json {
         output::print_json(&result)?;

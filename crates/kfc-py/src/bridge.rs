@@ -187,7 +187,7 @@ impl Sim {
             Start::Rest => 0.0,
         };
         let start = State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps };
-        let mut plant = DynamicPlant::new(config.vehicle)?;
+        let mut plant = DynamicPlant::new(config.stack.vehicle)?;
         plant.reset(&start);
         let tr = &config.transport;
         let publish_every = ((1e9 / tr.state_rate_hz) / STEP_NS as f64).round().max(1.0) as u64;

@@ -312,7 +312,7 @@ impl Kfc {
 pub fn controller(kind: &str, config: Option<&Bound<'_, PyAny>>) -> Result<Controller, Error> {
     let kind: ControllerKind = kind.parse().map_err(Error::Settings)?;
     let config: SimConfig = convert::from_py("config", config)?;
-    Ok(Controller::new(Inner::Any(config.controller(kind)?), config.vehicle.lr_m))
+    Ok(Controller::new(Inner::Any(config.controller(kind)?), config.stack.vehicle.lr_m))
 }
 
 /// Names of the controllers the simulator knows.

@@ -134,11 +134,9 @@ impl From<kfc_sim::SimError> for Error {
         use kfc_sim::SimError as S;
         let message = e.to_string();
         match e {
-            S::Track(_) => Self::Track(message),
-            S::Trajectory(_) => Self::Trajectory(message),
-            S::Controller(_) | S::Vehicle(_) | S::Run(_) | S::Config(_) | S::Spec(_) | S::Limit(_) => {
-                Self::Settings(message)
-            }
+            S::Stack(kfc_stack::StackError::Track(_)) => Self::Track(message),
+            S::Stack(kfc_stack::StackError::Trajectory(_)) => Self::Trajectory(message),
+            S::Stack(_) | S::Run(_) | S::Config(_) | S::UnknownTable(_) | S::NoController => Self::Settings(message),
             _ => Self::Sim(message),
         }
     }

@@ -166,30 +166,73 @@ fn prepare<'a>(
 /// overrides. `track` is a `kfc.Track` or a name / path looked up in `tracks_dir` (default
 /// `$KFC_TRACKS_DIR`).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed = None, *, config = None, no_noise = false, delay_steps = None,
-    tracks_dir = None, sensing = None, plant_mu_scale = None, **spec))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (track, kind, speed = None, **options))]
 pub fn run<'py>(
     py: Python<'py>,
     track: &Bound<'py, PyAny>,
     kind: &Bound<'py, PyAny>,
     speed: Option<f64>,
-    config: Option<&Bound<'py, PyAny>>,
-    no_noise: bool,
-    delay_steps: Option<Int<u32>>,
-    tracks_dir: Option<PathBuf>,
-    sensing: Option<&str>,
-    plant_mu_scale: Option<f64>,
-    spec: Option<&Bound<'py, PyDict>>,
+    options: Option<&Bound<'py, PyDict>>,
 ) -> Result<Bound<'py, PyAny>, Error> {
-    let config = sim_config(config, no_noise, delay_steps, sensing, plant_mu_scale)?;
-    let (kind, given) = reference_arg(kind)?;
-    let dir = track::tracks_dir(tracks_dir);
-    let (track, name) = track_arg(track, dir.as_deref())?;
-    let cell = cell_of(name, &kind, speed, given.is_some(), spec, dir.as_deref())?;
-    let prepared = prepare(&cell, &track, &config, given)?;
+    let s = Setup::of(track, kind, speed, options)?;
+    let prepared = prepare(&s.cell, &s.track, &s.config, s.given)?;
     let (summary, _, _) = py.detach(|| prepared.run_all(false))?;
     convert::to_py(py, &summary)
+}
+
+/// The keywords of `run`, `run_trace` and `reference` that are not the run's spec: the
+/// configuration dict, the CLI's overrides of it, and where tracks are looked up.
+const OPTIONS: [&str; 6] = ["config", "no_noise", "delay_steps", "sensing", "plant_mu_scale", "tracks_dir"];
+
+/// What `run`, `run_trace` and `reference` run: the configuration (the `config` dict, then the
+/// CLI's overrides), the track, the cell of the arguments (every other keyword a `RunSpec`
+/// field) and the reference when it is given as a `kfc.Trajectory`.
+struct Setup {
+    config: SimConfig,
+    track: kfc_trajectory::Track,
+    cell: Cell,
+    given: Option<kfc_trajectory::Trajectory>,
+}
+
+impl Setup {
+    fn of(
+        track: &Bound<'_, PyAny>,
+        kind: &Bound<'_, PyAny>,
+        speed: Option<f64>,
+        options: Option<&Bound<'_, PyDict>>,
+    ) -> Result<Self, Error> {
+        let spec = match options {
+            Some(d) => d.copy()?,
+            None => PyDict::new(track.py()),
+        };
+        let mut taken = std::collections::BTreeMap::new();
+        for key in OPTIONS {
+            if let Some(v) = spec.get_item(key)? {
+                spec.del_item(key)?;
+                if !v.is_none() {
+                    taken.insert(key, v);
+                }
+            }
+        }
+        let config: SimConfig = convert::from_py("config", taken.get("config"))?;
+        let get = |key: &str| taken.get(key);
+        let overrides = Overrides {
+            no_noise: get("no_noise").map(|v| v.extract::<bool>()).transpose()?.unwrap_or(false),
+            delay_steps: get("delay_steps").map(|v| v.extract::<Int<u32>>()).transpose()?.map(|d| d.0),
+            sensing: get("sensing")
+                .map(|v| v.extract::<String>())
+                .transpose()?
+                .map(|s| s.parse().map_err(Error::Settings))
+                .transpose()?,
+            plant_mu_scale: get("plant_mu_scale").map(|v| v.extract::<f64>()).transpose()?,
+        };
+        let config = config.overridden(&overrides)?;
+        let dir = track::tracks_dir(get("tracks_dir").map(|v| v.extract::<PathBuf>()).transpose()?);
+        let (kind, given) = reference_arg(kind)?;
+        let (track, name) = track_arg(track, dir.as_deref())?;
+        let cell = cell_of(name, &kind, speed, given.is_some(), Some(&spec), dir.as_deref())?;
+        Ok(Self { config, track, cell, given })
+    }
 }
 
 /// One closed-loop run with its trace: the run `kfc run --trace` records (seed `seed`), as
@@ -199,41 +242,28 @@ pub fn run<'py>(
 /// one of them); `controller` may also be a `kfc.Controller` (reset, then driven by the Rust
 /// runner).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed = None, *, controller = None, config = None, no_noise = false,
-    delay_steps = None, tracks_dir = None, sensing = None, plant_mu_scale = None, **spec))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (track, kind, speed = None, *, controller = None, **options))]
 pub fn run_trace<'py>(
     py: Python<'py>,
     track: &Bound<'py, PyAny>,
     kind: &Bound<'py, PyAny>,
     speed: Option<f64>,
     controller: Option<&Bound<'py, PyAny>>,
-    config: Option<&Bound<'py, PyAny>>,
-    no_noise: bool,
-    delay_steps: Option<Int<u32>>,
-    tracks_dir: Option<PathBuf>,
-    sensing: Option<&str>,
-    plant_mu_scale: Option<f64>,
-    spec: Option<&Bound<'py, PyDict>>,
+    options: Option<&Bound<'py, PyDict>>,
 ) -> Result<(Bound<'py, PyAny>, Bound<'py, PyAny>), Error> {
-    let config = sim_config(config, no_noise, delay_steps, sensing, plant_mu_scale)?;
-    let (kind, given) = reference_arg(kind)?;
-    let dir = track::tracks_dir(tracks_dir);
-    let (track, name) = track_arg(track, dir.as_deref())?;
-    if spec.is_some_and(|d| d.contains("runs").unwrap_or(false)) {
+    let options = match options {
+        Some(d) => d.copy()?,
+        None => PyDict::new(py),
+    };
+    if options.contains("runs")? {
         return Err(Error::Settings("run_trace records one run: `runs` is not one of its arguments".into()));
     }
     let instance = controller.and_then(|c| c.cast::<Controller>().ok());
-    let by_name = match (controller, instance) {
-        (Some(c), None) => Some(c.clone()),
-        _ => None,
-    };
-    let spec = spec.map_or_else(|| PyDict::new(py), |d| d.clone());
-    if let Some(name) = by_name {
-        spec.set_item("controller", name)?;
+    if let (Some(c), None) = (controller, &instance) {
+        options.set_item("controller", c)?;
     }
-    let cell = cell_of(name, &kind, speed, given.is_some(), Some(&spec), dir.as_deref())?;
-    let prepared = prepare(&cell, &track, &config, given)?;
+    let s = Setup::of(track, kind, speed, Some(&options))?;
+    let prepared = prepare(&s.cell, &s.track, &s.config, s.given)?;
     let result = match instance {
         Some(c) => {
             let mut c = c.borrow_mut();
@@ -249,26 +279,24 @@ pub fn run_trace<'py>(
 /// on the kinematic plant and the calibrated hyperbola on the dynamic plant). Keywords as
 /// `run`'s (`plant`, `amax`, `umin`, `speed_scale`, ...).
 #[pyfunction]
-#[pyo3(signature = (track, kind, speed = None, *, config = None, tracks_dir = None, **spec))]
+#[pyo3(signature = (track, kind, speed = None, **options))]
 pub fn reference(
     track: &Bound<'_, PyAny>,
-    kind: &str,
+    kind: &Bound<'_, PyAny>,
     speed: Option<f64>,
-    config: Option<&Bound<'_, PyAny>>,
-    tracks_dir: Option<PathBuf>,
-    spec: Option<&Bound<'_, PyDict>>,
+    options: Option<&Bound<'_, PyDict>>,
 ) -> Result<Trajectory, Error> {
-    let config = sim_config(config, false, None, None, None)?;
-    let dir = track::tracks_dir(tracks_dir);
-    let (track, name) = track_arg(track, dir.as_deref())?;
-    let cell = cell_of(name, kind, speed, false, spec, dir.as_deref())?;
-    Ok(Trajectory { inner: kfc_sim::reference(&cell, &track, &config)? })
+    if kind.cast::<Trajectory>().is_ok() {
+        return Err(Error::Settings("reference plans from a kind's name; a kfc.Trajectory is one already".into()));
+    }
+    let s = Setup::of(track, kind, speed, options)?;
+    Ok(Trajectory { inner: kfc_sim::reference(&s.cell, &s.track, &s.config)? })
 }
 
-/// The cells of the paper's Tables I-IV and our R (`tables`: a subset such as `["III", "IV"]`),
-/// as a list of dicts that `run_grid` takes back (and `pandas.DataFrame` loads). The defaults
-/// are `kfc grid`'s: controllers kfc and nmpc, 5 runs, the paper's a_max (2 m/s² on Table I,
-/// 0.5 on Table III; `amax` sets both, as `kfc grid --amax`).
+/// The cells of the paper's Tables I-IV and our R (`tables`: a subset such as `["III", "R"]`;
+/// default I-IV), as a list of dicts that `run_grid` takes back (and `pandas.DataFrame` loads).
+/// The defaults are `kfc grid`'s: controllers kfc and nmpc, 5 runs, the paper's a_max (2 m/s² on
+/// Table I, 0.5 on Table III; `amax` sets both, as `kfc grid --amax`).
 #[pyfunction]
 #[pyo3(signature = (controllers = None, plant = None, runs = None, seed = None, amax = None, start = None, tables = None))]
 #[allow(clippy::too_many_arguments)]

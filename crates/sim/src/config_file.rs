@@ -63,15 +63,15 @@ impl SimConfig {
         fn at<E: std::fmt::Display + FieldOf>(section: &'static str, r: Result<(), E>) -> Result<(), SectionError> {
             r.map_err(|e| SectionError { section, field: e.field(), message: e.to_string() })
         }
-        at("vehicle", self.vehicle.validate())?;
-        at("kfc", self.kfc.validate())?;
-        at("kfc_path", self.kfc_path.validate())?;
-        at("nmpc", self.nmpc.validate())?;
-        at("fallback", self.fallback.validate())?;
+        at("vehicle", self.stack.vehicle.validate())?;
+        at("kfc", self.stack.kfc.validate())?;
+        at("kfc_path", self.stack.kfc_path.validate())?;
+        at("nmpc", self.stack.nmpc.validate())?;
+        at("fallback", self.stack.fallback.validate())?;
         at("run", self.run.validate())?;
         at("", check_plant_mu_scale(self.plant_mu_scale).map(drop))?;
-        at("", kfc_stack::planner::check_limit_speed_factor(self.limit_speed_factor).map(drop))?;
-        if let Some(fit) = &self.calibrated_limit {
+        at("", kfc_stack::planner::check_limit_speed_factor(self.stack.limit_speed_factor).map(drop))?;
+        if let Some(fit) = &self.stack.calibrated_limit {
             fit.validate().map_err(|e| SectionError {
                 section: "calibrated_limit",
                 field: None,

@@ -1,24 +1,15 @@
 //! Errors of the simulator.
 
+use kfc_stack::StackError;
+
 /// Why an experiment could not run.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum SimError {
-    /// A track could not be loaded.
+    /// What the stack refused: a track, a reference, a controller's or the vehicle's settings,
+    /// a spec field, the reference limit ([`StackError`] names which).
     #[error(transparent)]
-    Track(#[from] kfc_trajectory::TrackError),
-    /// The reference trajectory could not be built.
-    #[error("reference trajectory: {0}")]
-    Trajectory(#[from] kfc_trajectory::TrajectoryError),
-    /// Invalid controller settings.
-    #[error(transparent)]
-    Controller(#[from] kfc_core::SettingsError),
-    /// Invalid NMPC settings, or its QP could not be set up.
-    #[error("NMPC: {0}")]
-    Nmpc(#[from] kfc_nmpc::NewError),
-    /// Invalid vehicle parameters of the dynamic plant.
-    #[error(transparent)]
-    Vehicle(#[from] crate::dynamic::DynamicParamsError),
+    Stack(#[from] StackError),
     /// A top-level configuration field out of range.
     #[error(transparent)]
     Config(#[from] crate::experiment::ConfigError),
@@ -28,28 +19,36 @@ pub enum SimError {
     /// The calibration experiment failed.
     #[error("calibration: {0}")]
     Calibration(#[from] crate::calibrate::CalibrationError),
-    /// A run or reference spec field out of range.
-    #[error(transparent)]
-    Spec(#[from] kfc_stack::SpecError),
-    /// `limit_speed_factor` outside (0, 1], or no calibrated limit for the car.
-    #[error("{0}")]
-    Limit(String),
-    /// A grid worker stopped without a result.
-    #[error("grid: {0}")]
-    Grid(String),
+    /// A grid asked for a number of worker threads outside 1 to [`crate::MAX_JOBS`].
+    #[error("jobs = {0} is out of range: 1 to {max} worker threads", max = crate::MAX_JOBS)]
+    Jobs(usize),
+    /// A table name that is none of [`crate::TABLES`].
+    #[error("unknown table `{0}` (one of {names})", names = crate::TABLES.join(", "))]
+    UnknownTable(String),
+    /// A grid without a controller to run.
+    #[error("a grid needs at least one controller")]
+    NoController,
+    /// A grid worker stopped without the result of a cell.
+    #[error("a grid worker stopped without the result of cell {0}")]
+    WorkerStopped(usize),
 }
 
-impl From<kfc_stack::StackError> for SimError {
-    fn from(e: kfc_stack::StackError) -> Self {
-        use kfc_stack::StackError as E;
-        match e {
-            E::Track(e) => Self::Track(e),
-            E::Trajectory(e) => Self::Trajectory(e),
-            E::Controller(e) => Self::Controller(e),
-            E::Nmpc(e) => Self::Nmpc(e),
-            E::Vehicle(e) => Self::Vehicle(e),
-            E::Spec(e) => Self::Spec(e),
-            other => Self::Limit(other.to_string()),
+/// The stack's errors, also from their own types through [`StackError`].
+macro_rules! through_stack {
+    ($($t:ty),* $(,)?) => {$(
+        impl From<$t> for SimError {
+            fn from(e: $t) -> Self {
+                Self::Stack(e.into())
+            }
         }
-    }
+    )*};
 }
+
+through_stack!(
+    kfc_trajectory::TrackError,
+    kfc_trajectory::TrajectoryError,
+    kfc_core::SettingsError,
+    kfc_nmpc::NewError,
+    kfc_stack::DynamicParamsError,
+    kfc_stack::SpecError,
+);

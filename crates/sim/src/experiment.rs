@@ -5,8 +5,8 @@ use std::path::Path;
 
 use kfc_core::{Controller, Params};
 use kfc_stack::{ReferenceSpec, RunSpec, SpecError, StackConfig};
-use kfc_trajectory::{CurvatureSpeedLimit, HyperbolaLimit, Kind, Track, Trajectory};
-use serde::{Deserialize, Serialize};
+use kfc_trajectory::{CurvatureSpeedLimit, Kind, Track, Trajectory};
+use serde::Serialize;
 
 use crate::dynamic::{DynamicParams, DynamicPlant};
 use crate::noise::NoiseSettings;
@@ -52,19 +52,14 @@ pub fn check_plant_mu_scale(scale: f64) -> Result<f64, ConfigError> {
 
 /// Everything that is the same across the cells of an experiment: vehicle, controller tuning,
 /// plant and run settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SimConfig {
-    /// The dynamic plant's parameters; the controllers' vehicle `Params` derive from them.
-    pub vehicle: DynamicParams,
-    /// KFC tuning.
-    pub kfc: kfc_core::Settings,
-    /// NMPC tuning.
-    pub nmpc: kfc_nmpc::Settings,
-    /// Tuning of the path-frame flatness controller `kfc-path`.
-    pub kfc_path: kfc_core::PathSettings,
-    /// When `nmpc-fallback` hands over to `kfc-path`.
-    pub fallback: kfc_core::FallbackSettings,
+    /// The car and the controllers: `[vehicle]`, `[kfc]`, `[nmpc]`, `[kfc_path]`, `[fallback]`,
+    /// `limit_speed_factor`, `calibrated_limit` (beside the simulator's own fields in the file;
+    /// the controllers' parameters and the feasible reference's limit keep this nominal car
+    /// whatever `plant_mu_scale` does to the plant).
+    #[serde(flatten)]
+    pub stack: StackConfig,
     /// Run settings; `noise` and `delay_steps` of `None` take the plant's defaults.
     pub run: RunSettings,
     /// The preset of measurement noise and actuator delay (default [`Sensing::Default`], the
@@ -79,33 +74,22 @@ pub struct SimConfig {
     /// keep the nominal `vehicle`, as on a track more or less grippy than the one the car was
     /// calibrated on. The kinematic plant has no friction and ignores it.
     pub plant_mu_scale: f64,
-    /// Feasible references use this fraction of the curvature speed limit (calibrated on the
-    /// dynamic plant, friction on the kinematic one), dimensionless in (0, 1] (default 0.9: at
-    /// most 81 % of the lateral acceleration the car can hold, see [`reference()`]).
-    pub limit_speed_factor: f64,
-    /// The dynamic car's curvature speed limit as `kfc calibrate` fits it (`None`: the committed
-    /// fit of the default car, or a calibration of `vehicle` run once here).
-    pub calibrated_limit: Option<HyperbolaLimit>,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
-            vehicle: DynamicParams::default(),
-            kfc: kfc_core::Settings::default(),
-            nmpc: kfc_nmpc::Settings::default(),
-            kfc_path: kfc_core::PathSettings::default(),
-            fallback: kfc_core::FallbackSettings::default(),
+            stack: StackConfig::default(),
             run: RunSettings::default(),
             sensing: Sensing::Default,
             noise: None,
             delay_steps: None,
             plant_mu_scale: 1.0,
-            limit_speed_factor: 0.9,
-            calibrated_limit: None,
         }
     }
 }
+
+kfc_stack::read_fields!(SimConfig { run, sensing, noise, delay_steps, plant_mu_scale } beside stack: StackConfig);
 
 impl SimConfig {
     /// Check the top-level fields (the sections validate where they are used).
@@ -119,43 +103,30 @@ impl SimConfig {
 
     /// The controllers' vehicle parameters.
     pub fn params(&self) -> Params {
-        self.vehicle.controller_params()
-    }
-
-    /// The stack's part of the configuration: vehicle, tunings and the reference limit.
-    pub fn stack(&self) -> StackConfig {
-        StackConfig {
-            vehicle: self.vehicle,
-            kfc: self.kfc,
-            nmpc: self.nmpc,
-            kfc_path: self.kfc_path,
-            fallback: self.fallback,
-            limit_speed_factor: self.limit_speed_factor,
-            calibrated_limit: self.calibrated_limit,
-        }
+        self.stack.vehicle.controller_params()
     }
 
     /// A fresh controller of `kind`, for the simulator ([`StackConfig::controller`]: `nmpc-fallback`
     /// judges its NMPC's steps on modelled time, so a run does not depend on the machine's load).
     ///
     /// # Errors
-    /// [`SimError::Controller`] or [`SimError::Nmpc`] for invalid settings.
+    /// [`SimError::Stack`] for invalid settings.
     pub fn controller(&self, kind: ControllerKind) -> Result<Box<dyn Controller + Send>, SimError> {
-        Ok(self.stack().controller(kind)?)
+        Ok(self.stack.controller(kind)?)
     }
 
     /// A fresh plant of `kind`; the dynamic plant's μ is the vehicle's times `plant_mu_scale`.
     ///
     /// # Errors
-    /// [`SimError::Config`] for a bad `plant_mu_scale`, [`SimError::Vehicle`] for invalid
+    /// [`SimError::Config`] for a bad `plant_mu_scale`, [`SimError::Stack`] for invalid
     /// vehicle parameters.
     pub fn plant(&self, kind: PlantKind) -> Result<Box<dyn SimPlant>, SimError> {
         self.validate()?;
         Ok(match kind {
             PlantKind::Kinematic => Box::new(KinematicPlant::new(self.params())),
             PlantKind::Dynamic => {
-                let mu = self.vehicle.mu * self.plant_mu_scale;
-                Box::new(DynamicPlant::new(DynamicParams { mu, ..self.vehicle })?)
+                let mu = self.stack.vehicle.mu * self.plant_mu_scale;
+                Box::new(DynamicPlant::new(DynamicParams { mu, ..self.stack.vehicle })?)
             }
         })
     }
@@ -252,7 +223,7 @@ impl Cell {
     /// ([`ReferenceSpec::resolve_file`]).
     ///
     /// # Errors
-    /// [`SimError::Track`] when there is no race line for the track.
+    /// [`SimError::Stack`] when there is no race line for the track.
     pub fn resolve_reference(&mut self, tracks_dir: Option<&Path>) -> Result<(), SimError> {
         Ok(self.run.reference.resolve_file(tracks_dir)?)
     }
@@ -261,7 +232,7 @@ impl Cell {
     /// checked when the reference is built, [`kfc_stack::planner`]).
     ///
     /// # Errors
-    /// [`SimError::Spec`] naming the field.
+    /// [`SimError::Stack`] naming the field.
     pub fn validate(&self) -> Result<(), SimError> {
         if !(1..=MAX_RUNS).contains(&self.run.runs) {
             return Err(SpecError::Runs(self.run.runs).into());
@@ -274,12 +245,12 @@ impl Cell {
     /// have (rear slip, understeer, speed-loop lead; delay compensation of the run's delay only).
     pub fn config(&self, config: &SimConfig) -> SimConfig {
         let mut c = config.clone();
-        c.kfc_path = kfc_path_model(self.run.plant, c.kfc_path, &c.run_settings(self.run.plant));
+        c.stack.kfc_path = kfc_path_model(self.run.plant, c.stack.kfc_path, &c.run_settings(self.run.plant));
         if let Some(n) = self.run.nmpc_horizon {
-            c.nmpc.horizon = n;
+            c.stack.nmpc.horizon = n;
         }
         if let Some(dt) = self.run.nmpc_dt_s {
-            c.nmpc.dt_s = dt;
+            c.stack.nmpc.dt_s = dt;
         }
         c
     }
@@ -367,13 +338,13 @@ pub struct Summary {
 /// curvature speed limit calibrated here when it is neither given nor the default car's (the
 /// simulator can run the calibration; the car cannot).
 fn planning_config(plant: PlantKind, config: &SimConfig) -> Result<StackConfig, SimError> {
-    let mut stack = config.stack();
+    let mut stack = config.stack.clone();
     if plant == PlantKind::Dynamic
         && stack.calibrated_limit.is_none()
         && kfc_stack::calibration::known_fit(&stack.vehicle).is_none()
     {
         let settings = crate::calibrate::CalibrationSettings::default();
-        stack.calibrated_limit = Some(crate::calibrate::calibrate(&config.vehicle, &settings)?.fit);
+        stack.calibrated_limit = Some(crate::calibrate::calibrate(&config.stack.vehicle, &settings)?.fit);
     }
     Ok(stack)
 }
@@ -385,7 +356,8 @@ fn planning_config(plant: PlantKind, config: &SimConfig) -> Result<StackConfig, 
 /// [`SimError`] for bad trajectory settings or a failed calibration.
 pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Trajectory, SimError> {
     let spec = &cell.run.reference;
-    let stack = if spec.kind == Kind::Feasible { planning_config(cell.run.plant, config)? } else { config.stack() };
+    let stack =
+        if spec.kind == Kind::Feasible { planning_config(cell.run.plant, config)? } else { config.stack.clone() };
     Ok(kfc_stack::planner::reference(spec, track, cell.run.plant, &stack)?)
 }
 
@@ -395,7 +367,7 @@ pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Traje
 /// # Errors
 /// [`SimError`] for a `limit_speed_factor` outside (0, 1] or a failed calibration.
 pub fn feasible_limit(plant: PlantKind, config: &SimConfig) -> Result<Box<dyn CurvatureSpeedLimit>, SimError> {
-    kfc_stack::planner::check_limit_speed_factor(config.limit_speed_factor)?;
+    kfc_stack::planner::check_limit_speed_factor(config.stack.limit_speed_factor)?;
     Ok(kfc_stack::planner::feasible_limit(plant, &planning_config(plant, config)?)?)
 }
 
@@ -526,8 +498,8 @@ fn summarize(
         reference: cell.run.reference.reference.as_ref().map(|p| p.display().to_string()),
         reference_limit: traj.limit().map(|l| l.to_string()),
         start: cell.run.start,
-        nmpc_horizon: is_nmpc.then_some(config.nmpc.horizon),
-        nmpc_dt_s: is_nmpc.then_some(config.nmpc.dt_s),
+        nmpc_horizon: is_nmpc.then_some(config.stack.nmpc.horizon),
+        nmpc_dt_s: is_nmpc.then_some(config.stack.nmpc.dt_s),
         seed: cell.run.seed,
         runs: cell.run.runs,
         completed_runs: count(|m| m.completed),

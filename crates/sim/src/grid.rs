@@ -76,7 +76,7 @@ impl PaperGrid {
     /// a_max in (0, 20] m/s², the NMPC sweep's steps finite and > 0.
     ///
     /// # Errors
-    /// [`SimError::Spec`] naming the field.
+    /// [`SimError::Stack`] naming the field.
     pub fn validate(&self) -> Result<(), SimError> {
         if !(1..=MAX_RUNS).contains(&self.runs) {
             return Err(SpecError::Runs(self.runs).into());
@@ -91,7 +91,7 @@ impl PaperGrid {
             return Err(SpecError::OutOfRange { field: "nmpc_dt_s", value: dt, range: "finite and > 0 s" }.into());
         }
         if self.controllers.is_empty() {
-            return Err(SimError::Grid("a grid needs at least one controller".into()));
+            return Err(SimError::NoController);
         }
         Ok(())
     }
@@ -161,6 +161,23 @@ impl PaperGrid {
         self.sweep_nmpc(cells)
     }
 
+    /// The cells of `tables` (names as [`TABLES`], any case; empty: the paper's I to IV), the
+    /// grid checked first ([`PaperGrid::validate`]).
+    ///
+    /// # Errors
+    /// [`SimError::UnknownTable`] naming the table, or the grid's own error.
+    pub fn cells_of(&self, tables: &[String]) -> Result<Vec<Cell>, SimError> {
+        self.validate()?;
+        if let Some(t) = tables.iter().find(|t| !TABLES.iter().any(|x| x.eq_ignore_ascii_case(t))) {
+            return Err(SimError::UnknownTable(t.clone()));
+        }
+        let paper = ["I", "II", "III", "IV"].map(String::from);
+        let tables = if tables.is_empty() { &paper[..] } else { tables };
+        let mut cells = self.cells();
+        cells.retain(|c| c.table.as_ref().is_some_and(|t| tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
+        Ok(cells)
+    }
+
     /// Replace every NMPC cell by one per (N, dt) of the sweep lists.
     fn sweep_nmpc(&self, cells: Vec<Cell>) -> Vec<Cell> {
         if self.nmpc_horizons.is_empty() && self.nmpc_dts_s.is_empty() {
@@ -206,7 +223,7 @@ pub const MAX_JOBS: usize = 1024;
 /// `progress(done, total)` is called after each cell.
 ///
 /// # Errors
-/// [`SimError::Grid`] for `jobs` outside 1 to [`MAX_JOBS`]; else the first [`SimError`] of any
+/// [`SimError::Jobs`] for `jobs` outside 1 to [`MAX_JOBS`]; else the first [`SimError`] of any
 /// cell (a missing track, bad settings), checked before anything runs where it can be.
 pub fn run_grid(
     cells: &[Cell],
@@ -216,7 +233,7 @@ pub fn run_grid(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<Summary>, SimError> {
     if !(1..=MAX_JOBS).contains(&jobs) {
-        return Err(SimError::Grid(format!("jobs = {jobs} is out of range: 1 to {MAX_JOBS} worker threads")));
+        return Err(SimError::Jobs(jobs));
     }
     for c in cells {
         c.validate()?;
@@ -246,7 +263,7 @@ pub fn run_grid(
                     let Some(cell) = cells.get(i) else { break };
                     let r = match tracks.get(&cell.run.reference.track) {
                         Some(track) => run_cell(cell, track, config).map(|(s, _)| s),
-                        None => Err(SimError::Grid(format!("track {} was not loaded", cell.run.reference.track))),
+                        None => Err(SimError::WorkerStopped(i)),
                     };
                     if let Ok(mut all) = results.lock() {
                         all[i] = Some(r);
@@ -257,7 +274,7 @@ pub fn run_grid(
         }
     });
     let all = results.into_inner().unwrap_or_else(|p| p.into_inner());
-    all.into_iter().map(|r| r.unwrap_or_else(|| Err(SimError::Grid("a grid worker stopped".into())))).collect()
+    all.into_iter().enumerate().map(|(i, r)| r.unwrap_or(Err(SimError::WorkerStopped(i)))).collect()
 }
 
 /// The header of the paper-comparable CSV: the columns of `paper_tables.csv`, then ours.

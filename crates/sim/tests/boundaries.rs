@@ -2,7 +2,7 @@
 
 use kfc_sim::SimError;
 use kfc_sim::{Cell, CellRun, ControllerKind, MAX_RUNS, PlantKind, SimConfig, run_cell};
-use kfc_stack::SpecError;
+use kfc_stack::{SpecError, StackError};
 use kfc_trajectory::{Kind, Track};
 
 #[test]
@@ -12,7 +12,7 @@ fn a_cell_of_zero_runs_or_too_many_is_an_error_naming_runs() {
     for runs in [0, MAX_RUNS + 1, u32::MAX] {
         let cell =
             Cell::new("loop", Kind::Infeasible, 2.0, ControllerKind::Kfc, PlantKind::Kinematic).with(|r| r.runs = runs);
-        assert!(matches!(cell.validate(), Err(SimError::Spec(SpecError::Runs(r))) if r == runs));
+        assert!(matches!(cell.validate(), Err(SimError::Stack(StackError::Spec(SpecError::Runs(r)))) if r == runs));
         let e = run_cell(&cell, &track, &config).unwrap_err();
         assert!(e.to_string().starts_with(&format!("runs = {runs} is out of range: 1 to 10000")), "{e}");
         let reference = kfc_trajectory::Trajectory::infeasible(&track, 2.0).unwrap();

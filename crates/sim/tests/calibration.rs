@@ -222,3 +222,26 @@ fn feasible_trajectories_build_on_the_small_tracks_and_the_race_tracks() {
         assert!(slowest >= settings.u_min_mps - 1e-9 && traj.lap_time_s().is_finite());
     }
 }
+
+/// The fit the car plans with is data (`kfc_stack::calibration::DEFAULT_FIT`): it must be what a
+/// fresh calibration of the default car gives, to the bit on this machine's floating point (and
+/// within 1e-9 relative anywhere a libm rounds differently).
+#[test]
+fn the_committed_fit_is_a_fresh_calibration() {
+    let fresh = default_hyperbola().unwrap();
+    let committed = kfc_stack::calibration::DEFAULT_FIT;
+    for (name, a, b) in [
+        ("u0_mps", fresh.u0_mps, committed.u0_mps),
+        ("kappa0_radpm", fresh.kappa0_radpm, committed.kappa0_radpm),
+        ("c", fresh.c, committed.c),
+    ] {
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "{name}: calibrated {a:?}, committed {b:?}: update DEFAULT_FIT");
+    }
+    if fresh != committed {
+        println!("the committed fit differs from this machine's in the last bits: {fresh:?} vs {committed:?}");
+    }
+    // The command cap does not change the physics: the committed fit holds for any cap.
+    let capped = DynamicParams { command_speed_max_mps: 20.0, ..DynamicParams::default() };
+    assert_eq!(kfc_stack::calibration::known_fit(&capped), Some(committed));
+    assert_eq!(kfc_stack::calibration::known_fit(&DynamicParams { mass_kg: 4.0, ..DynamicParams::default() }), None);
+}

@@ -44,8 +44,8 @@ fn nmpc_fallback_judges_its_budget_on_the_modelled_time_so_runs_repeat() {
     let mut config = SimConfig::default();
     // A budget between the modelled times of a step with 4 and with 5 QP iterations: some steps
     // fall back, others do not, and which ones depends on the solver's work only.
-    let f = config.fallback;
-    config.fallback.budget_s = f.modelled_base_s + 4.5 * f.modelled_qp_iteration_s;
+    let f = config.stack.fallback;
+    config.stack.fallback.budget_s = f.modelled_base_s + 4.5 * f.modelled_qp_iteration_s;
     let cell = cell(7, Start::Flying).with(|r| (r.controller, r.runs) = (ControllerKind::NmpcFallback, 1));
     let (_, a) = run_cell(&cell, &track, &config).unwrap();
     let (_, b) = run_cell(&cell, &track, &config).unwrap();

@@ -44,7 +44,7 @@ fn kfc_path_completes_an_infeasible_oschersleben_lap_at_7_inside_the_track() {
 fn without_the_speed_governor_the_infeasible_lap_spins_off() {
     // The same cell with the governor off: the car enters the bends at the time law's speed.
     let mut config = SimConfig::default();
-    config.kfc_path.governor_lateral_grip = 0.0;
+    config.stack.kfc_path.governor_lateral_grip = 0.0;
     let c = cell("Oschersleben", Kind::Infeasible, 7.0);
     let (summary, _) = run_cell(&c, &common::track(&c.run.reference.track), &config).unwrap();
     assert!(summary.completed_runs < c.run.runs || summary.eps_m_mean > 0.8, "{summary:?}");

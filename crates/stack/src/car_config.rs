@@ -65,9 +65,9 @@
 use std::path::{Path, PathBuf};
 
 use crate::log::{LogCompression, RecorderSettings};
-use crate::{ConfigText, ControllerKind, DynamicParams, PlantKind, ReferenceSpec, StackConfig, Start};
+use crate::{ConfigText, ControllerKind, PlantKind, ReferenceSpec, StackConfig, Start};
 use kfc_core::TickSettings;
-use kfc_trajectory::{HyperbolaLimit, Kind, Track, Trajectory};
+use kfc_trajectory::{Kind, Track, Trajectory};
 use serde::{Deserialize, Serialize};
 
 /// A configuration that cannot be used: the file, the line, the field and the problem (the
@@ -209,21 +209,15 @@ pub const MAX_CPU: i64 = 1023;
 pub const MAX_LOG_QUEUE: usize = 1 << 20;
 
 /// The whole file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CarConfig {
-    /// The car (the simulated bridge's plant; the controllers' `Params` derive from it).
-    pub vehicle: DynamicParams,
+    /// The car and its controllers: `[vehicle]` (the simulated bridge's plant too), `[kfc]`,
+    /// `[nmpc]`, `[kfc_path]`, `[fallback]`, `limit_speed_factor`, `calibrated_limit` (beside
+    /// the loop's own sections in the file).
+    #[serde(flatten)]
+    pub stack: StackConfig,
     /// Controller choice and loop timing.
     pub controller: ControllerSection,
-    /// KFC tuning.
-    pub kfc: kfc_core::Settings,
-    /// Tuning of the path-frame flatness controller `kfc-path`.
-    pub kfc_path: kfc_core::PathSettings,
-    /// When `nmpc-fallback` hands over to `kfc-path`.
-    pub fallback: kfc_core::FallbackSettings,
-    /// NMPC tuning (the NMPC's own settings type, so its errors carry their line).
-    pub nmpc: kfc_nmpc::Settings,
     /// The reference.
     pub trajectory: TrajectorySection,
     /// How the loop judges each state (bounds from `[vehicle]` where unset; a loop pause is a
@@ -235,12 +229,6 @@ pub struct CarConfig {
     pub log: LogSection,
     /// Scheduling of the loop thread.
     pub realtime: RealtimeSection,
-    /// Feasible references use this fraction of the curvature speed limit, in (0, 1] (default
-    /// 0.9, the simulator's).
-    pub limit_speed_factor: f64,
-    /// This car's curvature speed limit as `kfc calibrate --config FILE --json` fits it (its
-    /// `fit`); needed for a feasible reference on a `[vehicle]` other than the default car.
-    pub calibrated_limit: Option<HyperbolaLimit>,
     /// The file it came from, indexed (not a TOML field).
     #[serde(skip)]
     pub source: ConfigText,
@@ -248,25 +236,20 @@ pub struct CarConfig {
 
 impl Default for CarConfig {
     fn default() -> Self {
-        let stack = StackConfig::default();
         Self {
-            vehicle: stack.vehicle,
+            stack: StackConfig::default(),
             controller: ControllerSection::default(),
-            kfc: stack.kfc,
-            kfc_path: stack.kfc_path,
-            fallback: stack.fallback,
-            nmpc: stack.nmpc,
             trajectory: TrajectorySection::default(),
             monitor: kfc_core::MonitorSettings::default(),
             transport: TransportSection::default(),
             log: LogSection::default(),
             realtime: RealtimeSection::default(),
-            limit_speed_factor: stack.limit_speed_factor,
-            calibrated_limit: stack.calibrated_limit,
             source: ConfigText::defaults(),
         }
     }
 }
+
+crate::read_fields!(CarConfig { controller, trajectory, monitor, transport, log, realtime } beside stack: StackConfig);
 
 impl CarConfig {
     /// Read and validate `path`; `None` gives the defaults.
@@ -333,18 +316,18 @@ impl CarConfig {
         let src = &self.source;
         src.check(
             "monitor",
-            self.tick_settings().monitor_for(&self.vehicle.controller_params(), 1.0 / c.rate_hz).map(drop),
+            self.tick_settings().monitor_for(&self.stack.vehicle.controller_params(), 1.0 / c.rate_hz).map(drop),
         )?;
-        src.check("vehicle", self.vehicle.validate())?;
-        src.check("kfc", self.kfc.validate())?;
-        src.check("kfc_path", self.kfc_path.validate())?;
-        src.check("fallback", self.fallback.validate())?;
-        src.check("nmpc", self.nmpc.validate())?;
-        src.check("", crate::planner::check_limit_speed_factor(self.limit_speed_factor).map(drop))?;
-        if let Some(fit) = &self.calibrated_limit {
+        src.check("vehicle", self.stack.vehicle.validate())?;
+        src.check("kfc", self.stack.kfc.validate())?;
+        src.check("kfc_path", self.stack.kfc_path.validate())?;
+        src.check("fallback", self.stack.fallback.validate())?;
+        src.check("nmpc", self.stack.nmpc.validate())?;
+        src.check("", crate::planner::check_limit_speed_factor(self.stack.limit_speed_factor).map(drop))?;
+        if let Some(fit) = &self.stack.calibrated_limit {
             fit.validate().map_err(|e| src.error_at("calibrated_limit", None, format!("[calibrated_limit] {e}")))?;
         }
-        self.stack().controller(c.kind).map(drop).map_err(|e| {
+        self.stack.controller(c.kind).map(drop).map_err(|e| {
             let section = match c.kind {
                 ControllerKind::Nmpc | ControllerKind::NmpcFallback => "nmpc",
                 _ => "kfc",
@@ -445,19 +428,6 @@ impl CarConfig {
         Ok(())
     }
 
-    /// The stack's configuration: vehicle, tunings and the reference limit.
-    pub fn stack(&self) -> StackConfig {
-        StackConfig {
-            vehicle: self.vehicle,
-            kfc: self.kfc,
-            nmpc: self.nmpc,
-            kfc_path: self.kfc_path,
-            fallback: self.fallback,
-            limit_speed_factor: self.limit_speed_factor,
-            calibrated_limit: self.calibrated_limit,
-        }
-    }
-
     /// The track and the reference trajectory, planned as the simulator plans them
     /// ([`crate::planner::reference`]: feasible trajectories with the car's calibrated
     /// curvature speed limit, as data; nothing is simulated).
@@ -478,7 +448,7 @@ impl CarConfig {
             self.source.error_at("trajectory", e.field().as_deref(), format!("[trajectory] {e}"))
         };
         spec.resolve_file(dir.as_deref()).map_err(|e| place(e.into()))?;
-        let traj = crate::planner::reference(&spec, &track, PlantKind::Dynamic, &self.stack()).map_err(place)?;
+        let traj = crate::planner::reference(&spec, &track, PlantKind::Dynamic, &self.stack).map_err(place)?;
         Ok((track, traj))
     }
 }
@@ -506,7 +476,7 @@ mod tests {
         let text = "[controller]\nkind = \"kfc-path\"\n[kfc_path]\nomega_n_radps = 4.0\n[fallback]\nbudget_s = 0.004\n";
         let c = CarConfig::parse(text, "x.toml").unwrap();
         assert_eq!(c.controller.kind, ControllerKind::KfcPath);
-        let stack = c.stack();
+        let stack = &c.stack;
         assert_eq!(stack.kfc_path.omega_n_radps, 4.0);
         assert_eq!(stack.fallback.budget_s, 0.004);
         for kind in ControllerKind::ALL {
@@ -591,10 +561,10 @@ mod tests {
     fn the_whole_config_round_trips_through_toml() {
         let text = "[nmpc]\nhorizon = 12\n[log]\npath = \"x.mcap\"\nmax_bytes = 100000\n[realtime]\npriority = 50\n";
         let c = CarConfig::parse(text, "a.toml").unwrap();
-        assert_eq!(c.nmpc.horizon, 12);
+        assert_eq!(c.stack.nmpc.horizon, 12);
         assert_eq!(c.log.recorder().max_bytes, Some(100_000));
         let again = CarConfig::parse(&toml::to_string(&c).unwrap(), "b.toml").unwrap();
-        assert_eq!((again.nmpc, again.log.clone(), again.realtime), (c.nmpc, c.log.clone(), c.realtime));
+        assert_eq!((again.stack.nmpc, again.log.clone(), again.realtime), (c.stack.nmpc, c.log.clone(), c.realtime));
     }
 }
 

@@ -4,15 +4,14 @@
 
 use kfc_core::{Controller, Kfc, Params};
 use kfc_trajectory::HyperbolaLimit;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::error::StackError;
 use crate::spec::ControllerKind;
 use crate::vehicle::DynamicParams;
 
 /// Everything the controllers and the planner need to know about the car.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StackConfig {
     /// The car; the controllers' vehicle `Params` derive from it.
     pub vehicle: DynamicParams,
@@ -46,6 +45,8 @@ impl Default for StackConfig {
         }
     }
 }
+
+crate::read_fields!(StackConfig { vehicle, kfc, nmpc, kfc_path, fallback, limit_speed_factor, calibrated_limit });
 
 impl StackConfig {
     /// The controllers' vehicle parameters.

@@ -5,25 +5,12 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::OnceLock;
 
-use kfc_core::{Command, FlatSample, Output, Status};
 use kfc_stack::log::{
-    LogCompression, LogError, LogHeader, Recorder, RecorderSettings, StateRecord, TickRecord, TimingRecord, summarize,
-    summarize_bytes,
+    LogCompression, LogError, LogHeader, Recorder, RecorderSettings, TickRecord, summarize, summarize_bytes,
 };
 
 fn record(tick: u64) -> TickRecord {
-    let x = 0.05 * tick as f64;
-    TickRecord {
-        tick,
-        t_ref_s: tick as f64 * 0.01,
-        state: Some(StateRecord { seq: tick, x_m: x, ..StateRecord::default() }),
-        reference: FlatSample { x_m: x, vx_mps: 1.0, ..FlatSample::default() },
-        output: Output { command: Command { speed_mps: 1.0, ..Command::default() }, status: Status::default() },
-        brake: None,
-        state_accepted: true,
-        stopping: false,
-        timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
-    }
+    TickRecord::driving(tick, 0.05 * tick as f64, 1.0)
 }
 
 /// The bytes of a small finished log (40 ticks on the `loop` track) in each compression.

@@ -83,6 +83,28 @@ pub struct TickRecord {
     pub timing: TimingRecord,
 }
 
+impl TickRecord {
+    /// Tick `tick` of a run at 100 Hz from 1 s with the car on the reference at `x_m` (along
+    /// +x), driving at `speed_mps`, its state accepted: a record for tests and examples of the
+    /// log.
+    pub fn driving(tick: u64, x_m: f64, speed_mps: f64) -> Self {
+        Self {
+            tick,
+            t_ref_s: tick as f64 * 0.01,
+            state: Some(StateRecord { seq: tick, x_m, ..StateRecord::default() }),
+            reference: FlatSample { x_m, vx_mps: speed_mps, ..FlatSample::default() },
+            output: Output {
+                command: kfc_core::Command { speed_mps, ..kfc_core::Command::default() },
+                status: kfc_core::Status::default(),
+            },
+            brake: None,
+            state_accepted: true,
+            stopping: false,
+            timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
+        }
+    }
+}
+
 /// What a log is about: written once at the start of every file.
 #[derive(Clone, Debug)]
 pub struct LogHeader<'a> {

@@ -3,8 +3,7 @@
 
 use std::path::PathBuf;
 
-use kfc_core::{Command, FlatSample, Output, Status};
-use kfc_stack::log::{StateRecord, TickRecord, TimingRecord};
+use kfc_stack::log::TickRecord;
 use kfc_trajectory::Track;
 
 /// The F1tenth tracks: `$KFC_TRACKS_DIR`, else `../shared/tracks` beside the checkout.
@@ -20,16 +19,5 @@ pub fn track(name: &str) -> Track {
 /// Tick `tick` of a logged run at 100 Hz from 1 s: the car driving along +x at `speed_mps` on
 /// the reference, its state accepted.
 pub fn tick_record(tick: u64, speed_mps: f64) -> TickRecord {
-    let x = speed_mps * 0.01 * tick as f64;
-    TickRecord {
-        tick,
-        t_ref_s: tick as f64 * 0.01,
-        state: Some(StateRecord { seq: tick, x_m: x, ..StateRecord::default() }),
-        reference: FlatSample { x_m: x, vx_mps: speed_mps, ..FlatSample::default() },
-        output: Output { command: Command { speed_mps, ..Command::default() }, status: Status::default() },
-        brake: None,
-        state_accepted: true,
-        stopping: false,
-        timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
-    }
+    TickRecord::driving(tick, speed_mps * 0.01 * tick as f64, speed_mps)
 }

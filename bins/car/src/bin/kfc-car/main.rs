@@ -243,6 +243,48 @@ struct Loop<'a> {
     report: Report,
 }
 
+/// Where the log goes, and the earlier run's log it keeps when the name was taken.
+fn say_log(path: &std::path::Path, asked: &std::path::Path) {
+    if path == asked {
+        eprintln!("kfc-car: log: {}", path.display());
+    } else {
+        eprintln!(
+            "kfc-car: log: {} (a log of an earlier run is at {}: it is kept, never overwritten)",
+            path.display(),
+            asked.display()
+        );
+    }
+}
+
+/// The start lines: what runs on which reference, over which services, and how states are judged.
+fn say_start(config: &CarConfig, track: &Track, traj: &Trajectory, monitor: &StateMonitor) {
+    eprintln!(
+        "kfc-car: {} on {} ({} {} m/s, lap {:.2} s), {} Hz, services {}/state and {}/command; waiting for state",
+        config.controller.kind,
+        track.name,
+        config.trajectory.reference.kind,
+        config.trajectory.reference.speed_mps,
+        traj.lap_time_s(),
+        config.controller.rate_hz,
+        config.transport.prefix,
+        config.transport.prefix
+    );
+    if let Some(limit) = traj.limit() {
+        eprintln!("kfc-car: feasible reference planned with {limit}");
+    }
+    let l = monitor.limits();
+    eprintln!(
+        "kfc-car: state monitor: stale after {:.0} ms, |v| <= {:.1} m/s, yaw rate <= {:.1} rad/s, jump slack \
+         {:.2} m, loop pause after {:.0} ms, {} good states to clear a fault",
+        l.stale_after_s * 1e3,
+        l.speed_max_mps,
+        l.yaw_rate_max_radps,
+        l.position_slack_m,
+        l.pause_after_s * 1e3,
+        l.clear_after_states
+    );
+}
+
 impl<'a> Loop<'a> {
     /// Set up: the controller, the link, the log (its logger thread starts before `[realtime]`
     /// so it keeps the normal scheduler), then `[realtime]` for this thread.
@@ -253,13 +295,13 @@ impl<'a> Loop<'a> {
         centre: &'a PeriodicSpline,
         traj: &'a Trajectory,
     ) -> Res<Self> {
-        let stack = config.stack();
+        let stack = &config.stack;
         let kind = config.controller.kind;
         // The wall clock judges nmpc-fallback's budget here: on the car a late command is late.
         let controller: Box<dyn Controller + Send> = stack.controller_on_clock(kind)?;
         let period_ns = (1e9 / config.controller.rate_hz).round() as u64;
         let monitor =
-            config.tick_settings().monitor_for(&config.vehicle.controller_params(), period_ns as f64 * 1e-9)?;
+            config.tick_settings().monitor_for(&config.stack.vehicle.controller_params(), period_ns as f64 * 1e-9)?;
         // Every refusal comes before the log is created, so a refused start writes nothing:
         // another loop on the prefix (the link), then `[realtime] required`, tried on a probe
         // thread first.
@@ -274,43 +316,11 @@ impl<'a> Loop<'a> {
             None => None,
         };
         if let (Some(rec), Some(asked)) = (&recorder, &config.log.path) {
-            if rec.path() == asked.as_path() {
-                eprintln!("kfc-car: log: {}", rec.path().display());
-            } else {
-                eprintln!(
-                    "kfc-car: log: {} (a log of an earlier run is at {}: it is kept, never overwritten)",
-                    rec.path().display(),
-                    asked.display()
-                );
-            }
+            say_log(rec.path(), asked);
         }
         let realtime = realtime::apply(&config.realtime)?;
         report_realtime(&realtime);
-        eprintln!(
-            "kfc-car: {} on {} ({} {} m/s, lap {:.2} s), {} Hz, services {}/state and {}/command; waiting for state",
-            kind,
-            track.name,
-            config.trajectory.reference.kind,
-            config.trajectory.reference.speed_mps,
-            traj.lap_time_s(),
-            config.controller.rate_hz,
-            config.transport.prefix,
-            config.transport.prefix
-        );
-        if let Some(limit) = traj.limit() {
-            eprintln!("kfc-car: feasible reference planned with {limit}");
-        }
-        let l = monitor.limits();
-        eprintln!(
-            "kfc-car: state monitor: stale after {:.0} ms, |v| <= {:.1} m/s, yaw rate <= {:.1} rad/s, jump slack \
-             {:.2} m, loop pause after {:.0} ms, {} good states to clear a fault",
-            l.stale_after_s * 1e3,
-            l.speed_max_mps,
-            l.yaw_rate_max_radps,
-            l.position_slack_m,
-            l.pause_after_s * 1e3,
-            l.clear_after_states
-        );
+        say_start(config, track, traj, &monitor);
         Ok(Self {
             args,
             traj,

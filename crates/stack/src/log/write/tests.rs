@@ -1,21 +1,10 @@
 //! The recorder: file naming, rotation, resuming after write errors, exact counts.
 
 use super::*;
-use crate::log::{StateRecord, TimingRecord, summarize};
-use kfc_core::{Command, FlatSample, Output, Status};
+use crate::log::summarize;
 
 fn record(tick: u64, x: f64) -> TickRecord {
-    TickRecord {
-        tick,
-        t_ref_s: tick as f64 * 0.01,
-        state: Some(StateRecord { seq: tick, x_m: x, ..StateRecord::default() }),
-        reference: FlatSample { x_m: x, vx_mps: 1.0, ..FlatSample::default() },
-        output: Output { command: Command { speed_mps: 1.0, ..Command::default() }, status: Status::default() },
-        brake: None,
-        state_accepted: true,
-        stopping: false,
-        timing: TimingRecord { deadline_ns: 1_000_000_000 + tick * 10_000_000, ..TimingRecord::default() },
-    }
+    TickRecord::driving(tick, x, 1.0)
 }
 
 /// An empty directory of this test's own.
