@@ -26,7 +26,7 @@ use kfc_car::clock::{Pacer, monotonic_ns};
 use kfc_car::config::CarConfig;
 use kfc_car::transport::{BridgeLink, Services};
 use kfc_car::wire::{STATE_HAS_STEER, STATE_HAS_YAW_RATE, StateMsg};
-use kfc_core::{State, TransportError};
+use kfc_core::{FlatSample, State, TransportError};
 use kfc_sim::{CommandWatch, DynamicPlant, SimPlant, Start};
 
 /// A simulated car behind the kfc-car wire messages.
@@ -108,26 +108,10 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         config.transport.prefix.clone_from(p);
     }
     config.validate()?;
-    let (_, traj) = config.trajectory()?;
-    if !args.start_t.is_finite() {
-        return Err(format!("--start-t {}: must be finite", args.start_t).into());
-    }
-    let first = traj.sample(args.start_t);
-    let v0 = match config.trajectory.start {
-        Start::Flying => first.speed_mps(),
-        Start::Rest => 0.0,
-    };
-    let mut plant = DynamicPlant::new(config.stack.vehicle)?;
-    plant.reset(&State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 });
+    let (mut plant, first) = placed_car(&config, args.start_t)?;
     let prefix = config.transport.prefix.clone();
     let mut link = Services::open(&prefix, "kfc-bridge-sim")?.bridge_link()?;
-    let rt = kfc_car::realtime::apply(&config.realtime)?;
-    for w in &rt.warnings {
-        eprintln!("kfc-bridge-sim: WARNING: realtime: {w}: running without it");
-    }
-    if rt.priority_applied {
-        eprintln!("kfc-bridge-sim: realtime: SCHED_FIFO priority {}", rt.priority.unwrap_or(0));
-    }
+    apply_realtime(&config)?;
     let timeout_ns = (config.transport.command_timeout_s * 1e9) as u64;
     let publish_every = ((1e9 / config.transport.state_rate_hz) / STEP_NS as f64).round().max(1.0) as u64;
     eprintln!(
@@ -170,20 +154,6 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 eprintln!("{}", transition_line(t, monotonic_ns()));
             }
         }
-        let clean = |plant: &DynamicPlant| {
-            let s = plant.state();
-            StateMsg {
-                flags: STATE_HAS_YAW_RATE | STATE_HAS_STEER,
-                stamp_ns: monotonic_ns(),
-                x_m: s.x_m,
-                y_m: s.y_m,
-                theta_rad: s.theta_rad,
-                v_mps: s.v_mps,
-                yaw_rate_radps: plant.yaw_rate_radps(),
-                steer_rad: plant.steer_rad(),
-                ..StateMsg::default()
-            }
-        };
         if faults.injector.publish_now(wake.index, publish_every)
             && let Some(msg) = faults.injector.apply(&clean(&plant))
             && let Err(e) = publish_state(&mut link, &msg)
@@ -203,6 +173,51 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
+}
+
+/// The simulated car of `config` where the reference is at `start_t` s, on its heading, at rest
+/// or at its speed (`[trajectory] start`); and that reference sample.
+fn placed_car(config: &CarConfig, start_t: f64) -> Result<(DynamicPlant, FlatSample), Box<dyn std::error::Error>> {
+    let (_, traj) = config.trajectory()?;
+    if !start_t.is_finite() {
+        return Err(format!("--start-t {start_t}: must be finite").into());
+    }
+    let first = traj.sample(start_t);
+    let v0 = match config.trajectory.start {
+        Start::Flying => first.speed_mps(),
+        Start::Rest => 0.0,
+    };
+    let mut plant = DynamicPlant::new(config.stack.vehicle)?;
+    plant.reset(&State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 });
+    Ok((plant, first))
+}
+
+/// `[realtime]` on the stepping thread, saying what the OS refused and what it granted.
+fn apply_realtime(config: &CarConfig) -> Result<(), Box<dyn std::error::Error>> {
+    let rt = kfc_car::realtime::apply(&config.realtime)?;
+    for w in &rt.warnings {
+        eprintln!("kfc-bridge-sim: WARNING: realtime: {w}: running without it");
+    }
+    if rt.priority_applied {
+        eprintln!("kfc-bridge-sim: realtime: SCHED_FIFO priority {}", rt.priority.unwrap_or(0));
+    }
+    Ok(())
+}
+
+/// The state message of the car as it is: pose, speed, yaw rate and steering, stamped now.
+fn clean(plant: &DynamicPlant) -> StateMsg {
+    let s = plant.state();
+    StateMsg {
+        flags: STATE_HAS_YAW_RATE | STATE_HAS_STEER,
+        stamp_ns: monotonic_ns(),
+        x_m: s.x_m,
+        y_m: s.y_m,
+        theta_rad: s.theta_rad,
+        v_mps: s.v_mps,
+        yaw_rate_radps: plant.yaw_rate_radps(),
+        steer_rad: plant.steer_rad(),
+        ..StateMsg::default()
+    }
 }
 
 /// Publish `msg` as the injector made it: its own `seq` (`frozen` repeats one, `seq-reset` and

@@ -287,6 +287,23 @@ fn a_state_stream_too_slow_for_stale_after_is_named_as_the_cause() {
     r.log_readable().unwrap_or_else(|err| panic!("{err}\n{ctx}"));
 }
 
+/// A row of the reliability table: the fault's label, then what the loop did during and after it.
+fn table_row(label: &str, e: &common::FaultEffect, r: &FaultRun) -> String {
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.0}"));
+    let yes = |b: bool| if b { "yes" } else { "no" };
+    format!(
+        "| {label} | {} of {} | {} | {} | {} | {} | {} | {} |",
+        e.drives_during,
+        e.ticks_during,
+        f(e.first_brake_ms),
+        e.brake_ticks,
+        f(e.resume_ms),
+        r.faults_counted(),
+        yes(r.log_readable().is_ok()),
+        yes(r.report["lap_completed"].as_bool() == Some(true))
+    )
+}
+
 /// One row of the README's reliability table per fault window (`scripts/fault-table` runs this
 /// in release and prints the file `$KFC_FAULT_TABLE` names).
 #[test]
@@ -321,22 +338,10 @@ fn fault_table() {
             .to_string(),
         "| --- | --- | --- | --- | --- | --- | --- | --- |".to_string(),
     ];
-    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.0}"));
     for (name, faults, args) in cases {
         let r = FaultRun::new(name, "", faults, args);
         let (w, e) = r.effect(0);
-        rows.push(format!(
-            "| `{}` | {} of {} | {} | {} | {} | {} | {} | {} |",
-            w.spec,
-            e.drives_during,
-            e.ticks_during,
-            f(e.first_brake_ms),
-            e.brake_ticks,
-            f(e.resume_ms),
-            r.faults_counted(),
-            if r.log_readable().is_ok() { "yes" } else { "no" },
-            if r.report["lap_completed"].as_bool() == Some(true) { "yes" } else { "no" }
-        ));
+        rows.push(table_row(&format!("`{}`", w.spec), &e, &r));
         eprintln!("{}", rows.last().unwrap());
     }
     // The paused loop: its window is SIGSTOP to SIGCONT, measured by this process.
@@ -365,17 +370,8 @@ fn fault_table() {
         .filter(|t| !t.stopping && t.now_ns() >= cont_ns && t.drives())
         .map(|t| t.speed_mps - t.ref_speed_mps)
         .fold(f64::NEG_INFINITY, f64::max);
-    rows.push(format!(
-        "| loop SIGSTOP 300 ms (speed after it at most {over:+.2} m/s against the reference) | {} of {} | {} | {} | {} | {} | {} | {} |",
-        e.drives_during,
-        e.ticks_during,
-        f(e.first_brake_ms),
-        e.brake_ticks,
-        f(e.resume_ms),
-        r.faults_counted(),
-        if r.log_readable().is_ok() { "yes" } else { "no" },
-        if r.report["lap_completed"].as_bool() == Some(true) { "yes" } else { "no" }
-    ));
+    let label = format!("loop SIGSTOP 300 ms (speed after it at most {over:+.2} m/s against the reference)");
+    rows.push(table_row(&label, &e, &r));
     let table = rows.join("\n") + "\n";
     std::fs::write(&out, &table).unwrap();
     eprintln!("{table}");

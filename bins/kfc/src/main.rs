@@ -20,7 +20,7 @@ struct Cli {
     json: bool,
     /// Directory where track names are looked up as `<Name>_centerline.csv`
     /// (the layout of the f1tenth_racetracks repository).
-    #[arg(long, global = true, env = "KFC_TRACKS_DIR", value_name = "DIR")]
+    #[arg(long, global = true, env = kfc_stack::TRACKS_DIR_ENV, value_name = "DIR")]
     tracks_dir: Option<PathBuf>,
     #[command(subcommand)]
     command: Command,

@@ -392,6 +392,10 @@ pub struct CalibrateArgs {
     /// less slippery floor (default: the configuration's, 1).
     #[arg(long, value_name = "F", value_parser = parse_plant_mu_scale)]
     pub plant_mu_scale: Option<f64>,
+    /// Print only the fit, as the `[calibrated_limit]` section of a `car.toml` or `--config`
+    /// file (the car then plans feasible references with it and simulates nothing).
+    #[arg(long)]
+    pub toml: bool,
 }
 
 /// Run `kfc calibrate`.
@@ -407,7 +411,13 @@ pub fn calibrate(ctx: &Ctx, args: CalibrateArgs) -> CmdResult {
     let vehicle =
         kfc_sim::DynamicParams { mu: config.stack.vehicle.mu * config.plant_mu_scale, ..config.stack.vehicle };
     let result = kfc_sim::calibrate(&vehicle, &kfc_sim::CalibrationSettings::default())?;
-    if ctx.json {
+    if args.toml {
+        #[derive(serde::Serialize)]
+        struct Section {
+            calibrated_limit: kfc_trajectory::HyperbolaLimit,
+        }
+        print!("{}", toml::to_string(&Section { calibrated_limit: result.fit })?);
+    } else if ctx.json {
         output::print_json(&result)?;
     } else {
         println!("{}", serde_json::to_string_pretty(&result)?);

@@ -180,14 +180,10 @@ pub fn check_rows(lap_time_s: f64, rate_hz: f64) -> Result<(), String> {
     Ok(())
 }
 
-/// Run `kfc traj`.
-pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
-    check_rate(args.rate)?;
-    let traj = build(ctx, &args)?;
-    let dt = 1.0 / args.rate;
-    check_rows(traj.lap_time_s(), args.rate)?;
-    // One sample every dt, and the lap's closing sample at the lap time, so that the file reads
-    // back (`--reference`) as the closed lap it is.
+/// The samples of `traj` every `dt` s as CSV, with the lap's closing sample at the lap time so
+/// that the file reads back (`--reference`) as the closed lap it is; with the count of rows and
+/// the lowest and highest speed.
+fn samples_csv(traj: &Trajectory, dt: f64) -> (String, usize, f64, f64) {
     let steps = (traj.lap_time_s() / dt).floor() as usize;
     let closing = traj.lap_time_s() - steps as f64 * dt > 1e-9 * dt.max(1.0);
     let n = steps + 1 + usize::from(closing);
@@ -216,6 +212,16 @@ pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
             s.curvature_radpm()
         );
     }
+    (csv, n, vmin, vmax)
+}
+
+/// Run `kfc traj`.
+pub fn run(ctx: &Ctx, args: TrajArgs) -> CmdResult {
+    check_rate(args.rate)?;
+    let traj = build(ctx, &args)?;
+    let dt = 1.0 / args.rate;
+    check_rows(traj.lap_time_s(), args.rate)?;
+    let (csv, n, vmin, vmax) = samples_csv(&traj, dt);
     let summary = TrajSummary {
         track: traj.name().to_string(),
         kind: traj.kind(),

@@ -479,3 +479,22 @@ fn traj_and_run_plan_one_feasible_reference_by_default_and_say_with_which_limit(
     let out = kfc(&[&["traj", "figure8", "--limit", "dynamic", "--mu", "0.8"][..], &base].concat());
     assert_eq!(out.status.code(), Some(1));
 }
+
+#[test]
+fn calibrate_toml_is_the_section_a_car_plans_with() {
+    let dir = std::env::temp_dir().join(format!("kfc-calibrate-toml-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("heavy.toml");
+    std::fs::write(&config, "[vehicle]\nmass_kg = 4.0\n").unwrap();
+    let out = kfc(&["calibrate", "--config", config.to_str().unwrap(), "--toml"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let section = String::from_utf8(out.stdout).unwrap();
+    assert!(section.starts_with("[calibrated_limit]\n"), "{section}");
+    // Without the section the car refuses a feasible reference on this vehicle; with it, it plans.
+    let car = "[vehicle]\nmass_kg = 4.0\n[trajectory]\nkind = \"feasible\"\nspeed_mps = 3.0\n";
+    let e = kfc_stack::car_config::CarConfig::parse(car, "car.toml").unwrap().trajectory().unwrap_err();
+    assert!(e.to_string().contains("calibrated_limit"), "{e}");
+    let c = kfc_stack::car_config::CarConfig::parse(&format!("{car}{section}"), "car.toml").unwrap();
+    assert!(c.trajectory().unwrap().1.limit().is_some_and(|l| l.to_string().contains("calibrated hyperbola")));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -9,7 +9,7 @@ use crate::error::Error;
 
 /// The tracks directory of `tracks_dir`, or else `$KFC_TRACKS_DIR` (as the `kfc` CLI).
 pub fn tracks_dir(tracks_dir: Option<PathBuf>) -> Option<PathBuf> {
-    tracks_dir.or_else(|| std::env::var_os("KFC_TRACKS_DIR").map(PathBuf::from))
+    kfc_stack::tracks_dir(tracks_dir)
 }
 
 /// A closed race track: centre-line points (the last joins the first) with the track width to

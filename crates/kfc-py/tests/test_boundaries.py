@@ -61,7 +61,7 @@ CASES = {
     "sample(inf)": (kfc.TrajectoryError, "t_s", lambda: loop_ref().sample(math.inf)),
     "runs 0": (kfc.SettingsError, "runs = 0 is out of range", lambda: run(runs=0)),
     "runs -1": (kfc.SettingsError, "integer", lambda: run(runs=-1)),
-    "runs 1.5": (kfc.SettingsError, "integer", lambda: run(runs=1.5)),
+    "runs 1.5": (kfc.SettingsError, r"runs: .*1\.5.*expected u32", lambda: run(runs=1.5)),
     "seed -1": (kfc.SettingsError, "integer", lambda: run(seed=-1)),
     "friction mu 0": (
         kfc.TrajectoryError,

@@ -162,6 +162,24 @@ impl Nmpc {
     }
 }
 
+/// The plan's first input `raw` applied: projected on the bounds `±u_max` and the first step's
+/// rate band around the input applied last; a non-finite one replaced by the last input. With
+/// which components sit at a bound of the band.
+fn project_first(raw: [f64; 2], u_max: [f64; 2], first: &FirstRate) -> ([f64; 2], [bool; 2]) {
+    let FirstRate { u_applied, delta0 } = *first;
+    let mut u = [0.0; 2];
+    let mut sat = [false; 2];
+    for c in 0..2 {
+        let lo = (-u_max[c]).max(u_applied[c] - delta0[c]);
+        let hi = u_max[c].min(u_applied[c] + delta0[c]);
+        // lo ≤ hi unless the previous input was outside the bounds; the bounds win then.
+        let v = if lo <= hi { raw[c].clamp(lo, hi) } else { raw[c].clamp(-u_max[c], u_max[c]) };
+        u[c] = if v.is_finite() { v } else { u_applied[c].clamp(-u_max[c], u_max[c]) };
+        sat[c] = u[c] <= lo + ACTIVE_TOL || u[c] >= hi - ACTIVE_TOL;
+    }
+    (u, sat)
+}
+
 impl Controller for Nmpc {
     fn name(&self) -> &'static str {
         "nmpc"
@@ -215,18 +233,7 @@ impl Controller for Nmpc {
         self.steps += 1;
         self.ws.plan.copy_from_slice(&self.ws.ubar);
         self.plan_t_s = Some(t_s);
-        // Apply u_0, projected on the bounds and the first-step rate band.
-        let mut u = [0.0; 2];
-        let mut sat = [false; 2];
-        for c in 0..2 {
-            let raw = self.ws.ubar[0][c];
-            let lo = (-u_max[c]).max(u_applied[c] - delta0[c]);
-            let hi = u_max[c].min(u_applied[c] + delta0[c]);
-            // lo ≤ hi unless the previous input was outside the bounds; the bounds win then.
-            let v = if lo <= hi { raw.clamp(lo, hi) } else { raw.clamp(-u_max[c], u_max[c]) };
-            u[c] = if v.is_finite() { v } else { u_applied[c].clamp(-u_max[c], u_max[c]) };
-            sat[c] = u[c] <= lo + ACTIVE_TOL || u[c] >= hi - ACTIVE_TOL;
-        }
+        let (u, sat) = project_first(self.ws.ubar[0], u_max, &first);
         // The speed set point integrates the planned acceleration over the time since the last
         // step (SPEC 5: "the integrated v + a dt"), starting from the measured speed: a car whose
         // low-level speed loop lags then still gets a set point that runs ahead of it.

@@ -368,39 +368,7 @@ pub fn fit_hyperbola(
         return Err(CalibrationError::NoFit);
     }
     // Best (u0, c) and its cost for κ0 = κ_min − exp(s) (None when inadmissible).
-    let solve = |log_d: f64| -> Option<(f64, HyperbolaLimit)> {
-        let kappa0 = kappa_min - log_d.exp();
-        let n = speeds_mps.len() as f64;
-        let (mut sz, mut szz, mut su, mut szu) = (0.0, 0.0, 0.0, 0.0);
-        for (&u, &k) in speeds_mps.iter().zip(kappas_radpm) {
-            let z = 1.0 / (k.abs() - kappa0);
-            sz += z;
-            szz += z * z;
-            su += u;
-            szu += z * u;
-        }
-        let det = n * szz - sz * sz;
-        if !(det.is_finite() && det > 0.0) {
-            return None;
-        }
-        let c = (n * szu - sz * su) / det;
-        let u0 = (su - c * sz) / n;
-        if !(c.is_finite() && c > 0.0 && u0.is_finite()) {
-            return None;
-        }
-        if kappa0 < 0.0 && u0 - c / kappa0 < straight_speed_min_mps {
-            return None;
-        }
-        let cost = speeds_mps
-            .iter()
-            .zip(kappas_radpm)
-            .map(|(&u, &k)| {
-                let e = u0 + c / (k.abs() - kappa0) - u;
-                e * e
-            })
-            .sum::<f64>();
-        Some((cost, HyperbolaLimit { u0_mps: u0, kappa0_radpm: kappa0, c }))
-    };
+    let solve = |log_d: f64| linear_fit(speeds_mps, kappas_radpm, kappa_min - log_d.exp(), straight_speed_min_mps);
     const GRID: usize = 600;
     let (s_lo, s_hi) = ((1e-6 * kappa_min).ln(), (kappa_min + 50.0).ln());
     let at = |i: usize| s_lo + (s_hi - s_lo) * i as f64 / GRID as f64;
@@ -442,6 +410,47 @@ pub fn fit_hyperbola(
         fit_best = fit;
     }
     Ok(fit_best)
+}
+
+/// The least-squares `(u0, c)` of `u = u0 + c z`, `z = 1 / (|κ| − κ0)`, for a given `κ0`, and its
+/// cost (the sum of squared speed errors); `None` when it is not admissible (`c <= 0`, a
+/// singular system, or a finite straight-line limit below `straight_speed_min_mps`).
+fn linear_fit(
+    speeds_mps: &[f64],
+    kappas_radpm: &[f64],
+    kappa0: f64,
+    straight_speed_min_mps: f64,
+) -> Option<(f64, HyperbolaLimit)> {
+    let n = speeds_mps.len() as f64;
+    let (mut sz, mut szz, mut su, mut szu) = (0.0, 0.0, 0.0, 0.0);
+    for (&u, &k) in speeds_mps.iter().zip(kappas_radpm) {
+        let z = 1.0 / (k.abs() - kappa0);
+        sz += z;
+        szz += z * z;
+        su += u;
+        szu += z * u;
+    }
+    let det = n * szz - sz * sz;
+    if !(det.is_finite() && det > 0.0) {
+        return None;
+    }
+    let c = (n * szu - sz * su) / det;
+    let u0 = (su - c * sz) / n;
+    if !(c.is_finite() && c > 0.0 && u0.is_finite()) {
+        return None;
+    }
+    if kappa0 < 0.0 && u0 - c / kappa0 < straight_speed_min_mps {
+        return None;
+    }
+    let cost = speeds_mps
+        .iter()
+        .zip(kappas_radpm)
+        .map(|(&u, &k)| {
+            let e = u0 + c / (k.abs() - kappa0) - u;
+            e * e
+        })
+        .sum::<f64>();
+    Some((cost, HyperbolaLimit { u0_mps: u0, kappa0_radpm: kappa0, c }))
 }
 
 /// The tightest steady arc at commanded speed `u_cmd`: full lock if that run is steady, else the

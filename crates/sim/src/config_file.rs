@@ -70,7 +70,7 @@ impl SimConfig {
         at("fallback", self.stack.fallback.validate())?;
         at("run", self.run.validate())?;
         at("", check_plant_mu_scale(self.plant_mu_scale).map(drop))?;
-        at("", kfc_stack::planner::check_limit_speed_factor(self.stack.limit_speed_factor).map(drop))?;
+        at("", kfc_stack::check_limit_speed_factor(self.stack.limit_speed_factor).map(drop))?;
         if let Some(fit) = &self.stack.calibrated_limit {
             fit.validate().map_err(|e| SectionError {
                 section: "calibrated_limit",

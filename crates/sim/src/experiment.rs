@@ -367,7 +367,7 @@ pub fn reference(cell: &Cell, track: &Track, config: &SimConfig) -> Result<Traje
 /// # Errors
 /// [`SimError`] for a `limit_speed_factor` outside (0, 1] or a failed calibration.
 pub fn feasible_limit(plant: PlantKind, config: &SimConfig) -> Result<Box<dyn CurvatureSpeedLimit>, SimError> {
-    kfc_stack::planner::check_limit_speed_factor(config.stack.limit_speed_factor)?;
+    kfc_stack::check_limit_speed_factor(config.stack.limit_speed_factor)?;
     Ok(kfc_stack::planner::feasible_limit(plant, &planning_config(plant, config)?)?)
 }
 

@@ -367,19 +367,9 @@ pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
     use std::fmt::Write as _;
     let (lines, summaries): (Vec<Summary>, Vec<Summary>) = all.iter().cloned().partition(|s| s.kind == Kind::Raceline);
     let summaries = &summaries[..];
-    let mut controllers: Vec<String> = Vec::new();
-    for s in summaries {
-        if !controllers.contains(&s.controller) {
-            controllers.push(s.controller.clone());
-        }
-    }
-    let mut keys: Vec<(String, String, f64)> = Vec::new();
-    for s in summaries {
-        let k = (s.table.clone().unwrap_or_default(), s.track.clone(), s.speed_mps);
-        if !keys.contains(&k) {
-            keys.push(k);
-        }
-    }
+    let controllers = first_seen(summaries.iter().map(|s| s.controller.clone()));
+    let keys =
+        first_seen(summaries.iter().map(|s| (s.table.clone().unwrap_or_default(), s.track.clone(), s.speed_mps)));
     let triple = |m: [f64; 3]| format!("{:.3} / {:.3} / {:.2}", m[0], m[1], m[2]);
     let mut out = String::new();
     let _ = write!(out, "| table | track | speed m/s | paper KFC | paper NMPC |");
@@ -442,6 +432,17 @@ pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
             out.push('\n');
         }
         out.push_str(&raceline_report(&lines));
+    }
+    out
+}
+
+/// The distinct items of `items`, in the order they first appear.
+fn first_seen<T: PartialEq>(items: impl Iterator<Item = T>) -> Vec<T> {
+    let mut out: Vec<T> = Vec::new();
+    for item in items {
+        if !out.contains(&item) {
+            out.push(item);
+        }
     }
     out
 }

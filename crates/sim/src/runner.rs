@@ -173,6 +173,38 @@ impl RunSettings {
     }
 }
 
+impl Trace {
+    /// One control step: the true state, the reference sample, the command, the plant's
+    /// steering, the errors `[e_t, e_p, e_c]` and the controller's compute time.
+    #[allow(clippy::too_many_arguments)]
+    fn push(
+        &mut self,
+        t: f64,
+        truth: &State,
+        r: &kfc_core::FlatSample,
+        command: &Command,
+        steer_rad: f64,
+        errors: [f64; 3],
+        step_ns: u64,
+    ) {
+        self.t_s.push(t);
+        self.x_m.push(truth.x_m);
+        self.y_m.push(truth.y_m);
+        self.theta_rad.push(truth.theta_rad);
+        self.v_mps.push(truth.v_mps);
+        self.ref_x_m.push(r.x_m);
+        self.ref_y_m.push(r.y_m);
+        self.ref_v_mps.push(r.speed_mps());
+        self.cmd_speed_mps.push(command.speed_mps);
+        self.cmd_steer_rad.push(command.steer_rad);
+        self.steer_rad.push(steer_rad);
+        self.err_t_m.push(errors[0]);
+        self.err_p_m.push(errors[1]);
+        self.err_c_m.push(errors[2]);
+        self.step_ns.push(step_ns);
+    }
+}
+
 /// Per-step record of a run, for plots and logs (column vectors of equal length).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Trace {
@@ -306,21 +338,7 @@ pub fn run(
         meter.count(&outcome.output.status, outcome.brake.is_some());
         step_ns.push(elapsed);
         if let Some(tr) = trace.as_mut() {
-            tr.t_s.push(t);
-            tr.x_m.push(truth.x_m);
-            tr.y_m.push(truth.y_m);
-            tr.theta_rad.push(truth.theta_rad);
-            tr.v_mps.push(truth.v_mps);
-            tr.ref_x_m.push(r.x_m);
-            tr.ref_y_m.push(r.y_m);
-            tr.ref_v_mps.push(r.speed_mps());
-            tr.cmd_speed_mps.push(command.speed_mps);
-            tr.cmd_steer_rad.push(command.steer_rad);
-            tr.steer_rad.push(plant.steer_rad());
-            tr.err_t_m.push(e_t);
-            tr.err_p_m.push(e_p);
-            tr.err_c_m.push(e_c);
-            tr.step_ns.push(elapsed);
+            tr.push(t, &truth, &r, &command, plant.steer_rad(), [e_t, e_p, e_c], elapsed);
         }
         if meter.finished() {
             break;

@@ -323,7 +323,7 @@ impl CarConfig {
         src.check("kfc_path", self.stack.kfc_path.validate())?;
         src.check("fallback", self.stack.fallback.validate())?;
         src.check("nmpc", self.stack.nmpc.validate())?;
-        src.check("", crate::planner::check_limit_speed_factor(self.stack.limit_speed_factor).map(drop))?;
+        src.check("", crate::check_limit_speed_factor(self.stack.limit_speed_factor).map(drop))?;
         if let Some(fit) = &self.stack.calibrated_limit {
             fit.validate().map_err(|e| src.error_at("calibrated_limit", None, format!("[calibrated_limit] {e}")))?;
         }

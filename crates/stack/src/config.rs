@@ -64,7 +64,7 @@ impl StackConfig {
         for kind in ControllerKind::ALL {
             self.controller(kind)?;
         }
-        crate::planner::check_limit_speed_factor(self.limit_speed_factor)?;
+        check_limit_speed_factor(self.limit_speed_factor)?;
         if let Some(fit) = &self.calibrated_limit {
             fit.validate()?;
         }
@@ -107,5 +107,17 @@ impl StackConfig {
                 self.fallback,
             )?),
         })
+    }
+}
+
+/// Check `limit_speed_factor`: finite and in (0, 1].
+///
+/// # Errors
+/// [`StackError::LimitSpeedFactor`] with the value.
+pub fn check_limit_speed_factor(factor: f64) -> Result<f64, StackError> {
+    if factor.is_finite() && factor > 0.0 && factor <= 1.0 {
+        Ok(factor)
+    } else {
+        Err(StackError::LimitSpeedFactor(factor))
     }
 }

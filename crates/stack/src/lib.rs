@@ -26,7 +26,7 @@ pub mod planner;
 mod spec;
 pub mod vehicle;
 
-pub use config::StackConfig;
+pub use config::{StackConfig, check_limit_speed_factor};
 pub use config_file::{ConfigFileError, ConfigText, FieldOf};
 pub use error::StackError;
 pub use spec::{ControllerKind, MAX_RUNS, NoiseSettings, PlantKind, ReferenceSpec, RunSpec, Sensing, SpecError, Start};

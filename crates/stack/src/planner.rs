@@ -3,21 +3,9 @@
 
 use kfc_trajectory::{CurvatureSpeedLimit, FeasibleSettings, FrictionLimit, Kind, Samples, Scaled, Track, Trajectory};
 
-use crate::config::StackConfig;
+use crate::config::{StackConfig, check_limit_speed_factor};
 use crate::error::StackError;
 use crate::spec::{PlantKind, ReferenceSpec, SpecError};
-
-/// Check `limit_speed_factor`: finite and in (0, 1].
-///
-/// # Errors
-/// [`StackError::LimitSpeedFactor`] with the value.
-pub fn check_limit_speed_factor(factor: f64) -> Result<f64, StackError> {
-    if factor.is_finite() && factor > 0.0 && factor <= 1.0 {
-        Ok(factor)
-    } else {
-        Err(StackError::LimitSpeedFactor(factor))
-    }
-}
 
 /// The reference `spec` describes on `track` (its `track` field already resolved to `track`):
 /// feasible trajectories use the friction bound on the kinematic plant and the calibrated

@@ -110,6 +110,38 @@ impl Default for FeasibleSettings {
     }
 }
 
+impl FeasibleSettings {
+    /// Check every setting: V_max 0.01 to 100 m/s, a_max 1e-3 to 100 m/s², u_min finite, >= 0 and
+    /// at most V_max, κ_max > 0.
+    ///
+    /// # Errors
+    /// A [`TrajectoryError`] naming the setting.
+    pub fn validate(&self) -> Result<(), TrajectoryError> {
+        if !(self.v_max_mps.is_finite() && self.v_max_mps > 0.0) {
+            return Err(TrajectoryError::NotPositive("v_max_mps"));
+        }
+        if !(self.a_max_mps2.is_finite() && self.a_max_mps2 > 0.0) {
+            return Err(TrajectoryError::NotPositive("a_max_mps2"));
+        }
+        if !(self.u_min_mps.is_finite() && self.u_min_mps >= 0.0) {
+            return Err(TrajectoryError::MinimumSpeed);
+        }
+        if self.kappa_max_radpm.is_nan() || self.kappa_max_radpm <= 0.0 {
+            return Err(TrajectoryError::NotPositive("kappa_max_radpm"));
+        }
+        check_range("v_max_mps", self.v_max_mps, SPEED_RANGE_MPS, SPEED_RANGE)?;
+        check_range("a_max_mps2", self.a_max_mps2, (1e-3, 100.0), "1e-3 to 100 m/s² (10 g)")?;
+        if self.u_min_mps > self.v_max_mps {
+            return Err(TrajectoryError::OutOfRange {
+                field: "u_min_mps",
+                value: self.u_min_mps,
+                range: "at most v_max_mps (the lowest speed cannot be above the top speed)",
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The time law of one lap: the speed at each waypoint and the acceleration between them.
 #[derive(Clone, Debug)]
 pub struct Profile {
@@ -154,27 +186,7 @@ impl Profile {
         settings: &FeasibleSettings,
         limit: &dyn CurvatureSpeedLimit,
     ) -> Result<Self, TrajectoryError> {
-        if !(settings.v_max_mps.is_finite() && settings.v_max_mps > 0.0) {
-            return Err(TrajectoryError::NotPositive("v_max_mps"));
-        }
-        if !(settings.a_max_mps2.is_finite() && settings.a_max_mps2 > 0.0) {
-            return Err(TrajectoryError::NotPositive("a_max_mps2"));
-        }
-        if !(settings.u_min_mps.is_finite() && settings.u_min_mps >= 0.0) {
-            return Err(TrajectoryError::MinimumSpeed);
-        }
-        if settings.kappa_max_radpm.is_nan() || settings.kappa_max_radpm <= 0.0 {
-            return Err(TrajectoryError::NotPositive("kappa_max_radpm"));
-        }
-        check_range("v_max_mps", settings.v_max_mps, SPEED_RANGE_MPS, SPEED_RANGE)?;
-        check_range("a_max_mps2", settings.a_max_mps2, (1e-3, 100.0), "1e-3 to 100 m/s² (10 g)")?;
-        if settings.u_min_mps > settings.v_max_mps {
-            return Err(TrajectoryError::OutOfRange {
-                field: "u_min_mps",
-                value: settings.u_min_mps,
-                range: "at most v_max_mps (the lowest speed cannot be above the top speed)",
-            });
-        }
+        settings.validate()?;
         let n = d.len();
         let seg_kappa: Vec<f64> = (0..n).map(|i| path.segment_max_abs_curvature_radpm(i)).collect();
         let mut bound = Vec::with_capacity(n);

@@ -61,95 +61,119 @@ macro_rules! foxglove_pose {
     };
 }
 
+/// The JSON schema of `foxglove.PoseInFrame`.
+const SCHEMA_FOXGLOVE_POSE_IN_FRAME: &str = concat!(
+    r#"{"title":"foxglove.PoseInFrame","description":"A timestamped pose for an object or reference frame in 3D space","type":"object","properties":{"timestamp":"#,
+    foxglove_time!(),
+    r#","frame_id":{"type":"string"},"pose":"#,
+    foxglove_pose!(),
+    "}}"
+);
+
+/// The JSON schema of `foxglove.PosesInFrame`.
+const SCHEMA_FOXGLOVE_POSES_IN_FRAME: &str = concat!(
+    r#"{"title":"foxglove.PosesInFrame","description":"An array of timestamped poses for an object or reference frame in 3D space","type":"object","properties":{"timestamp":"#,
+    foxglove_time!(),
+    r#","frame_id":{"type":"string"},"poses":{"type":"array","items":"#,
+    foxglove_pose!(),
+    "}}}"
+);
+
+/// The JSON schema of `kfc.Track`.
+const SCHEMA_TRACK: &str = concat!(
+    r#"{"title":"kfc.Track","description":"The track's centre line and widths, and the reference path when it is not the centre line","type":"object","properties":{"#,
+    r#""name":{"type":"string"},"laps":{"type":"integer","minimum":0},"#,
+    r#""x_m":{"type":"array","items":{"type":"number"}},"y_m":{"type":"array","items":{"type":"number"}},"#,
+    r#""w_right_m":{"type":"array","items":{"type":"number"}},"w_left_m":{"type":"array","items":{"type":"number"}},"#,
+    r#""reference_x_m":{"type":"array","items":{"type":"number"}},"reference_y_m":{"type":"array","items":{"type":"number"}},"#,
+    r#""reference_closed":{"type":"boolean"}},"#,
+    r#""required":["name","x_m","y_m","w_right_m","w_left_m"]}"#
+);
+
+/// The JSON schema of `kfc.State`.
+const SCHEMA_STATE: &str = concat!(
+    r#"{"title":"kfc.State","description":"Rear-axle state measured by the car, as it came (accepted by the state monitor or not)","type":"object","properties":{"#,
+    r#""tick":{"type":"integer","minimum":0},"seq":{"type":"integer","minimum":0},"stamp_ns":{"type":"integer","minimum":0},"#,
+    r#""x_m":"#,
+    nullable_number!(),
+    r#","y_m":"#,
+    nullable_number!(),
+    r#","theta_rad":"#,
+    nullable_number!(),
+    r#","v_mps":"#,
+    nullable_number!(),
+    r#","yaw_rate_radps":"#,
+    optional_number!(),
+    r#","steer_rad":"#,
+    optional_number!(),
+    r#","accepted":{"type":"boolean","description":"the state monitor accepted the state (metrics use only accepted states); absent in older logs: true"}"#,
+    "}}"
+);
+
+/// The JSON schema of `kfc.ReferenceSample`.
+const SCHEMA_REFERENCE_SAMPLE: &str = concat!(
+    r#"{"title":"kfc.ReferenceSample","description":"Flat-space reference at the tick's reference time","type":"object","properties":{"#,
+    r#""tick":{"type":"integer","minimum":0},"t_ref_s":"#,
+    nullable_number!(),
+    r#","x_m":"#,
+    nullable_number!(),
+    r#","y_m":"#,
+    nullable_number!(),
+    r#","vx_mps":"#,
+    nullable_number!(),
+    r#","vy_mps":"#,
+    nullable_number!(),
+    r#","ax_mps2":"#,
+    nullable_number!(),
+    r#","ay_mps2":"#,
+    nullable_number!(),
+    "}}"
+);
+
+/// The JSON schema of `kfc.Command`.
+const SCHEMA_COMMAND: &str = concat!(
+    r#"{"title":"kfc.Command","description":"The command sent","type":"object","properties":{"#,
+    r#""tick":{"type":"integer","minimum":0},"speed_mps":"#,
+    nullable_number!(),
+    r#","steer_rad":"#,
+    nullable_number!(),
+    r#","accel_mps2":"#,
+    nullable_number!(),
+    r#","mode":{"type":"string","enum":["drive","brake","idle"]}"#,
+    "}}"
+);
+
+/// The JSON schema of `kfc.ControllerStatus`.
+const SCHEMA_CONTROLLER_STATUS: &str = concat!(
+    r#"{"title":"kfc.ControllerStatus","description":"How the tick's step went, and why it braked","type":"object","properties":{"#,
+    r#""tick":{"type":"integer","minimum":0},"speed_saturated":{"type":"boolean"},"steer_saturated":{"type":"boolean"},"#,
+    r#""threshold_active":{"type":"boolean"},"solver_failed":{"type":"boolean"},"fallback_active":{"type":"boolean"},"#,
+    r#""iterations":{"type":"integer","minimum":0},"qp_iterations":{"type":"integer","minimum":0},"#,
+    r#""brake":{"type":["string","null"],"description":"why the tick braked (null: it did not)"},"#,
+    r#""fault":{"type":["string","null"],"description":"the state fault it braked for, by name (stale, jump, two_sources, ...; null: none)"},"#,
+    r#""stopping":{"type":"boolean","description":"a brake tick after the run ended, not a run tick; absent in older logs: false"}"#,
+    "}}"
+);
+
+/// The JSON schema of `kfc.TickTiming`.
+const SCHEMA_TICK_TIMING: &str = concat!(
+    r#"{"title":"kfc.TickTiming","description":"Timing of the tick","type":"object","properties":{"#,
+    r#""tick":{"type":"integer","minimum":0},"deadline_ns":{"type":"integer","minimum":0},"wake_late_ns":{"type":"integer","minimum":0},"#,
+    r#""step_ns":{"type":"integer","minimum":0},"deadline_misses":{"type":"integer","minimum":0}"#,
+    "}}"
+);
+
 /// The JSON schema of the schema named `name` (`{}` for an unknown name).
 pub(crate) fn schema_of(name: &str) -> &'static str {
     match name {
-        "foxglove.PoseInFrame" => concat!(
-            r#"{"title":"foxglove.PoseInFrame","description":"A timestamped pose for an object or reference frame in 3D space","type":"object","properties":{"timestamp":"#,
-            foxglove_time!(),
-            r#","frame_id":{"type":"string"},"pose":"#,
-            foxglove_pose!(),
-            "}}"
-        ),
-        "foxglove.PosesInFrame" => concat!(
-            r#"{"title":"foxglove.PosesInFrame","description":"An array of timestamped poses for an object or reference frame in 3D space","type":"object","properties":{"timestamp":"#,
-            foxglove_time!(),
-            r#","frame_id":{"type":"string"},"poses":{"type":"array","items":"#,
-            foxglove_pose!(),
-            "}}}"
-        ),
-        "kfc.Track" => concat!(
-            r#"{"title":"kfc.Track","description":"The track's centre line and widths, and the reference path when it is not the centre line","type":"object","properties":{"#,
-            r#""name":{"type":"string"},"laps":{"type":"integer","minimum":0},"#,
-            r#""x_m":{"type":"array","items":{"type":"number"}},"y_m":{"type":"array","items":{"type":"number"}},"#,
-            r#""w_right_m":{"type":"array","items":{"type":"number"}},"w_left_m":{"type":"array","items":{"type":"number"}},"#,
-            r#""reference_x_m":{"type":"array","items":{"type":"number"}},"reference_y_m":{"type":"array","items":{"type":"number"}},"#,
-            r#""reference_closed":{"type":"boolean"}},"#,
-            r#""required":["name","x_m","y_m","w_right_m","w_left_m"]}"#
-        ),
-        "kfc.State" => concat!(
-            r#"{"title":"kfc.State","description":"Rear-axle state measured by the car, as it came (accepted by the state monitor or not)","type":"object","properties":{"#,
-            r#""tick":{"type":"integer","minimum":0},"seq":{"type":"integer","minimum":0},"stamp_ns":{"type":"integer","minimum":0},"#,
-            r#""x_m":"#,
-            nullable_number!(),
-            r#","y_m":"#,
-            nullable_number!(),
-            r#","theta_rad":"#,
-            nullable_number!(),
-            r#","v_mps":"#,
-            nullable_number!(),
-            r#","yaw_rate_radps":"#,
-            optional_number!(),
-            r#","steer_rad":"#,
-            optional_number!(),
-            r#","accepted":{"type":"boolean","description":"the state monitor accepted the state (metrics use only accepted states); absent in older logs: true"}"#,
-            "}}"
-        ),
-        "kfc.ReferenceSample" => concat!(
-            r#"{"title":"kfc.ReferenceSample","description":"Flat-space reference at the tick's reference time","type":"object","properties":{"#,
-            r#""tick":{"type":"integer","minimum":0},"t_ref_s":"#,
-            nullable_number!(),
-            r#","x_m":"#,
-            nullable_number!(),
-            r#","y_m":"#,
-            nullable_number!(),
-            r#","vx_mps":"#,
-            nullable_number!(),
-            r#","vy_mps":"#,
-            nullable_number!(),
-            r#","ax_mps2":"#,
-            nullable_number!(),
-            r#","ay_mps2":"#,
-            nullable_number!(),
-            "}}"
-        ),
-        "kfc.Command" => concat!(
-            r#"{"title":"kfc.Command","description":"The command sent","type":"object","properties":{"#,
-            r#""tick":{"type":"integer","minimum":0},"speed_mps":"#,
-            nullable_number!(),
-            r#","steer_rad":"#,
-            nullable_number!(),
-            r#","accel_mps2":"#,
-            nullable_number!(),
-            r#","mode":{"type":"string","enum":["drive","brake","idle"]}"#,
-            "}}"
-        ),
-        "kfc.ControllerStatus" => concat!(
-            r#"{"title":"kfc.ControllerStatus","description":"How the tick's step went, and why it braked","type":"object","properties":{"#,
-            r#""tick":{"type":"integer","minimum":0},"speed_saturated":{"type":"boolean"},"steer_saturated":{"type":"boolean"},"#,
-            r#""threshold_active":{"type":"boolean"},"solver_failed":{"type":"boolean"},"fallback_active":{"type":"boolean"},"#,
-            r#""iterations":{"type":"integer","minimum":0},"qp_iterations":{"type":"integer","minimum":0},"#,
-            r#""brake":{"type":["string","null"],"description":"why the tick braked (null: it did not)"},"#,
-            r#""fault":{"type":["string","null"],"description":"the state fault it braked for, by name (stale, jump, two_sources, ...; null: none)"},"#,
-            r#""stopping":{"type":"boolean","description":"a brake tick after the run ended, not a run tick; absent in older logs: false"}"#,
-            "}}"
-        ),
-        "kfc.TickTiming" => concat!(
-            r#"{"title":"kfc.TickTiming","description":"Timing of the tick","type":"object","properties":{"#,
-            r#""tick":{"type":"integer","minimum":0},"deadline_ns":{"type":"integer","minimum":0},"wake_late_ns":{"type":"integer","minimum":0},"#,
-            r#""step_ns":{"type":"integer","minimum":0},"deadline_misses":{"type":"integer","minimum":0}"#,
-            "}}"
-        ),
+        "foxglove.PoseInFrame" => SCHEMA_FOXGLOVE_POSE_IN_FRAME,
+        "foxglove.PosesInFrame" => SCHEMA_FOXGLOVE_POSES_IN_FRAME,
+        "kfc.Track" => SCHEMA_TRACK,
+        "kfc.State" => SCHEMA_STATE,
+        "kfc.ReferenceSample" => SCHEMA_REFERENCE_SAMPLE,
+        "kfc.Command" => SCHEMA_COMMAND,
+        "kfc.ControllerStatus" => SCHEMA_CONTROLLER_STATUS,
+        "kfc.TickTiming" => SCHEMA_TICK_TIMING,
         _ => "{}",
     }
 }
@@ -385,10 +409,9 @@ mod tests {
         json::State { tick: 7, state, accepted }
     }
 
-    #[test]
-    fn every_record_matches_its_schema() {
-        let pose = || json::Pose::planar(1.0, 2.0, 0.3).unwrap();
-        let track = json::Track {
+    /// A `/track` message with a reference path of its own.
+    fn example_track() -> json::Track {
+        json::Track {
             name: "t".into(),
             laps: 1,
             x_m: vec![0.0, 1.0],
@@ -398,7 +421,13 @@ mod tests {
             reference_x_m: Some(vec![0.5]),
             reference_y_m: Some(vec![0.5]),
             reference_closed: Some(false),
-        };
+        }
+    }
+
+    /// One record of every kind (NaN and infinities among the numbers), with its schema's name.
+    fn example_records() -> Vec<(&'static str, Value, bool)> {
+        let pose = || json::Pose::planar(1.0, 2.0, 0.3).unwrap();
+        let track = example_track();
         let status = |brake: Option<&str>, fault: Option<&str>| json::ControllerStatus {
             tick: 7,
             status: kfc_core::Status { iterations: 2, qp_iterations: 9, ..kfc_core::Status::default() },
@@ -407,7 +436,7 @@ mod tests {
             stopping: true,
         };
         let nan = f64::NAN;
-        let records: Vec<(&str, Value, bool)> = vec![
+        vec![
             ("kfc.Track", serde_json::to_value(&track).unwrap(), true),
             (
                 "foxglove.PosesInFrame",
@@ -474,7 +503,12 @@ mod tests {
                 .unwrap(),
                 true,
             ),
-        ];
+        ]
+    }
+
+    #[test]
+    fn every_record_matches_its_schema() {
+        let records = example_records();
         for (name, value, all) in &records {
             check(value, &schema(name), name, *all);
         }

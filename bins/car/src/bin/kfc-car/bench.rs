@@ -41,6 +41,20 @@ fn sibling(name: &str) -> Res<PathBuf> {
 }
 
 /// Table V: the loop against kfc-bridge-sim for each controller, CPU and RSS side by side.
+/// SIGTERM to the bridge, then SIGKILL after 3 s if it is still there.
+fn stop(bridge: &mut std::process::Child) -> Res<()> {
+    let _ = Proc::new("kill").arg("-TERM").arg(bridge.id().to_string()).status();
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while bridge.try_wait()?.is_none() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if bridge.try_wait()?.is_none() {
+        let _ = bridge.kill();
+        let _ = bridge.wait();
+    }
+    Ok(())
+}
+
 pub(crate) fn bench(args: &BenchArgs) -> Res<()> {
     let controllers = if args.controllers.is_empty() { ControllerKind::ALL.to_vec() } else { args.controllers.clone() };
     let base = CarConfig::load(args.config.as_deref())?;
@@ -81,15 +95,7 @@ pub(crate) fn bench(args: &BenchArgs) -> Res<()> {
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
             .status();
-        let _ = Proc::new("kill").arg("-TERM").arg(bridge.id().to_string()).status();
-        let deadline = Instant::now() + Duration::from_secs(3);
-        while bridge.try_wait()?.is_none() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        if bridge.try_wait()?.is_none() {
-            let _ = bridge.kill();
-            let _ = bridge.wait();
-        }
+        stop(&mut bridge)?;
         if !status?.success() {
             return Err(format!("kfc-car run failed for {kind}").into());
         }

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::log::summarize;
+use std::collections::BTreeMap;
 
 fn record(tick: u64, x: f64) -> TickRecord {
     TickRecord::driving(tick, x, 1.0)

@@ -1,0 +1,61 @@
+//! kfc-path's unit tests.
+
+use super::*;
+use kfc_bicycle::Circle;
+
+fn on_circle(r: f64, v: f64) -> State {
+    State { x_m: r, y_m: 0.0, theta_rad: core::f64::consts::FRAC_PI_2, v_mps: v }
+}
+
+#[test]
+fn the_governor_caps_the_speed_in_a_bend_the_tyres_cannot_take() {
+    // A 2 m circle at 8 m/s asks for 32 m/s²; the governor allows sqrt(a_y,max · r).
+    let settings = PathSettings::default();
+    let mut c = PathKfc::new(Params::default(), settings).unwrap();
+    let mut reference = Circle { radius_m: 2.0, speed_mps: 8.0 };
+    c.reset(0.0, &on_circle(2.0, 8.0));
+    let out = c.step(0.0, &on_circle(2.0, 8.0), &mut reference).unwrap();
+    let cap = (settings.governor_lateral_grip * Params::default().grip_mps2() * 2.0).sqrt();
+    assert!(out.command.speed_mps <= cap + 1e-9, "{} above {cap}", out.command.speed_mps);
+    // Off, the speed command stays near the reference's speed.
+    let mut free = PathKfc::new(Params::default(), PathSettings { governor_lateral_grip: 0.0, ..settings }).unwrap();
+    free.reset(0.0, &on_circle(2.0, 8.0));
+    let out = free.step(0.0, &on_circle(2.0, 8.0), &mut reference).unwrap();
+    assert!(out.command.speed_mps > 7.0, "{}", out.command.speed_mps);
+}
+
+#[test]
+fn the_governor_leaves_a_gentle_bend_alone() {
+    // 50 m at 8 m/s: 1.3 m/s², far below a_y,max; the command follows the reference.
+    let mut c = PathKfc::new(Params::default(), PathSettings::default()).unwrap();
+    let mut reference = Circle { radius_m: 50.0, speed_mps: 8.0 };
+    c.reset(0.0, &on_circle(50.0, 8.0));
+    let out = c.step(0.0, &on_circle(50.0, 8.0), &mut reference).unwrap();
+    assert!((out.command.speed_mps - 8.0).abs() < 0.1, "{}", out.command.speed_mps);
+}
+
+#[test]
+fn yaw_damping_counter_steers_a_car_that_rotates_faster_than_it_steers() {
+    // On a straight reference the car keeps its line but its heading turns left at 1 rad/s
+    // (the rear sliding out) while it steers straight: the damped law steers right of the
+    // undamped one, by about K_ψ · 1 rad/s · L / V.
+    let run = |yaw_damping: f64| {
+        let settings = PathSettings { yaw_damping, delay_s: 0.0, ..PathSettings::default() };
+        let mut c = PathKfc::new(Params::default(), settings).unwrap();
+        let mut reference = Circle { radius_m: 1e6, speed_mps: 5.0 };
+        let mut steer = 0.0;
+        for k in 0..6 {
+            let t = k as f64 * 0.01;
+            let state =
+                State { x_m: 1e6, y_m: 5.0 * t, theta_rad: core::f64::consts::FRAC_PI_2 + 0.01 * k as f64, v_mps: 5.0 };
+            if k == 0 {
+                c.reset(t, &state);
+            }
+            steer = c.step(t, &state, &mut reference).unwrap().command.steer_rad;
+        }
+        steer
+    };
+    let (damped, undamped) = (run(3.0), run(0.0));
+    let l = Params::default().wheelbase_m();
+    assert!(damped < undamped - 0.5 * 3.0 * l / 5.0, "damped {damped}, undamped {undamped}");
+}
