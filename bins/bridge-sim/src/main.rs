@@ -26,8 +26,8 @@ use kfc_car::clock::{Pacer, monotonic_ns};
 use kfc_car::config::CarConfig;
 use kfc_car::transport::{BridgeLink, Services};
 use kfc_car::wire::{STATE_HAS_STEER, STATE_HAS_YAW_RATE, StateMsg};
-use kfc_core::{FlatSample, State, TransportError};
-use kfc_sim::{CommandWatch, DynamicPlant, SimPlant, Start};
+use kfc_core::{State, TransportError};
+use kfc_sim::{CommandWatch, DynamicPlant, SimPlant};
 
 /// A simulated car behind the kfc-car wire messages.
 #[derive(Parser)]
@@ -85,7 +85,7 @@ goes out, with CLOCK_MONOTONIC ns, the clock of the loop's log times:
   kfc-bridge-sim: FAULT end jump@3..4 monotonic_ns=N t_s=4.000 last_seq=S last_stamp_ns=N
 (last_*: the last state published before the line). Example: --fault frozen@3..4 --fault rate=20@6..";
 
-const STEP_NS: u64 = 1_000_000;
+const STEP_NS: u64 = kfc_sim::BRIDGE_STEP_NS;
 
 fn main() -> ExitCode {
     match run(&Args::parse()) {
@@ -98,11 +98,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0 && d <= 1e9)
-    {
-        return Err(format!("--duration {d}: must be finite and in (0, 1e9] s").into());
-    }
+    kfc_car::config::check_run_seconds("--duration", args.duration)?;
     let mut config = CarConfig::load(args.config.as_deref())?;
     if let Some(p) = &args.prefix {
         config.transport.prefix.clone_from(p);
@@ -113,7 +109,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut link = Services::open(&prefix, "kfc-bridge-sim")?.bridge_link()?;
     apply_realtime(&config)?;
     let timeout_ns = (config.transport.command_timeout_s * 1e9) as u64;
-    let publish_every = ((1e9 / config.transport.state_rate_hz) / STEP_NS as f64).round().max(1.0) as u64;
+    let publish_every = kfc_sim::publish_every(config.transport.state_rate_hz);
     eprintln!(
         "kfc-bridge-sim: dynamic car at ({:.2}, {:.2}), services {}/state and {}/command, watchdog {:.0} ms",
         first.x_m,
@@ -176,20 +172,16 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
 }
 
 /// The simulated car of `config` where the reference is at `start_t` s, on its heading, at rest
-/// or at its speed (`[trajectory] start`); and that reference sample.
-fn placed_car(config: &CarConfig, start_t: f64) -> Result<(DynamicPlant, FlatSample), Box<dyn std::error::Error>> {
+/// or at its speed (`[trajectory] start`, [`kfc_sim::start_state`]).
+fn placed_car(config: &CarConfig, start_t: f64) -> Result<(DynamicPlant, State), Box<dyn std::error::Error>> {
     let (_, traj) = config.trajectory()?;
     if !start_t.is_finite() {
         return Err(format!("--start-t {start_t}: must be finite").into());
     }
-    let first = traj.sample(start_t);
-    let v0 = match config.trajectory.start {
-        Start::Flying => first.speed_mps(),
-        Start::Rest => 0.0,
-    };
+    let start = kfc_sim::start_state(&traj, config.trajectory.start, start_t);
     let mut plant = DynamicPlant::new(config.stack.vehicle)?;
-    plant.reset(&State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 });
-    Ok((plant, first))
+    plant.reset(&start);
+    Ok((plant, start))
 }
 
 /// `[realtime]` on the stepping thread, saying what the OS refused and what it granted.

@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use std::sync::{Mutex, PoisonError};
 
 use kfc_core::{Command, DriveMode, State};
-use kfc_sim::{DynamicPlant, SimPlant, Start};
+use kfc_sim::{DynamicPlant, SimPlant};
 use kfc_stack::ConfigFileError;
 use kfc_stack::car_config::CarConfig;
 use pyo3::prelude::*;
@@ -26,10 +26,7 @@ use crate::track::Track;
 use crate::trajectory::Trajectory;
 
 /// The plant's integration step and the pacing period, ns (1 ms, as `kfc-bridge-sim`).
-pub const STEP_NS: u64 = 1_000_000;
-
-/// Longest `duration_s` a bridge accepts, s (as `kfc-bridge-sim --duration`).
-const MAX_DURATION_S: f64 = 1e9;
+pub const STEP_NS: u64 = kfc_sim::BRIDGE_STEP_NS;
 
 /// A configuration error as `kfc.SettingsError` (through [`Error`]'s conversion) with the
 /// place as data: `file`, `line` (`None` when the problem is not at a line) and `field` (the
@@ -167,11 +164,7 @@ impl Sim {
         start_t_s: f64,
         duration_s: Option<f64>,
     ) -> Result<Self, Error> {
-        if let Some(d) = duration_s
-            && !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S)
-        {
-            return Err(Error::Settings(format!("duration_s = {d}: must be finite and in (0, {MAX_DURATION_S:e}] s")));
-        }
+        kfc_stack::car_config::check_run_seconds("duration_s =", duration_s).map_err(Error::Settings)?;
         if !start_t_s.is_finite() {
             return Err(Error::Settings(format!("start_t_s = {start_t_s}: must be finite")));
         }
@@ -181,16 +174,11 @@ impl Sim {
             config.validate().map_err(config_error)?;
         }
         let (_, traj) = config.trajectory().map_err(config_error)?;
-        let first = traj.sample(start_t_s);
-        let v_mps = match config.trajectory.start {
-            Start::Flying => first.speed_mps(),
-            Start::Rest => 0.0,
-        };
-        let start = State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps };
+        let start = kfc_sim::start_state(&traj, config.trajectory.start, start_t_s);
         let mut plant = DynamicPlant::new(config.stack.vehicle)?;
         plant.reset(&start);
         let tr = &config.transport;
-        let publish_every = ((1e9 / tr.state_rate_hz) / STEP_NS as f64).round().max(1.0) as u64;
+        let publish_every = kfc_sim::publish_every(tr.state_rate_hz);
         Ok(Self {
             prefix: tr.prefix.clone(),
             command_timeout_s: tr.command_timeout_s,

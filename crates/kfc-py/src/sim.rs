@@ -214,19 +214,14 @@ impl Setup {
                 }
             }
         }
-        let config: SimConfig = convert::from_py("config", taken.get("config"))?;
         let get = |key: &str| taken.get(key);
-        let overrides = Overrides {
-            no_noise: get("no_noise").map(|v| v.extract::<bool>()).transpose()?.unwrap_or(false),
-            delay_steps: get("delay_steps").map(|v| v.extract::<Int<u32>>()).transpose()?.map(|d| d.0),
-            sensing: get("sensing")
-                .map(|v| v.extract::<String>())
-                .transpose()?
-                .map(|s| s.parse().map_err(Error::Settings))
-                .transpose()?,
-            plant_mu_scale: get("plant_mu_scale").map(|v| v.extract::<f64>()).transpose()?,
-        };
-        let config = config.overridden(&overrides)?;
+        let config = sim_config(
+            get("config"),
+            get("no_noise").map(|v| v.extract::<bool>()).transpose()?.unwrap_or(false),
+            get("delay_steps").map(|v| v.extract::<Int<u32>>()).transpose()?,
+            get("sensing").map(|v| v.extract::<String>()).transpose()?.as_deref(),
+            get("plant_mu_scale").map(|v| v.extract::<f64>()).transpose()?,
+        )?;
         let dir = track::tracks_dir(get("tracks_dir").map(|v| v.extract::<PathBuf>()).transpose()?);
         let (kind, given) = reference_arg(kind)?;
         let (track, name) = track_arg(track, dir.as_deref())?;

@@ -38,5 +38,5 @@ pub use kfc_stack::metrics::RunMetrics;
 pub use kinematic::KinematicPlant;
 pub use noise::{Delay, Noise, NoiseSettings};
 pub use plant::{PlantStepError, SimPlant, advance_checked, reset_checked};
-pub use runner::{MAX_STEPS, OPEN_END_TOLERANCE_M, RunError, RunResult, RunSettings, Start, Trace, run};
-pub use watchdog::{CommandWatch, WatchNotice};
+pub use runner::{MAX_STEPS, OPEN_END_TOLERANCE_M, RunError, RunResult, RunSettings, Start, Trace, run, start_state};
+pub use watchdog::{BRIDGE_STEP_NS, CommandWatch, WatchNotice, publish_every};

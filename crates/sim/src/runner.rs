@@ -14,6 +14,17 @@ pub use kfc_stack::metrics::OPEN_END_TOLERANCE_M;
 
 pub use kfc_stack::Start;
 
+/// Where a run (or a simulated car behind the wire) starts: the reference's point at `t_s` on its
+/// heading, at its speed ([`Start::Flying`]) or standing ([`Start::Rest`]).
+pub fn start_state(reference: &Trajectory, start: Start, t_s: f64) -> State {
+    let first = reference.sample(t_s);
+    let v_mps = match start {
+        Start::Flying => first.speed_mps(),
+        Start::Rest => 0.0,
+    };
+    State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps }
+}
+
 /// Settings of a closed-loop run.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -289,12 +300,7 @@ pub fn run(
     let centre = track.spline();
     let dt = 1.0 / settings.rate_hz;
     let sub_dt = dt / f64::from(settings.substeps);
-    let first = reference.sample(0.0);
-    let v0 = match settings.start {
-        Start::Flying => first.speed_mps(),
-        Start::Rest => 0.0,
-    };
-    let start = State { x_m: first.x_m, y_m: first.y_m, theta_rad: first.heading_rad(), v_mps: v0 };
+    let start = start_state(reference, settings.start, 0.0);
     plant.reset(&start);
     controller.reset(0.0, &start);
     let mut monitor = settings

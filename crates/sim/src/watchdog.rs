@@ -1,7 +1,16 @@
-//! The watchdog of a simulated car behind the loop's wire: what it applies, and when it brakes
-//! by itself.
+//! A simulated car behind the loop's wire (`kfc-bridge-sim`, `python -m kfc.bridge`): its 1 ms
+//! step, how often it publishes, and its watchdog (what it applies, and when it brakes by
+//! itself).
 
 use kfc_core::{Command, DriveMode};
+
+/// The simulated car's plant step and pacing period, ns (1 ms).
+pub const BRIDGE_STEP_NS: u64 = 1_000_000;
+
+/// Steps of [`BRIDGE_STEP_NS`] between two published states at `state_rate_hz` (at least 1).
+pub fn publish_every(state_rate_hz: f64) -> u64 {
+    ((1e9 / state_rate_hz) / BRIDGE_STEP_NS as f64).round().max(1.0) as u64
+}
 
 /// What the watchdog has to say on stderr, as data (the front end prints it).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -204,6 +204,23 @@ pub struct RealtimeSection {
 /// Highest CPU number `[realtime] cpu` accepts (the size of a Linux `cpu_set_t`).
 pub const MAX_CPU: i64 = 1023;
 
+/// Longest run a `--duration` (of `kfc-car`, `kfc-bridge-sim`, `kfc.BridgeSim`) or a
+/// `--wait-first-state` asks for, s (31 years: "until stopped" is no value at all).
+pub const MAX_RUN_SECONDS: f64 = 1e9;
+
+/// A run's seconds, as the loop and the bridges take them: finite and in (0, 1e9] s.
+///
+/// # Errors
+/// `"<what> <value>: must be finite and in (0, 1e9] s"`, `what` naming the flag or argument.
+pub fn check_run_seconds(what: &str, value: Option<f64>) -> Result<(), String> {
+    match value {
+        Some(s) if !(s.is_finite() && s > 0.0 && s <= MAX_RUN_SECONDS) => {
+            Err(format!("{what} {s}: must be finite and in (0, 1e9] s"))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Most records `[log] queue` holds: 2^20 (about 0.5 GB of queued ticks at most; 4096 hold 40 s
 /// of a writer stall at 100 Hz).
 pub const MAX_LOG_QUEUE: usize = 1 << 20;

@@ -30,7 +30,7 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 use kfc_car::clock::{Pacer, Wake, monotonic_ns, process_cpu_ns};
-use kfc_car::config::CarConfig;
+use kfc_car::config::{CarConfig, check_run_seconds};
 use kfc_car::realtime::{self, RealtimeReport};
 use kfc_car::reference;
 use kfc_car::report::{Episodes, Report};
@@ -120,19 +120,9 @@ fn limit_heap_growth() {
     let _ = unsafe { libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024) };
 }
 
-/// A seconds flag: finite and in (0, 1e9] s (31 years: "until stopped" is no flag).
-fn check_seconds(flag: &str, value: Option<f64>) -> Res<()> {
-    match value {
-        Some(s) if !(s.is_finite() && s > 0.0 && s <= 1e9) => {
-            Err(format!("--{flag} {s}: must be finite and in (0, 1e9] s").into())
-        }
-        _ => Ok(()),
-    }
-}
-
 fn load(args: &RunArgs) -> Res<CarConfig> {
-    check_seconds("duration", args.duration)?;
-    check_seconds("wait-first-state", args.wait_first_state)?;
+    check_run_seconds("--duration", args.duration)?;
+    check_run_seconds("--wait-first-state", args.wait_first_state)?;
     let mut c = CarConfig::load(args.config.as_deref())?;
     if let Some(k) = args.controller {
         c.controller.kind = k;
