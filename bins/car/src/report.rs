@@ -112,6 +112,21 @@ pub struct Report {
     /// rmse_p over the same ticks, m.
     #[serde(default)]
     pub rmse_p_m: Option<f64>,
+    /// rmse_t's component along the reference's tangent over the same ticks, m.
+    #[serde(default)]
+    pub rmse_along_m: Option<f64>,
+    /// rmse_t's component along the reference's normal over the same ticks, m.
+    #[serde(default)]
+    pub rmse_cross_m: Option<f64>,
+    /// Median steering command rate over the same ticks, rad/s.
+    #[serde(default)]
+    pub steer_rate_median_radps: Option<f64>,
+    /// Share of those ticks whose steering command moved at the rate limit, 0 to 1.
+    #[serde(default)]
+    pub steer_rate_limited_share: Option<f64>,
+    /// Share of those ticks whose steering command reversed, 0 to 1.
+    #[serde(default)]
+    pub steer_reversal_share: Option<f64>,
     /// ε, the largest distance from the track's centre line, m.
     #[serde(default)]
     pub eps_m: Option<f64>,

@@ -123,12 +123,13 @@ pub fn cell_of(ctx: &Ctx, args: &RunArgs) -> Result<Cell, Box<dyn std::error::Er
 fn trace_csv(tr: &kfc_sim::Trace) -> String {
     use std::fmt::Write as _;
     let mut s = String::from(
-        "t_s,x_m,y_m,theta_rad,v_mps,ref_x_m,ref_y_m,ref_v_mps,cmd_speed_mps,cmd_steer_rad,steer_rad,err_t_m,err_p_m,err_c_m,step_ns\n",
+        "t_s,x_m,y_m,theta_rad,v_mps,ref_x_m,ref_y_m,ref_v_mps,cmd_speed_mps,cmd_steer_rad,steer_rad,err_t_m,err_p_m,err_c_m,step_ns,\
+         err_along_m,err_cross_m,cmd_steer_rate_radps\n",
     );
     for i in 0..tr.t_s.len() {
         let _ = writeln!(
             s,
-            "{:.2},{:.5},{:.5},{:.5},{:.4},{:.5},{:.5},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.5},{}",
+            "{:.2},{:.5},{:.5},{:.5},{:.4},{:.5},{:.5},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.5},{},{:.5},{:.5},{:.5}",
             tr.t_s[i],
             tr.x_m[i],
             tr.y_m[i],
@@ -143,7 +144,10 @@ fn trace_csv(tr: &kfc_sim::Trace) -> String {
             tr.err_t_m[i],
             tr.err_p_m[i],
             tr.err_c_m[i],
-            tr.step_ns[i]
+            tr.step_ns[i],
+            tr.err_along_m[i],
+            tr.err_cross_m[i],
+            tr.cmd_steer_rate_radps[i]
         );
     }
     s

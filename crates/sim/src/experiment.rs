@@ -306,6 +306,14 @@ pub struct Summary {
     pub rmse_t_m_mean: f64,
     /// Standard deviation of rmse_t, m.
     pub rmse_t_m_std: f64,
+    /// Mean of the along-track RMS error (rmse_t's component along the reference's tangent), m.
+    pub rmse_along_m_mean: f64,
+    /// Standard deviation of the along-track RMS error, m.
+    pub rmse_along_m_std: f64,
+    /// Mean of the cross-track RMS error (rmse_t's component along the reference's normal), m.
+    pub rmse_cross_m_mean: f64,
+    /// Standard deviation of the cross-track RMS error, m.
+    pub rmse_cross_m_std: f64,
     /// Mean rmse_p, m.
     pub rmse_p_m_mean: f64,
     /// Standard deviation of rmse_p, m.
@@ -332,6 +340,13 @@ pub struct Summary {
     pub fallback_steps: usize,
     /// Steps with saturated steering over all runs.
     pub steer_saturated_steps: usize,
+    /// Mean over the runs of the median steering command rate, rad/s.
+    pub steer_rate_median_radps_mean: f64,
+    /// Mean over the runs of the share of steps whose steering command moved at the rate
+    /// limit, 0 to 1.
+    pub steer_rate_limited_share_mean: f64,
+    /// Mean over the runs of the share of steps whose steering command reversed, 0 to 1.
+    pub steer_reversal_share_mean: f64,
 }
 
 /// The stack's configuration for planning on `plant`: `config`'s, with the dynamic car's
@@ -475,6 +490,8 @@ fn summarize(
     let is_nmpc = matches!(cell.run.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback);
     let col = |f: fn(&RunMetrics) -> f64| metrics::mean_std(&runs.iter().map(f).collect::<Vec<_>>());
     let (rmse_t_m_mean, rmse_t_m_std) = col(|m| m.rmse_t_m);
+    let (rmse_along_m_mean, rmse_along_m_std) = col(|m| m.rmse_along_m);
+    let (rmse_cross_m_mean, rmse_cross_m_std) = col(|m| m.rmse_cross_m);
     let (rmse_p_m_mean, rmse_p_m_std) = col(|m| m.rmse_p_m);
     let (eps_m_mean, eps_m_std) = col(|m| m.eps_m);
     let laps: Vec<f64> = runs.iter().filter_map(|m| m.lap_time_s).collect();
@@ -507,6 +524,10 @@ fn summarize(
         aborted_runs: count(|m| m.aborted),
         rmse_t_m_mean,
         rmse_t_m_std,
+        rmse_along_m_mean,
+        rmse_along_m_std,
+        rmse_cross_m_mean,
+        rmse_cross_m_std,
         rmse_p_m_mean,
         rmse_p_m_std,
         eps_m_mean,
@@ -520,6 +541,9 @@ fn summarize(
         solver_failures: runs.iter().map(|m| m.solver_failures).sum(),
         fallback_steps: runs.iter().map(|m| m.fallback_steps).sum(),
         steer_saturated_steps: runs.iter().map(|m| m.steer_saturated_steps).sum(),
+        steer_rate_median_radps_mean: col(|m| m.steer_rate_median_radps).0,
+        steer_rate_limited_share_mean: col(|m| m.steer_rate_limited_share).0,
+        steer_reversal_share_mean: col(|m| m.steer_reversal_share).0,
     }
 }
 

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::SimPlant;
 use crate::noise::{Delay, Noise, NoiseSettings};
-use kfc_stack::metrics::{self, LapMeter, RunMetrics, SampleErrors};
+use kfc_stack::metrics::{self, LapMeter, RunMetrics, SampleErrors, SteerLimit};
 
 pub use kfc_stack::metrics::OPEN_END_TOLERANCE_M;
 
@@ -186,7 +186,8 @@ impl RunSettings {
 
 impl Trace {
     /// One control step: the true state, the reference sample, the command, the plant's
-    /// steering, the errors `[e_t, e_p, e_c]` and the controller's compute time.
+    /// steering, the sample's errors, the command's steering rate (rad/s) and the controller's
+    /// compute time.
     #[allow(clippy::too_many_arguments)]
     fn push(
         &mut self,
@@ -195,7 +196,8 @@ impl Trace {
         r: &kfc_core::FlatSample,
         command: &Command,
         steer_rad: f64,
-        errors: [f64; 3],
+        errors: &SampleErrors,
+        steer_rate_radps: f64,
         step_ns: u64,
     ) {
         self.t_s.push(t);
@@ -209,10 +211,13 @@ impl Trace {
         self.cmd_speed_mps.push(command.speed_mps);
         self.cmd_steer_rad.push(command.steer_rad);
         self.steer_rad.push(steer_rad);
-        self.err_t_m.push(errors[0]);
-        self.err_p_m.push(errors[1]);
-        self.err_c_m.push(errors[2]);
+        self.err_t_m.push(errors.e_t_m);
+        self.err_p_m.push(errors.e_p_m);
+        self.err_c_m.push(errors.e_c_m);
         self.step_ns.push(step_ns);
+        self.err_along_m.push(errors.e_along_m);
+        self.err_cross_m.push(errors.e_cross_m);
+        self.cmd_steer_rate_radps.push(steer_rate_radps);
     }
 }
 
@@ -249,6 +254,12 @@ pub struct Trace {
     pub err_c_m: Vec<f64>,
     /// Compute time of the step, ns.
     pub step_ns: Vec<u64>,
+    /// The time error along the reference's tangent (positive: the car ahead), m.
+    pub err_along_m: Vec<f64>,
+    /// The time error along the reference's normal (positive: the car to its left), m.
+    pub err_cross_m: Vec<f64>,
+    /// The steering command's rate `Δδ_cmd / Δt` (0 at the first step), rad/s.
+    pub cmd_steer_rate_radps: Vec<f64>,
 }
 
 /// Metrics of a run, and its trace when asked for.
@@ -311,7 +322,11 @@ pub fn run(
     let mut delay = Delay::new(settings.delay_steps as usize, Command::brake(0.0));
     let mut sampler = reference.sampler();
     let mut cursor = reference.cursor();
-    let mut meter = LapMeter::new(track, &centre, reference.path(), settings.laps, [start.x_m, start.y_m], 0.0);
+    // The steering limit of the vehicle the controllers are built for (the plant's: one vehicle
+    // gives both).
+    let steer_limit = SteerLimit { period_s: dt, rate_max_radps: plant.vehicle().steer_rate_max_radps };
+    let mut meter = LapMeter::new(track, &centre, reference.path(), settings.laps, [start.x_m, start.y_m], 0.0)
+        .with_steering(steer_limit);
     let laps = if reference.is_closed() { f64::from(settings.laps) } else { 1.0 };
     let timeout_s = settings.timeout_laps * reference.lap_time_s() * laps + 5.0;
     let steps = (timeout_s * settings.rate_hz).ceil();
@@ -339,17 +354,17 @@ pub fn run(
         last_steer = command.steer_rad;
 
         let r = reference.sample_with(&mut cursor, t);
-        let SampleErrors { e_t_m: e_t, e_p_m: e_p, e_c_m: e_c } =
-            meter.record(t, [truth.x_m, truth.y_m], [r.x_m, r.y_m]);
+        let errors = meter.record(t, [truth.x_m, truth.y_m], [r.x_m, r.y_m]);
         meter.count(&outcome.output.status, outcome.brake.is_some());
+        let steer_rate = meter.steer_command(command.steer_rad);
         step_ns.push(elapsed);
         if let Some(tr) = trace.as_mut() {
-            tr.push(t, &truth, &r, &command, plant.steer_rad(), [e_t, e_p, e_c], elapsed);
+            tr.push(t, &truth, &r, &command, plant.steer_rad(), &errors, steer_rate, elapsed);
         }
         if meter.finished() {
             break;
         }
-        if e_p > settings.abort_distance_m || !truth.is_finite() {
+        if errors.e_p_m > settings.abort_distance_m || !truth.is_finite() {
             meter.abort();
             break;
         }

@@ -1,7 +1,12 @@
-//! The paper's metrics (SPEC section 6) and their statistics over runs.
+//! The paper's metrics (SPEC section 6), ours beside them (the time error split along and
+//! across the reference, the steering command's smoothness), and their statistics over runs.
+
+mod steering;
 
 use kfc_trajectory::{PeriodicSpline, Track};
 use serde::Serialize;
+
+pub use steering::{RATE_LIMIT_TOLERANCE, RateHistogram, STEER_MOVE_EPS_RAD, SteerLimit, SteerMeter, SteerStats};
 
 /// A run along an open reference completes when the car is this close to its end, along the
 /// path, m.
@@ -13,6 +18,13 @@ pub struct RunMetrics {
     /// RMS over control steps of the distance from the car to where the reference is at the same
     /// time (trajectory tracking), m.
     pub rmse_t_m: f64,
+    /// RMS over control steps of the time error's component along the reference's unit tangent
+    /// at the reference point of the same time (positive: the car ahead), m.
+    pub rmse_along_m: f64,
+    /// RMS over control steps of the time error's component along the reference's normal (the
+    /// tangent turned left) at the reference point of the same time, m; `rmse_along_m² +
+    /// rmse_cross_m² = rmse_t_m²`.
+    pub rmse_cross_m: f64,
     /// RMS over control steps of the perpendicular distance from the car to the reference path
     /// (exact to the spline), m.
     pub rmse_p_m: f64,
@@ -36,6 +48,15 @@ pub struct RunMetrics {
     pub step_us_max: f64,
     /// Steps whose steering command was saturated.
     pub steer_saturated_steps: usize,
+    /// Median over the steps of the steering command's rate `|Δδ_cmd| / Δt`, rad/s
+    /// ([`SteerMeter`]; NaN when the meter was given no [`SteerLimit`]).
+    pub steer_rate_median_radps: f64,
+    /// Share of the steps whose steering command moved at the actuator's rate limit, 0 to 1
+    /// ([`SteerMeter`]; NaN without a [`SteerLimit`]).
+    pub steer_rate_limited_share: f64,
+    /// Share of the steps whose steering command reversed its direction, 0 to 1
+    /// ([`SteerMeter`]; NaN without a [`SteerLimit`]).
+    pub steer_reversal_share: f64,
     /// Steps whose speed command was saturated.
     pub speed_saturated_steps: usize,
     /// Steps where the solver failed and the previous plan was applied (NMPC).
@@ -98,21 +119,37 @@ impl<'a> PathProgress<'a> {
 pub struct SampleErrors {
     /// Distance from the car to where the reference is at the same time, m.
     pub e_t_m: f64,
+    /// The time error `p − r` along the reference's unit tangent at `r` (positive: the car
+    /// ahead of the reference), m.
+    pub e_along_m: f64,
+    /// The time error `p − r` along the reference's normal at `r`, the tangent turned left
+    /// (positive: the car to the left of the reference), m.
+    pub e_cross_m: f64,
     /// Distance from the car to the reference's path, m.
     pub e_p_m: f64,
     /// Distance from the car to the track's centre line, m.
     pub e_c_m: f64,
 }
 
-/// Judges a run as it goes, sample by sample: rmse_t, rmse_p, ε, leaving the track, the step
-/// counters and the finish (interpolated between samples). The one implementation of the
-/// paper's metrics, used by the simulator's runner, `kfc-car` and the log reader alike.
+/// Judges a run as it goes, sample by sample: rmse_t (and its split along and across the
+/// reference), rmse_p, ε, leaving the track, the step counters, the steering command's
+/// smoothness ([`LapMeter::with_steering`]) and the finish (interpolated between samples). The
+/// one implementation of the paper's metrics, used by the simulator's runner, `kfc-car` and the
+/// log reader alike.
 ///
-/// Memory is constant: the RMS values are running sums of squares.
+/// The reference's tangent at the reference point `r` of a sample is the tangent of its path at
+/// the projection of `r` (on the path: the point itself), followed along the path as the car is,
+/// so every caller, the log reader with only the points included, splits the error alike.
+///
+/// Memory is constant: the RMS values are running sums of squares, the steering rates a
+/// histogram.
 #[derive(Clone, Debug)]
 pub struct LapMeter<'a> {
     track: &'a Track,
     on_path: PathProgress<'a>,
+    /// The reference point's place on its path (set at the first sample).
+    ref_on_path: Option<PathProgress<'a>>,
+    path: &'a PeriodicSpline,
     /// `None`: the reference's path is the centre line itself, so ε is the path error.
     on_centre: Option<PathProgress<'a>>,
     goal_m: f64,
@@ -120,6 +157,9 @@ pub struct LapMeter<'a> {
     prev: (f64, f64),
     sum_sq_t: f64,
     sum_sq_p: f64,
+    sum_sq_along: f64,
+    sum_sq_cross: f64,
+    steering: Option<SteerMeter>,
     metrics: RunMetrics,
 }
 
@@ -138,13 +178,27 @@ impl<'a> LapMeter<'a> {
         Self {
             track,
             on_path: PathProgress::new(path, start),
+            ref_on_path: None,
+            path,
             on_centre: (!same).then(|| PathProgress::new(centre, start)),
             goal_m: goal_m(path, laps),
             prev: (t0_s, 0.0),
             sum_sq_t: 0.0,
             sum_sq_p: 0.0,
+            sum_sq_along: 0.0,
+            sum_sq_cross: 0.0,
+            steering: None,
             metrics: RunMetrics::default(),
         }
+    }
+
+    /// This meter with the steering metrics of commands `limit.period_s` apart under the rate
+    /// limit `limit.rate_max_radps` ([`LapMeter::steer_command`] counts them); without it they
+    /// are NaN.
+    #[must_use]
+    pub fn with_steering(mut self, limit: SteerLimit) -> Self {
+        self.steering = Some(SteerMeter::new(limit));
+        self
     }
 
     /// Record the car at `p` at time `t_s`, with `r` where the reference is at that time: the
@@ -152,6 +206,7 @@ impl<'a> LapMeter<'a> {
     /// between this sample and the previous one) and [`LapMeter::finished`] turns true.
     pub fn record(&mut self, t_s: f64, p: [f64; 2], r: [f64; 2]) -> SampleErrors {
         let e_t_m = (r[0] - p[0]).hypot(r[1] - p[1]);
+        let (e_along_m, e_cross_m) = self.split(p, r);
         let e_p_m = self.on_path.update(p);
         let (e_c_m, seg) = match self.on_centre.as_mut() {
             Some(c) => (c.update(p), c.segment()),
@@ -161,6 +216,8 @@ impl<'a> LapMeter<'a> {
         let m = &mut self.metrics;
         self.sum_sq_t += e_t_m * e_t_m;
         self.sum_sq_p += e_p_m * e_p_m;
+        self.sum_sq_along += e_along_m * e_along_m;
+        self.sum_sq_cross += e_cross_m * e_cross_m;
         m.steps += 1;
         m.eps_m = m.eps_m.max(e_c_m);
         m.left_track |= e_c_m > half_width;
@@ -173,7 +230,23 @@ impl<'a> LapMeter<'a> {
             m.completed = true;
         }
         self.prev = (t_s, travelled);
-        SampleErrors { e_t_m, e_p_m, e_c_m }
+        SampleErrors { e_t_m, e_along_m, e_cross_m, e_p_m, e_c_m }
+    }
+
+    /// The time error `p − r` in the reference's frame at `r`: `(e · τ, e · n)` with `τ` the unit
+    /// tangent of the reference's path at the projection of `r` and `n = (−τ_y, τ_x)`, m.
+    fn split(&mut self, p: [f64; 2], r: [f64; 2]) -> (f64, f64) {
+        let on_ref = self.ref_on_path.get_or_insert_with(|| PathProgress::new(self.path, r));
+        on_ref.update(r);
+        let (tau, _) = self.path.eval(on_ref.q).tangent_and_curvature();
+        let e = [p[0] - r[0], p[1] - r[1]];
+        (e[0] * tau[0] + e[1] * tau[1], -e[0] * tau[1] + e[1] * tau[0])
+    }
+
+    /// Count a control step's steering command, rad; returns its signed rate, rad/s (0 for the
+    /// first, and without [`LapMeter::with_steering`]).
+    pub fn steer_command(&mut self, steer_rad: f64) -> f64 {
+        self.steering.as_mut().map_or(0.0, |s| s.command(steer_rad))
     }
 
     /// Count a control step's status (saturations, solver failures, fallbacks) and whether it
@@ -202,12 +275,23 @@ impl<'a> LapMeter<'a> {
         self.metrics.aborted = true;
     }
 
-    /// The metrics so far (rmse_t and rmse_p included); step-time statistics are the caller's.
+    /// The metrics so far (the RMS values and the steering statistics included); step-time
+    /// statistics are the caller's.
     pub fn metrics(&self) -> RunMetrics {
         let n = self.metrics.steps.max(1) as f64;
+        let rms = |sum_sq: f64| if self.metrics.steps == 0 { 0.0 } else { (sum_sq / n).sqrt() };
+        let steer = self.steering.as_ref().map_or(
+            SteerStats { rate_median_radps: f64::NAN, rate_limited_share: f64::NAN, reversal_share: f64::NAN },
+            SteerMeter::stats,
+        );
         RunMetrics {
-            rmse_t_m: if self.metrics.steps == 0 { 0.0 } else { (self.sum_sq_t / n).sqrt() },
-            rmse_p_m: if self.metrics.steps == 0 { 0.0 } else { (self.sum_sq_p / n).sqrt() },
+            rmse_t_m: rms(self.sum_sq_t),
+            rmse_along_m: rms(self.sum_sq_along),
+            rmse_cross_m: rms(self.sum_sq_cross),
+            rmse_p_m: rms(self.sum_sq_p),
+            steer_rate_median_radps: steer.rate_median_radps,
+            steer_rate_limited_share: steer.rate_limited_share,
+            steer_reversal_share: steer.reversal_share,
             ..self.metrics.clone()
         }
     }
@@ -410,6 +494,49 @@ mod tests {
         assert!(m.left_track && !m.completed, "{m:?}");
         assert!(m.eps_m > 1.1 * half && m.eps_m < 1.5 * half + 1e-6, "{}", m.eps_m);
         assert_eq!(m.rmse_t_m, 0.0);
+    }
+
+    #[test]
+    fn a_known_error_beside_a_straight_reference_splits_along_and_across_it() {
+        let track = kfc_trajectory::Track::resolve("loop", None).unwrap();
+        let centre = track.spline();
+        // A straight open reference heading (0.6, 0.8); the car 0.3 m ahead of the reference
+        // point and 0.2 m to its right at every sample.
+        let (tau, normal) = ([0.6, 0.8], [-0.8, 0.6]);
+        let line: Vec<[f64; 2]> = (0..=40).map(|i| [tau[0] * f64::from(i), tau[1] * f64::from(i)]).collect();
+        let path = PeriodicSpline::open_through(&line);
+        let at = |s: f64, along: f64, cross: f64| {
+            [(s + along) * tau[0] + cross * normal[0], (s + along) * tau[1] + cross * normal[1]]
+        };
+        let mut meter = LapMeter::new(&track, &centre, &path, 1, at(1.0, 0.3, -0.2), 0.0);
+        for k in 0..200 {
+            let s = 1.0 + 0.1 * f64::from(k);
+            let e = meter.record(0.01 * f64::from(k), at(s, 0.3, -0.2), at(s, 0.0, 0.0));
+            assert!((e.e_along_m - 0.3).abs() < 1e-9 && (e.e_cross_m + 0.2).abs() < 1e-9, "{e:?}");
+            assert!((e.e_along_m.hypot(e.e_cross_m) - e.e_t_m).abs() < 1e-12);
+        }
+        let m = meter.metrics();
+        assert!((m.rmse_along_m - 0.3).abs() < 1e-9 && (m.rmse_cross_m - 0.2).abs() < 1e-9, "{m:?}");
+        assert!((m.rmse_along_m.hypot(m.rmse_cross_m) - m.rmse_t_m).abs() < 1e-12, "{m:?}");
+        assert!(m.steer_rate_median_radps.is_nan(), "no steering limit given: {m:?}");
+    }
+
+    #[test]
+    fn the_lap_meter_counts_the_steering_commands_it_is_given() {
+        let track = kfc_trajectory::Track::resolve("loop", None).unwrap();
+        let centre = track.spline();
+        let limit = SteerLimit { period_s: 0.01, rate_max_radps: 3.2 };
+        let p = centre.eval(0.0).p;
+        let mut meter = LapMeter::new(&track, &centre, &centre, 1, p, 0.0).with_steering(limit);
+        for k in 0..101 {
+            meter.record(0.01 * f64::from(k), p, p);
+            meter.steer_command(if k % 2 == 0 { 0.016 } else { -0.016 });
+        }
+        let m = meter.metrics();
+        assert_eq!(m.steer_rate_limited_share, 1.0, "{m:?}");
+        assert!((m.steer_reversal_share - 0.99).abs() < 1e-12, "{m:?}");
+        assert!((m.steer_rate_median_radps - 3.2).abs() < 1e-9, "{m:?}");
+        assert_eq!((m.rmse_along_m, m.rmse_cross_m), (0.0, 0.0));
     }
 
     #[test]

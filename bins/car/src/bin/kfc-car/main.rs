@@ -38,7 +38,7 @@ use kfc_car::transport::{CarLink, LinkStats, Services};
 use kfc_core::{BrakeReason, Command, Controller, FlatSample, Output, Plant, StateMonitor, Status, TickOutcome, tick};
 use kfc_stack::ControllerKind;
 use kfc_stack::log::{LogHeader, Recorder, StateRecord, TickRecord, TimingRecord};
-use kfc_stack::metrics::{LapMeter, LatencyHistogram};
+use kfc_stack::metrics::{LapMeter, LatencyHistogram, SteerLimit};
 use kfc_trajectory::{Kind, PeriodicSpline, Sampler, Track, Trajectory};
 
 /// The KFC control loop over iceoryx2 shared memory.
@@ -213,6 +213,8 @@ struct Loop<'a> {
     state_rate_warned: bool,
     use_sender_stamp: bool,
     dt: f64,
+    /// The controllers' steering rate limit, rad/s (the meter's steering metrics).
+    steer_rate_max_radps: f64,
     max_ticks: Option<u64>,
     started_wait: Instant,
     /// The run's metrics, judged as the simulator and `kfc log summary` judge them (from the
@@ -330,6 +332,7 @@ impl<'a> Loop<'a> {
             state_rate_warned: false,
             use_sender_stamp,
             dt: period_ns as f64 * 1e-9,
+            steer_rate_max_radps: config.stack.vehicle.controller_params().steer_rate_max_radps,
             max_ticks: args.duration.map(|d| (d * config.controller.rate_hz).ceil() as u64),
             started_wait: Instant::now(),
             meter: None,
@@ -386,7 +389,9 @@ impl<'a> Loop<'a> {
         self.t_ref = reference::nearest_time(self.traj, p);
         self.report.start_t_ref_s = self.t_ref;
         self.controller.reset(self.t_ref, &m.state);
-        self.meter = Some(LapMeter::new(self.track, self.centre, self.traj.path(), self.laps, p, 0.0));
+        let steer = SteerLimit { period_s: self.dt, rate_max_radps: self.steer_rate_max_radps };
+        self.meter =
+            Some(LapMeter::new(self.track, self.centre, self.traj.path(), self.laps, p, 0.0).with_steering(steer));
         self.last_index = Some(wake.index);
         self.cpu0 = process_cpu_ns();
         self.wall0 = begin;
@@ -530,6 +535,7 @@ impl<'a> Loop<'a> {
         let run_t = begin.saturating_sub(self.wall0) as f64 * 1e-9;
         meter.record(run_t, p, [r.x_m, r.y_m]);
         meter.count(&output.status, brake.is_some());
+        meter.steer_command(output.command.steer_rad);
         if meter.finished() {
             self.report.lap_completed = true;
             self.report.lap_time_s = meter.metrics().lap_time_s;
@@ -642,6 +648,9 @@ impl<'a> Loop<'a> {
         if let Some(m) = self.meter.as_ref().map(LapMeter::metrics) {
             (r.rmse_t_m, r.rmse_p_m, r.eps_m, r.left_track) =
                 (Some(m.rmse_t_m), Some(m.rmse_p_m), Some(m.eps_m), Some(m.left_track));
+            (r.rmse_along_m, r.rmse_cross_m) = (Some(m.rmse_along_m), Some(m.rmse_cross_m));
+            (r.steer_rate_median_radps, r.steer_rate_limited_share, r.steer_reversal_share) =
+                (Some(m.steer_rate_median_radps), Some(m.steer_rate_limited_share), Some(m.steer_reversal_share));
         }
         let LinkStats { received, seq_gaps, source_changes, .. } = self.link.stats;
         r.states_received = received;
