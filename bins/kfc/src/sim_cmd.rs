@@ -164,10 +164,15 @@ pub struct GridArgs {
     pub controllers: Vec<ControllerKind>,
     #[command(flatten)]
     pub run: RunSpecArgs,
-    /// Only these tables (comma separated: I,II,III,IV, and R for the race lines of the four
-    /// large tracks at speed scales 0.8, 0.9, 1.0; default I-IV).
+    /// Only these tables (comma separated: I,II,III,IV, R for the race lines of the four large
+    /// tracks at speed scales 0.8, 0.9, 1.0, and X for every `*.csv` of --references; default
+    /// I-IV).
     #[arg(long, value_delimiter = ',')]
     pub tables: Vec<String>,
+    /// Table X's folder of reference CSVs (`t_s,x_m,y_m`), each run on the track its file name
+    /// begins with (up to the first `_`: `Oschersleben_feasible_12.csv` on Oschersleben).
+    #[arg(long, value_name = "DIR", env = kfc_stack::REFERENCES_DIR_ENV)]
+    pub references: Option<PathBuf>,
     /// Feasible a_max of Tables I and III, m/s² (default: the paper's, 2 on Table I and 0.5 on
     /// Table III).
     #[arg(long)]
@@ -201,7 +206,7 @@ pub struct GridArgs {
 /// Run `kfc grid`.
 pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
     if !args.paper && args.tables.is_empty() {
-        return Err("give --paper (the paper's Tables I-IV) or --tables (I, II, III, IV, R)".into());
+        return Err("give --paper (the paper's Tables I-IV) or --tables (I, II, III, IV, R, X)".into());
     }
     let config = args.sim.config()?;
     let defaults = PaperGrid::default();
@@ -213,12 +218,13 @@ pub fn grid(ctx: &Ctx, args: GridArgs) -> CmdResult {
         start: args.run.start.unwrap_or(defaults.start),
         nmpc_horizons: args.nmpc_n.clone(),
         nmpc_dts_s: args.nmpc_dt.clone(),
+        references: args.references.clone(),
         ..defaults
     };
     if let Some(a) = args.amax {
         spec = spec.with_a_max(a);
     }
-    let cells = spec.cells_of(&args.tables).map_err(|e| format!("--tables: {e}"))?;
+    let cells = spec.cells_of(&args.tables, ctx.tracks_dir.as_deref()).map_err(|e| format!("--tables: {e}"))?;
     if cells.iter().all(|c| !matches!(c.run.controller, ControllerKind::Nmpc | ControllerKind::NmpcFallback))
         && !(args.nmpc_n.is_empty() && args.nmpc_dt.is_empty())
     {
@@ -266,10 +272,19 @@ fn print_grid(ctx: &Ctx, args: &GridArgs, spec: &PaperGrid, summaries: &[Summary
         print!("{}", kfc_sim::summary_report(summaries));
     } else if args.markdown {
         let paper = kfc_sim::paper_rows(kfc_sim::PAPER_TABLES_CSV);
-        println!(
-            "Our results (mean over {} run(s), {} plant) beside the paper's: rmse_t / rmse_p / ε in m; ✗ = did not complete the lap.\n",
-            spec.runs, spec.plant
-        );
+        if summaries.iter().all(|s| s.table.as_deref() == Some(kfc_sim::REFERENCES_TABLE)) {
+            println!(
+                "Table X (mean over {} run(s), {} plant): the references of {}; errors in m, steering rate in rad/s; ✗ = did not complete the lap.\n",
+                spec.runs,
+                spec.plant,
+                spec.references.as_deref().map_or("-".into(), |d| d.display().to_string())
+            );
+        } else {
+            println!(
+                "Our results (mean over {} run(s), {} plant) beside the paper's: rmse_t / rmse_p / ε in m; ✗ = did not complete the lap.\n",
+                spec.runs, spec.plant
+            );
+        }
         print!("{}", kfc_sim::markdown_report(summaries, &paper));
     } else if args.csv {
         println!("{}", kfc_sim::CSV_HEADER);

@@ -136,7 +136,15 @@ impl From<kfc_sim::SimError> for Error {
         match e {
             S::Stack(kfc_stack::StackError::Track(_)) => Self::Track(message),
             S::Stack(kfc_stack::StackError::Trajectory(_)) => Self::Trajectory(message),
-            S::Stack(_) | S::Run(_) | S::Config(_) | S::UnknownTable(_) | S::NoController => Self::Settings(message),
+            S::ReferenceTrack { .. } => Self::Track(message),
+            S::Stack(_)
+            | S::Run(_)
+            | S::Config(_)
+            | S::UnknownTable(_)
+            | S::NoController
+            | S::NoReferencesDir
+            | S::ReferencesDir { .. }
+            | S::NoReferences(_) => Self::Settings(message),
             _ => Self::Sim(message),
         }
     }

@@ -288,12 +288,16 @@ pub fn reference(
     Ok(Trajectory { inner: kfc_sim::reference(&s.cell, &s.track, &s.config)? })
 }
 
-/// The cells of the paper's Tables I-IV and our R (`tables`: a subset such as `["III", "R"]`;
-/// default I-IV), as a list of dicts that `run_grid` takes back (and `pandas.DataFrame` loads).
-/// The defaults are `kfc grid`'s: controllers kfc and nmpc, 5 runs, the paper's a_max (2 m/s² on
-/// Table I, 0.5 on Table III; `amax` sets both, as `kfc grid --amax`).
+/// The cells of the paper's Tables I-IV, our R and X (`tables`: a subset such as `["III", "R"]`;
+/// default I-IV), as `kfc grid --tables` lists them (`kfc_sim::PaperGrid::cells_of`), as a
+/// list of dicts that `run_grid` takes back (and `pandas.DataFrame` loads). The defaults are
+/// `kfc grid`'s: controllers kfc and nmpc, 5 runs, the paper's a_max (2 m/s² on Table I, 0.5 on
+/// Table III; `amax` sets both, as `kfc grid --amax`). Table X runs every `*.csv` of the folder
+/// `references` (default `$KFC_REFERENCES_DIR`), each on the track its name begins with, looked
+/// up in `tracks_dir` (default `$KFC_TRACKS_DIR`).
 #[pyfunction]
-#[pyo3(signature = (controllers = None, plant = None, runs = None, seed = None, amax = None, start = None, tables = None))]
+#[pyo3(signature = (controllers = None, plant = None, runs = None, seed = None, amax = None, start = None, tables = None,
+    references = None, tracks_dir = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn paper_cells<'py>(
     py: Python<'py>,
@@ -304,6 +308,8 @@ pub fn paper_cells<'py>(
     amax: Option<f64>,
     start: Option<&str>,
     tables: Option<Vec<String>>,
+    references: Option<PathBuf>,
+    tracks_dir: Option<PathBuf>,
 ) -> Result<Bound<'py, PyAny>, Error> {
     let parse = |s: &str| s.parse().map_err(Error::Settings);
     let defaults = PaperGrid::default();
@@ -312,6 +318,7 @@ pub fn paper_cells<'py>(
         runs: runs.map_or(defaults.runs, |r| r.0),
         seed: seed.map_or(defaults.seed, |s| s.0),
         start: start.map(|s| s.parse().map_err(Error::Settings)).transpose()?.unwrap_or(defaults.start),
+        references: kfc_stack::references_dir(references),
         ..defaults
     };
     if let Some(names) = controllers {
@@ -321,17 +328,8 @@ pub fn paper_cells<'py>(
     if let Some(a) = amax {
         spec = spec.with_a_max(a);
     }
-    spec.validate()?;
-    let mut cells = spec.cells();
-    if let Some(tables) = tables {
-        if let Some(t) = tables.iter().find(|t| !kfc_sim::TABLES.iter().any(|x| x.eq_ignore_ascii_case(t))) {
-            return Err(Error::Settings(format!(
-                "tables: unknown table `{t}` (one of {})",
-                kfc_sim::TABLES.join(", ")
-            )));
-        }
-        cells.retain(|c| c.table.as_ref().is_some_and(|t| tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
-    }
+    let dir = track::tracks_dir(tracks_dir);
+    let cells = spec.cells_of(&tables.unwrap_or_default(), dir.as_deref())?;
     convert::to_py(py, &cells)
 }
 

@@ -28,6 +28,33 @@ pub enum SimError {
     /// A grid without a controller to run.
     #[error("a grid needs at least one controller")]
     NoController,
+    /// Table X asked for without the folder of its references.
+    #[error(
+        "table X runs the references of a folder: give it (`kfc grid --references DIR`, `references=` in Python) or set ${env}",
+        env = kfc_stack::REFERENCES_DIR_ENV
+    )]
+    NoReferencesDir,
+    /// The folder of Table X's references cannot be listed.
+    #[error("references folder {}: {source}", dir.display())]
+    ReferencesDir {
+        /// The folder.
+        dir: std::path::PathBuf,
+        /// Why it cannot be listed.
+        source: std::io::Error,
+    },
+    /// The folder of Table X's references holds no `*.csv`.
+    #[error("references folder {}: no *.csv file in it", .0.display())]
+    NoReferences(std::path::PathBuf),
+    /// A Table X reference whose track (its file name up to the first `_`) is unknown.
+    #[error("reference {}: its track `{track}` (the file name up to its first `_`) is not known: {source}", file.display())]
+    ReferenceTrack {
+        /// The reference file.
+        file: std::path::PathBuf,
+        /// The track its name gives.
+        track: String,
+        /// Why the track was not found.
+        source: Box<kfc_trajectory::TrackError>,
+    },
     /// A grid worker stopped without the result of a cell.
     #[error("a grid worker stopped without the result of cell {0}")]
     WorkerStopped(usize),

@@ -282,6 +282,9 @@ pub struct Summary {
     pub speed_scale: Option<f64>,
     /// The file of a race line or of timed samples (`None` for planned references).
     pub reference: Option<String>,
+    /// The name of that file without its extension (`Oschersleben_feasible_12`; `None` for
+    /// planned references).
+    pub reference_name: Option<String>,
     /// Feasible references: the curvature speed limit they were planned with and its factor
     /// ([`kfc_trajectory::LimitInfo`]'s text, e.g. `calibrated hyperbola ... x0.9`).
     #[serde(default)]
@@ -513,6 +516,13 @@ fn summarize(
         a_max_mps2: (traj.kind() == Kind::Feasible).then_some(cell.run.reference.a_max_mps2),
         speed_scale: (traj.kind() == Kind::Raceline).then_some(cell.run.reference.speed_scale),
         reference: cell.run.reference.reference.as_ref().map(|p| p.display().to_string()),
+        reference_name: cell
+            .run
+            .reference
+            .reference
+            .as_ref()
+            .and_then(|p| p.file_stem())
+            .map(|s| s.to_string_lossy().into_owned()),
         reference_limit: traj.limit().map(|l| l.to_string()),
         start: cell.run.start,
         nmpc_horizon: is_nmpc.then_some(config.stack.nmpc.horizon),

@@ -1,7 +1,8 @@
-//! Experiment grids: the paper's Tables I-IV, run in parallel, reported beside the paper.
+//! Experiment grids: the paper's Tables I-IV, run in parallel, reported beside the paper; our
+//! race lines (Table R) and references from a folder (Table X).
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -11,6 +12,10 @@ use kfc_trajectory::{Kind, Track};
 use crate::SimError;
 use crate::experiment::{Cell, ControllerKind, PlantKind, SimConfig, Summary, run_cell};
 use crate::runner::Start;
+
+mod references;
+
+pub use references::{REFERENCES_TABLE, reference_track, references_report};
 
 /// The paper's track names for the built-in small tracks.
 pub fn paper_track_name(name: &str) -> String {
@@ -43,6 +48,10 @@ pub struct PaperGrid {
     pub nmpc_horizons: Vec<usize>,
     /// NMPC prediction steps to sweep, s (empty: the configuration's).
     pub nmpc_dts_s: Vec<f64>,
+    /// The folder of Table X's references, every `*.csv` of it a reference of timed samples
+    /// (default none: Table X is then refused; the front ends default it to
+    /// `$KFC_REFERENCES_DIR`, [`kfc_stack::references_dir`]).
+    pub references: Option<PathBuf>,
 }
 
 impl Default for PaperGrid {
@@ -57,6 +66,7 @@ impl Default for PaperGrid {
             start: Start::Flying,
             nmpc_horizons: Vec::new(),
             nmpc_dts_s: Vec::new(),
+            references: None,
         }
     }
 }
@@ -162,11 +172,14 @@ impl PaperGrid {
     }
 
     /// The cells of `tables` (names as [`TABLES`], any case; empty: the paper's I to IV), the
-    /// grid checked first ([`PaperGrid::validate`]).
+    /// grid checked first ([`PaperGrid::validate`]); Table X's come last, from the folder
+    /// [`PaperGrid::references`] with their tracks looked up in `tracks_dir`
+    /// ([`PaperGrid::reference_cells`]).
     ///
     /// # Errors
-    /// [`SimError::UnknownTable`] naming the table, or the grid's own error.
-    pub fn cells_of(&self, tables: &[String]) -> Result<Vec<Cell>, SimError> {
+    /// [`SimError::UnknownTable`] naming the table, [`SimError::NoReferencesDir`] for Table X
+    /// without its folder, the errors of [`PaperGrid::reference_cells`], or the grid's own.
+    pub fn cells_of(&self, tables: &[String], tracks_dir: Option<&Path>) -> Result<Vec<Cell>, SimError> {
         self.validate()?;
         if let Some(t) = tables.iter().find(|t| !TABLES.iter().any(|x| x.eq_ignore_ascii_case(t))) {
             return Err(SimError::UnknownTable(t.clone()));
@@ -175,11 +188,15 @@ impl PaperGrid {
         let tables = if tables.is_empty() { &paper[..] } else { tables };
         let mut cells = self.cells();
         cells.retain(|c| c.table.as_ref().is_some_and(|t| tables.iter().any(|x| x.eq_ignore_ascii_case(t))));
+        if tables.iter().any(|t| t.eq_ignore_ascii_case(REFERENCES_TABLE)) {
+            let dir = self.references.as_deref().ok_or(SimError::NoReferencesDir)?;
+            cells.extend(self.reference_cells(dir, tracks_dir)?);
+        }
         Ok(cells)
     }
 
     /// Replace every NMPC cell by one per (N, dt) of the sweep lists.
-    fn sweep_nmpc(&self, cells: Vec<Cell>) -> Vec<Cell> {
+    pub(crate) fn sweep_nmpc(&self, cells: Vec<Cell>) -> Vec<Cell> {
         if self.nmpc_horizons.is_empty() && self.nmpc_dts_s.is_empty() {
             return cells;
         }
@@ -211,8 +228,9 @@ impl PaperGrid {
 /// Speed scales of the race-line table R.
 pub const RACELINE_SCALES: [f64; 3] = [0.8, 0.9, 1.0];
 
-/// The paper's tables, in order; `R` (the race lines) is ours.
-pub const TABLES: [&str; 5] = ["I", "II", "III", "IV", "R"];
+/// The paper's tables, in order; `R` (the race lines) and `X` (the references of a folder) are
+/// ours.
+pub const TABLES: [&str; 6] = ["I", "II", "III", "IV", "R", "X"];
 
 /// Most worker threads of a grid: far more than the cores of any machine it runs on (each
 /// thread holds a cell's controller, plant and trace).
@@ -277,9 +295,14 @@ pub fn run_grid(
     all.into_iter().enumerate().map(|(i, r)| r.unwrap_or(Err(SimError::WorkerStopped(i)))).collect()
 }
 
-/// The header of the paper-comparable CSV: the columns of `paper_tables.csv`, then ours.
+/// The header of the paper-comparable CSV: the columns of `paper_tables.csv`, then ours (the
+/// reference file's name, the time error split along and across the reference, m, the steering
+/// command's median rate, rad/s, and its shares of steps at the rate limit and reversing, 0 to
+/// 1: means over the runs).
 pub const CSV_HEADER: &str = "table,track,speed,controller,rmse_t_mean,rmse_t_std,rmse_p_mean,rmse_p_std,eps_mean,eps_std,\
-source,kind,plant,runs,completed_runs,left_track_runs,lap_time_s_mean,nmpc_horizon,nmpc_dt_s,speed_scale,ref_lap_time_s";
+source,kind,plant,runs,completed_runs,left_track_runs,lap_time_s_mean,nmpc_horizon,nmpc_dt_s,speed_scale,ref_lap_time_s,\
+reference,rmse_along_mean,rmse_along_std,rmse_cross_mean,rmse_cross_std,steer_rate_median_radps_mean,\
+steer_rate_limited_share_mean,steer_reversal_share_mean";
 
 /// One summary as a CSV row under [`CSV_HEADER`] (controller in the paper's capitals).
 pub fn csv_row(s: &Summary) -> String {
@@ -289,7 +312,7 @@ pub fn csv_row(s: &Summary) -> String {
         .map(|c| c.paper_name().to_string())
         .unwrap_or(s.controller.to_uppercase());
     format!(
-        "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},ours,{},{},{},{},{},{},{},{},{},{:.3}",
+        "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},ours,{},{},{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
         s.table.as_deref().unwrap_or(""),
         s.track,
         s.speed_mps,
@@ -309,8 +332,22 @@ pub fn csv_row(s: &Summary) -> String {
         s.nmpc_horizon.map(|v| v.to_string()).unwrap_or_default(),
         s.nmpc_dt_s.map(|v| v.to_string()).unwrap_or_default(),
         s.speed_scale.map(|v| v.to_string()).unwrap_or_default(),
-        s.ref_lap_time_s
+        s.ref_lap_time_s,
+        csv_field(s.reference_name.as_deref().unwrap_or_default()),
+        s.rmse_along_m_mean,
+        s.rmse_along_m_std,
+        s.rmse_cross_m_mean,
+        s.rmse_cross_m_std,
+        s.steer_rate_median_radps_mean,
+        s.steer_rate_limited_share_mean,
+        s.steer_reversal_share_mean
     )
+}
+
+/// `text` as one CSV field: quoted (its quotes doubled) when it holds a comma, a quote or a line
+/// break.
+fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) { format!("\"{}\"", text.replace('"', "\"\"")) } else { text.to_string() }
 }
 
 /// One row of the paper's `paper_tables.csv`.
@@ -362,10 +399,12 @@ pub fn paper_rows(text: &str) -> Vec<PaperRow> {
 /// compares metric by metric: for each of rmse_t, rmse_p and ε, the best of our controllers that
 /// completed the lap (not necessarily one controller for all three) against the best of the
 /// paper's two. A note after the table names the cells where Table I's feasible reference is
-/// Table II's constant-speed one (the curvature limit never binds there).
+/// Table II's constant-speed one (the curvature limit never binds there). Race lines follow as
+/// [`raceline_report`] has them, Table X as [`references_report`].
 pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
     use std::fmt::Write as _;
-    let (lines, summaries): (Vec<Summary>, Vec<Summary>) = all.iter().cloned().partition(|s| s.kind == Kind::Raceline);
+    let (x, all): (Vec<Summary>, Vec<Summary>) = all.iter().cloned().partition(is_table_x);
+    let (lines, summaries): (Vec<Summary>, Vec<Summary>) = all.into_iter().partition(|s| s.kind == Kind::Raceline);
     let summaries = &summaries[..];
     let controllers = first_seen(summaries.iter().map(|s| s.controller.clone()));
     let keys =
@@ -433,7 +472,18 @@ pub fn markdown_report(all: &[Summary], paper: &[PaperRow]) -> String {
         }
         out.push_str(&raceline_report(&lines));
     }
+    if !x.is_empty() {
+        if !out.is_empty() {
+            out.push('\n');
+        }
+        out.push_str(&references_report(&x));
+    }
     out
+}
+
+/// The summary is a cell of Table X.
+fn is_table_x(s: &Summary) -> bool {
+    s.table.as_deref() == Some(REFERENCES_TABLE)
 }
 
 /// The distinct items of `items`, in the order they first appear.
@@ -548,9 +598,12 @@ fn min3(best: Option<[f64; 3]>, m: [f64; 3]) -> [f64; 3] {
 /// A markdown summary of a grid: per table and controller, the cells whose every run completed
 /// the lap, the cells with a mean ε below 0.8 m, the means over the cells of rmse_t, rmse_p and
 /// ε (m), the worst lap time against the reference's (%, completed cells) and the median over
-/// the cells of the median compute time per step (µs). This is the README's summary table.
+/// the cells of the median compute time per step (µs). This is the README's summary table. The
+/// cells of Table X follow in a table of their own with the new metrics beside these
+/// (`references_summary`).
 pub fn summary_report(summaries: &[Summary]) -> String {
     use std::fmt::Write as _;
+    let (x, summaries): (Vec<&Summary>, Vec<&Summary>) = summaries.iter().partition(|s| is_table_x(s));
     let mut groups: Vec<((String, String), Vec<&Summary>)> = Vec::new();
     for s in summaries {
         let key = (s.table.clone().unwrap_or_else(|| "-".into()), s.controller.clone());
@@ -569,10 +622,7 @@ pub fn summary_report(summaries: &[Summary]) -> String {
         let mean = |f: fn(&Summary) -> f64| rows.iter().map(|s| f(s)).sum::<f64>() / n;
         let done = rows.iter().filter(|s| s.completed_runs == s.runs).count();
         let inside = rows.iter().filter(|s| s.eps_m_mean < 0.8).count();
-        let lap = rows
-            .iter()
-            .filter_map(|s| s.lap_time_s_mean.map(|l| 100.0 * (l / s.ref_lap_time_s - 1.0)))
-            .fold(None, |w: Option<f64>, d| Some(w.map_or(d, |w| if d.abs() > w.abs() { d } else { w })));
+        let lap = worst_lap_percent(rows);
         let mut steps: Vec<f64> = rows.iter().map(|s| s.step_us_median).collect();
         steps.sort_by(f64::total_cmp);
         let shown = if *table == last_table { String::new() } else { format!("{table} ({} cells)", rows.len()) };
@@ -587,5 +637,20 @@ pub fn summary_report(summaries: &[Summary]) -> String {
             kfc_stack::metrics::quantile_sorted(&steps, 0.5)
         );
     }
+    if !x.is_empty() {
+        if groups.is_empty() {
+            out.clear();
+        } else {
+            out.push('\n');
+        }
+        out.push_str(&references::references_summary(&x));
+    }
     out
+}
+
+/// The lap time furthest from the reference's over the cells that completed, % (signed).
+fn worst_lap_percent(rows: &[&Summary]) -> Option<f64> {
+    rows.iter()
+        .filter_map(|s| s.lap_time_s_mean.map(|l| 100.0 * (l / s.ref_lap_time_s - 1.0)))
+        .fold(None, |w: Option<f64>, d| Some(w.map_or(d, |w| if d.abs() > w.abs() { d } else { w })))
 }

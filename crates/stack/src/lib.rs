@@ -36,6 +36,16 @@ pub use vehicle::{DynamicParams, DynamicParamsError};
 /// `<Name>_raceline.csv`) when no directory is given.
 pub const TRACKS_DIR_ENV: &str = "KFC_TRACKS_DIR";
 
+/// The environment variable that names the folder of reference CSVs of `kfc grid --tables X`
+/// when no folder is given.
+pub const REFERENCES_DIR_ENV: &str = "KFC_REFERENCES_DIR";
+
+/// The folder of Table X's references: `explicit` when given, else `$KFC_REFERENCES_DIR`, else
+/// none. The one default of the CLI and Python.
+pub fn references_dir(explicit: Option<std::path::PathBuf>) -> Option<std::path::PathBuf> {
+    explicit.or_else(|| std::env::var_os(REFERENCES_DIR_ENV).map(std::path::PathBuf::from))
+}
+
 /// Where track names are looked up: `explicit` when given, else `$KFC_TRACKS_DIR`, else none
 /// (built-in tracks and file paths only). The one default of the CLI, Python and `kfc-car`.
 pub fn tracks_dir(explicit: Option<std::path::PathBuf>) -> Option<std::path::PathBuf> {

@@ -334,10 +334,14 @@ def paper_cells(
     amax: Optional[float] = None,
     start: Optional[str] = None,
     tables: Optional[Sequence[str]] = None,
+    references: Optional[_Path] = None,
+    tracks_dir: Optional[_Path] = None,
 ) -> List[Dict[str, Any]]:
-    """The cells of the paper's Tables I-IV and R as dicts, with ``kfc grid``'s defaults:
-    controllers kfc and nmpc, dynamic plant, 5 runs, seed 1, the paper's a_max (``amax`` sets
-    Tables I and III), flying start."""
+    """The cells of the paper's Tables I-IV, R and X as dicts (``tables``; default I-IV), with
+    ``kfc grid``'s defaults: controllers kfc and nmpc, dynamic plant, 5 runs, seed 1, the paper's
+    a_max (``amax`` sets Tables I and III), flying start. Table X runs every ``*.csv`` of the
+    folder ``references`` (default ``$KFC_REFERENCES_DIR``) on the track its file name begins
+    with (up to the first ``_``), looked up in ``tracks_dir`` (default ``$KFC_TRACKS_DIR``)."""
 
 def run_grid(
     cells: Sequence[_Dict],

@@ -140,7 +140,7 @@ impl RateHistogram {
     }
 
     fn bucket(&self, radps: f64) -> usize {
-        if !(radps >= RATE_FLOOR_RADPS) {
+        if radps.is_nan() || radps < RATE_FLOOR_RADPS {
             return 0;
         }
         let i = ((radps / RATE_FLOOR_RADPS).log2() * RATE_SUB_BUCKETS as f64) as usize;
