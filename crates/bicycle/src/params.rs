@@ -29,6 +29,10 @@ pub struct Params {
     /// car holds at most `μ g` of lateral acceleration. Controllers that judge what a reference
     /// asks of the tyres (the speed governor of `kfc-path`) read it here.
     pub mu: f64,
+    /// Height of the centre of gravity, m (default 0.074, the f1tenth_gym car; 0: no load
+    /// transfer). Braking moves load from the rear axle to the front, so a car that brakes in a
+    /// bend has less rear grip than `μ g` ([`Params::braking_grip_mps2`]).
+    pub cg_height_m: f64,
 }
 
 impl Default for Params {
@@ -42,6 +46,7 @@ impl Default for Params {
             speed_max_mps: 15.0,
             speed_min_mps: 0.0,
             mu: 1.0489,
+            cg_height_m: 0.074,
         }
     }
 }
@@ -56,6 +61,8 @@ pub enum ParamsError {
     SpeedRange,
     /// `steer_max_rad` must be below π/2 (tan δ is unbounded there).
     SteerTooLarge,
+    /// The named field is not finite or negative.
+    Negative(&'static str),
 }
 
 impl fmt::Display for ParamsError {
@@ -64,6 +71,7 @@ impl fmt::Display for ParamsError {
             Self::NotPositive(field) => write!(f, "vehicle parameter `{field}` must be finite and > 0"),
             Self::SpeedRange => f.write_str("vehicle parameter `speed_min_mps` must be >= 0 and below `speed_max_mps`"),
             Self::SteerTooLarge => f.write_str("vehicle parameter `steer_max_rad` must be below pi/2"),
+            Self::Negative(field) => write!(f, "vehicle parameter `{field}` must be finite and >= 0"),
         }
     }
 }
@@ -81,6 +89,32 @@ impl Params {
     #[inline]
     pub fn grip_mps2(&self) -> f64 {
         self.mu * crate::GRAVITY_MPS2
+    }
+
+    /// The largest deceleration the car can brake at while it turns with lateral acceleration
+    /// `a_y`, m/s² (0 beyond the grip).
+    ///
+    /// Two limits, the smaller counts: the tyres' friction ellipse with axes `accel_max_mps2`
+    /// and `μ g`, `a_max sqrt(1 − (a_y / μ g)²)`; and the rear axle, which carries the share
+    /// `lf / L` of the lateral force while braking at `a_x` takes the load `m a_x h / L` off it:
+    /// its force `m a_y lf / L` stays within `μ m (g lf − a_x h) / L` while
+    /// `a_x ≤ (μ g − a_y) lf / (μ h)`. On the f1tenth_gym car at `a_y` = 8.23 m/s² (0.8 μ g) that is
+    /// 4.2 m/s²: a reference that brakes at 5 m/s² there asks more than the rear tyres hold, and
+    /// the car spins.
+    pub fn braking_grip_mps2(&self, a_y_mps2: f64) -> f64 {
+        let grip = self.grip_mps2();
+        let a_y = Float::abs(a_y_mps2);
+        // A non-finite `a_y` or one beyond the grip leaves nothing for braking.
+        if a_y.is_nan() || a_y >= grip {
+            return 0.0;
+        }
+        let ratio = a_y / grip;
+        let ellipse = self.accel_max_mps2 * Float::sqrt(1.0 - ratio * ratio);
+        if self.cg_height_m > 0.0 {
+            ellipse.min((grip - a_y) * self.lf_m / (self.mu * self.cg_height_m))
+        } else {
+            ellipse
+        }
     }
 
     /// Full-lock curvature `tan(δ_max) / L`: the tightest bend the car can drive, rad/m.
@@ -114,6 +148,9 @@ impl Params {
                 return Err(ParamsError::NotPositive(name));
             }
         }
+        if !(self.cg_height_m.is_finite() && self.cg_height_m >= 0.0) {
+            return Err(ParamsError::Negative("cg_height_m"));
+        }
         if self.steer_max_rad >= core::f64::consts::FRAC_PI_2 {
             return Err(ParamsError::SteerTooLarge);
         }
@@ -127,6 +164,21 @@ impl Params {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn braking_grip_is_the_ellipse_or_the_unloaded_rear_axle() {
+        let p = Params::default();
+        assert_eq!(p.braking_grip_mps2(0.0), p.accel_max_mps2);
+        // 0.8 μ g: the rear axle limits, (μ g − a_y) lf / (μ h) = 4.2 m/s².
+        let a = p.braking_grip_mps2(0.8 * p.grip_mps2());
+        assert!((a - 0.2 * p.grip_mps2() * p.lf_m / (p.mu * p.cg_height_m)).abs() < 1e-12);
+        assert!((a - 4.21).abs() < 0.01, "{a}");
+        let flat = Params { cg_height_m: 0.0, ..p };
+        assert!((flat.braking_grip_mps2(0.8 * p.grip_mps2()) - 0.6 * p.accel_max_mps2).abs() < 1e-12);
+        assert_eq!(p.braking_grip_mps2(p.grip_mps2()), 0.0);
+        assert_eq!(p.braking_grip_mps2(f64::NAN), 0.0);
+        assert_eq!(Params { cg_height_m: -1.0, ..p }.validate(), Err(ParamsError::Negative("cg_height_m")));
+    }
 
     #[test]
     fn defaults_are_valid_and_match_f1tenth() {

@@ -48,7 +48,7 @@ impl FieldOf for kfc_core::SettingsError {
 impl FieldOf for kfc_bicycle::ParamsError {
     fn field(&self) -> Option<String> {
         match self {
-            Self::NotPositive(f) => Some((*f).to_string()),
+            Self::NotPositive(f) | Self::Negative(f) => Some((*f).to_string()),
             Self::SteerTooLarge => Some("steer_max_rad".into()),
             Self::SpeedRange => Some("speed_min_mps".into()),
             _ => None,

@@ -195,6 +195,7 @@ impl DynamicParams {
             speed_max_mps: self.command_speed_max_mps.min(self.speed_max_mps),
             speed_min_mps: base.speed_min_mps,
             mu: self.mu,
+            cg_height_m: self.h_m,
         }
     }
 }

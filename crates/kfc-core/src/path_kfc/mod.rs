@@ -58,18 +58,23 @@
 //!    take and made up on the straights.
 //! 10. **Speed-loop lead.** A car's own speed loop lags its set point (the f1tenth_gym's P loop,
 //!     `a = k (v_cmd − v)`, by `V̇ / k`: 1 m/s at 5 m/s² when speeding up, `k = 10 a_max / v_max`).
-//!     The speed command leads by `τ a_p` with `τ = 1 / k` (`speed_lead_up_s`, `speed_lead_down_s`)
-//!     and `a_p` the reference's own planned acceleration; the feedback part of `V̇` is not led, so
-//!     a car catching up or held by the governor is not pushed harder.
+//!     The speed command is the along-track speed the law asks now, `v_p + c` (the path's speed
+//!     where the car is plus the catch-up), led by `τ a_p` with `τ = 1 / k` (`speed_lead_up_s`,
+//!     `speed_lead_down_s`) and `a_p` the reference's own planned acceleration: on that loop the
+//!     car's speed is then `v_p + c` itself. Issue 20: the speed command used to be the
+//!     integrated `V̇` (as in the KFC), which on references with acceleration steps (infinite
+//!     jerk at the switches) fell behind the car's own speed by up to 0.3 m/s after each switch,
+//!     so the car ran 0.2-0.4 m/s slow while the reference accelerated. The catch-up is not led,
+//!     so a late car or one held by the governor is not pushed harder.
 //!
 //! With `U = u_s T + u_n N`, `u_s = a_p + 2 ω_s (v_p + c − V_s)` (`a_p`, `v_p` the path profile's
 //! acceleration and speed at the foot, `c = clamp(g e_s, ±catch_up_mps)` the catch-up, `g = catch_up_gain_per_s`),
 //! `u_n = V_s² κ/(1 + κ e_n) + 2 ω_n ė_n + ω_n² e_n + K_n,i ∫e_n`, the flatness inverse at `θ_v` and
 //! the predicted speed gives `δ_kin`; then `δ_track = δ_kin + K_us V² tan δ_kin / L`,
-//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V` (faded in between 1 and 3 m/s), `V̇ = u_s`. Gains are
-//! critically damped (`K_d = 2 ω`, `K_p = ω²`). The speed command is the integrated `V̇` as in the
-//! KFC, held within `speed_window_mps` of the measured speed (so it cannot wind up while the car
-//! lags) and below the governor's cap, plus the lead `τ a_p` of item 10. With `projection =
+//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V` (faded in between 1 and 3 m/s), `V̇ = u_s` (the
+//! acceleration of the command and the predictor's). Gains are critically damped (`K_d = 2 ω`,
+//! `K_p = ω²`). The speed command is `v_p + c`, held within `speed_window_mps` of the measured
+//! speed and below the governor's cap, plus the lead `τ a_p` of item 10. With `projection =
 //! false` the errors are those of item 2 at the time-indexed point (the feed-forward `a_d·N`).
 //!
 //! # What the measurements showed
@@ -184,9 +189,11 @@ pub struct PathSettings {
     /// `K_us`: understeer gradient, rad per m/s² (default 0.0028, the F1tenth car of the
     /// f1tenth_gym: `(m / l)(lr / C_αf − lf / C_αr)` with its cornering stiffnesses).
     pub understeer_radpmps2: f64,
-    /// Limit on the rate of change of `V̇` (jerk), m/s³ (default 50).
+    /// Limit on the rate of change of `V̇` (jerk), m/s³ (default 50). It shapes the command's
+    /// acceleration and the predictor's, not the speed command (item 10 of the module doc).
     pub jerk_max_mps3: f64,
-    /// The speed command stays within this of the measured speed, m/s (default 1.5).
+    /// The along-track speed the law asks (before the lead) stays within this of the measured
+    /// speed, m/s (default 1.5).
     pub speed_window_mps: f64,
     /// Lead of the speed command while speeding up, s (default 0.21): the time constant of the
     /// car's own speed loop, whose speed lags the set point by `V̇ τ`. The f1tenth_gym's loop
@@ -246,8 +253,14 @@ pub struct PathSettings {
     /// fast, as a fraction of `μ g`, dimensionless (default 0.2: 2.1 m/s²; where the reference
     /// itself brakes harder, its own braking is used).
     pub governor_brake_grip: f64,
-    /// Distance of path the governor looks ahead, m (default 15).
+    /// Distance of path the governor looks ahead, m (default 15; at least the distance the car
+    /// needs to brake from the reference's speed to rest at `governor_brake_grip`).
     pub governor_preview_m: f64,
+    /// Share of the car's grip the governor lets braking and turning use together, dimensionless
+    /// (default 0.83, as `governor_lateral_grip`): on each segment of the preview the car brakes at most
+    /// [`Params::braking_grip_mps2`] of tyres with this share of `μ g`, however hard the
+    /// reference brakes there.
+    pub governor_combined_grip: f64,
 }
 
 impl Default for PathSettings {
@@ -280,6 +293,7 @@ impl Default for PathSettings {
             governor_lateral_grip: 0.83,
             governor_brake_grip: 0.2,
             governor_preview_m: 15.0,
+            governor_combined_grip: 0.83,
         }
     }
 }
@@ -301,6 +315,7 @@ impl PathSettings {
             ("dt_s", self.dt_s),
             ("governor_brake_grip", self.governor_brake_grip),
             ("governor_preview_m", self.governor_preview_m),
+            ("governor_combined_grip", self.governor_combined_grip),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(SettingsError::NotPositive(name));
@@ -344,20 +359,25 @@ const GOVERNOR_PERIOD: u8 = 5;
 /// `governor_preview_m` ahead:
 ///
 /// ```text
-/// cap² = min_j ( w_j + 2 b_j d_j ),
+/// W_n = w_n,   W_j = min( w_j, W_{j+1} + 2 b_j Δd_j ),   cap² = W_0,
 /// w_j = max(v_j², a_y / |κ_j|)   where the reference's own v_j² |κ_j| ≤ μ g (the car can give it),
 /// w_j = a_y / |κ_j|              where it asks more than the tyres have,
-/// b_j = max(b, (v_0² − v_j²) / (2 d_j)),
+/// b_j = min( max(b, β_j), B(W_{j+1} max(|κ_j|, |κ_{j+1}|)) ),
 /// ```
 ///
-/// with `a_y = governor_lateral_grip · μ g`, `b = governor_brake_grip · μ g`, `v_j` and `κ_j`
-/// the reference's speed and curvature at preview point `j`, `d_j` the arc length to it
-/// (trapezoid over the reference's speed) and `v_0` the reference's speed at the foot. Where
-/// the reference stays within the tyres, `w_j + 2 b_j d_j ≥ v_0²`: the cap never falls below
-/// the reference's own plan, however hard the reference brakes, and only bounds how fast a late
-/// car may catch up. Where the reference asks more (an infeasible reference, a race line faster
-/// than the car), the car is slowed before the bend at `b` (or the reference's own braking) to
-/// `a_y`.
+/// a backward pass over the preview, with `a_y = governor_lateral_grip · μ g`,
+/// `b = governor_brake_grip · μ g`, `v_j` and `κ_j` the reference's speed and curvature at
+/// preview point `j`, `Δd_j` the arc length of the segment to point `j + 1` (trapezoid over
+/// the reference's speed), `β_j` the reference's own braking on it, and `B(a_lat)` the braking
+/// the car's tyres allow while they hold the segment's lateral acceleration
+/// ([`Params::braking_grip_mps2`] on tyres with `governor_combined_grip` of the grip: the rear
+/// axle unloads as the car brakes). The preview reaches at least the distance `v_0² / (2 b)`
+/// the car needs to stop from the reference's speed `v_0` at the foot. Where the reference
+/// stays within the tyres, braking and turning together, `W_j ≥ v_j²` at every point: the cap
+/// never falls below the reference's own plan, however hard the reference brakes, and only
+/// bounds how fast a late car may catch up. Where it asks more (an infeasible reference, a race
+/// line faster than the car, a reference that brakes at its lateral limit), the car is slowed
+/// before the bend, on the straight, where braking costs no lateral grip.
 ///
 /// # Errors
 /// [`StepError::NonFiniteReference`] for a non-finite preview sample.
@@ -378,24 +398,52 @@ fn speed_governor(
         if v * v * kappa <= grip { w.max(v * v) } else { w }
     };
     let v0 = foot.speed_mps();
-    let h = k.governor_preview_m / (GOVERNOR_SAMPLES as f64 * v0.max(1.0));
-    let mut cap2 = allowed(v0, foot.curvature_radpm());
-    let (mut d, mut v_prev) = (0.0, v0);
+    // At least the distance the car needs to slow from the reference's speed to rest at the
+    // governor's braking rate: a bend beyond the preview is one the car can still brake for.
+    let preview = k.governor_preview_m.max(v0 * v0 / (2.0 * b));
+    let h = preview / (GOVERNOR_SAMPLES as f64 * v0.max(1.0));
+    // Preview point j: the speed² the car may have there, |κ|, the arc length of the segment
+    // from point j − 1 and the reference's own braking on it.
+    let mut w = [0.0; GOVERNOR_SAMPLES + 1];
+    let mut kappa = [0.0; GOVERNOR_SAMPLES + 1];
+    let mut seg = [0.0; GOVERNOR_SAMPLES + 1];
+    let mut brake_ref = [0.0; GOVERNOR_SAMPLES + 1];
+    w[0] = allowed(v0, foot.curvature_radpm());
+    kappa[0] = foot.curvature_radpm().abs();
+    let (mut n, mut d, mut v_prev) = (1, 0.0, v0);
     for j in 1..=GOVERNOR_SAMPLES {
         let r = reference.sample(foot.t_s + j as f64 * h);
         check_reference(&r)?;
         let v = r.speed_mps();
-        d += 0.5 * (v + v_prev) * h;
-        v_prev = v;
-        if d > k.governor_preview_m {
+        let ds = 0.5 * (v + v_prev) * h;
+        d += ds;
+        if d > preview {
             break;
         }
-        if d > 0.0 {
-            let brake = b.max((v0 * v0 - v * v) / (2.0 * d));
-            cap2 = cap2.min(allowed(v, r.curvature_radpm()) + 2.0 * brake * d);
-        }
+        w[j] = allowed(v, r.curvature_radpm());
+        kappa[j] = r.curvature_radpm().abs();
+        seg[j] = ds;
+        brake_ref[j] = if ds > 0.0 { ((v_prev * v_prev - v * v) / (2.0 * ds)).max(0.0) } else { 0.0 };
+        v_prev = v;
+        n = j + 1;
+    }
+    // Backward from the farthest point: the car brakes on segment j → j + 1 at the governor's
+    // own rate or the reference's (the larger), but never harder than its tyres allow while they
+    // also hold the segment's lateral acceleration (`Params::braking_grip_mps2`).
+    let mut cap2 = w[n - 1];
+    for j in (0..n - 1).rev() {
+        let a_lat = cap2 * kappa[j].max(kappa[j + 1]);
+        let brake = b.max(brake_ref[j + 1]).min(braking_grip(p, a_lat, k.governor_combined_grip));
+        cap2 = w[j].min(cap2 + 2.0 * brake * seg[j + 1]);
     }
     Ok(cap2.sqrt())
+}
+
+/// The braking the governor allows while the tyres hold lateral acceleration `a_lat`: the car's
+/// own [`Params::braking_grip_mps2`] on tyres whose grip is the share `grip` of `μ g` (the margin
+/// the governor keeps in bends it caps).
+fn braking_grip(p: &Params, a_lat: f64, grip: f64) -> f64 {
+    grip * p.braking_grip_mps2(a_lat / grip)
 }
 
 /// The path-frame flatness controller (`kfc-path`); see the module doc for the law.
@@ -527,6 +575,9 @@ struct PathInput {
     u_s: f64,
     /// The reference's own planned acceleration along the path (the speed lead's input), m/s².
     a_ff: f64,
+    /// The along-track speed the law asks of the car now (the path's speed where the car is,
+    /// plus the catch-up), m/s.
+    v_des: f64,
     /// Cross-track feed-forward acceleration, m/s².
     u_n_ff: f64,
     /// Rate of the cross-track error, m/s.
@@ -589,7 +640,7 @@ impl PathKfc {
             state,
             dt,
             [v_dot_raw, delta_raw, delta_track],
-            input.a_ff,
+            [input.v_des, input.a_ff],
             speed_cap,
             threshold_active,
         )
@@ -712,6 +763,7 @@ impl PathKfc {
             PathInput {
                 u_s: a_p + 2.0 * ws * (vp + catch_up - v_along),
                 a_ff: a_p,
+                v_des: vp + catch_up,
                 u_n_ff: v_along * v_along * kappa_car,
                 de_n: -(cvx * nx + cvy * ny),
             }
@@ -720,9 +772,11 @@ impl PathKfc {
             let (dvx, dvy) = (r.vx_mps - cvx, r.vy_mps - cvy);
             let (e_s, de_s) = (dx * tx + dy * ty, dvx * tx + dvy * ty);
             let a_t = r.ax_mps2 * tx + r.ay_mps2 * ty;
+            let catch_up = (k.catch_up_gain_per_s * e_s).clamp(-k.catch_up_mps, k.catch_up_mps);
             PathInput {
                 u_s: a_t + 2.0 * ws * de_s + ws * ws * e_s,
                 a_ff: a_t,
+                v_des: vr + catch_up,
                 u_n_ff: r.ax_mps2 * nx + r.ay_mps2 * ny,
                 de_n: dvx * nx + dvy * ny,
             }
@@ -738,7 +792,7 @@ impl PathKfc {
         state: &State,
         dt: f64,
         [v_dot_raw, delta_raw, delta_track]: [f64; 3],
-        a_ff: f64,
+        [v_des, a_ff]: [f64; 2],
         speed_cap: f64,
         threshold_active: bool,
     ) -> Result<Output, StepError> {
@@ -746,14 +800,15 @@ impl PathKfc {
         let jerk = k.jerk_max_mps3 * dt;
         let v_dot_limited = v_dot_raw.clamp(self.v_dot_mps2 - jerk, self.v_dot_mps2 + jerk);
         let v_dot = v_dot_limited.clamp(-p.accel_max_mps2, p.accel_max_mps2);
-        let v_prev = if self.last_t_s.is_some() { self.v_cmd_mps } else { state.v_mps };
-        let v_int = (v_prev + v_dot * dt).clamp(state.v_mps - k.speed_window_mps, state.v_mps + k.speed_window_mps);
-        let v_held = v_int.min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
-        // The car's speed loop lags its set point by V̇ τ: lead it by the reference's own planned
-        // acceleration (not integrated; the feedback part of V̇ is not led, so a car catching up
-        // or held by the governor is not pushed harder).
+        // The speed the law asks now, held near the car's (so a car far below it, at a start or
+        // after a slide, is not launched) and below the governor's cap.
+        let v_window = v_des.clamp(state.v_mps - k.speed_window_mps, state.v_mps + k.speed_window_mps);
+        let v_held = v_window.min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
+        // The car's speed loop `a = (v_cmd − v) / τ` lags its set point by `V̇ τ`: lead it by the
+        // reference's own planned acceleration, so the car's speed is the law's (the catch-up
+        // is not led, so a late car or one held by the governor is not pushed harder).
         let lead = a_ff * if a_ff > 0.0 { k.speed_lead_up_s } else { k.speed_lead_down_s };
-        let speed = (v_int + lead).min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
+        let speed = (v_held + lead).min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
         let rate = p.steer_rate_max_rad_step(dt);
         let steer_limited = delta_raw.clamp(self.steer_rad - rate, self.steer_rad + rate);
         let steer = steer_limited.clamp(-p.steer_max_rad, p.steer_max_rad);
@@ -770,7 +825,7 @@ impl PathKfc {
         Ok(Output {
             command,
             status: Status {
-                speed_saturated: v_dot != v_dot_raw || v_held != v_prev + v_dot * dt,
+                speed_saturated: v_dot != v_dot_raw || v_held != v_des,
                 steer_saturated: steer != delta_raw,
                 threshold_active,
                 ..Status::default()
