@@ -116,3 +116,35 @@ def test_sampling_a_non_finite_time_raises():
 def test_settings_that_are_not_a_dict_are_refused():
     with pytest.raises(kfc.SettingsError, match="must be a dict"):
         kfc.Kfc(settings=[1, 2])
+
+
+def test_table_x_cells_come_from_a_folder_and_their_records_carry_the_new_metrics(tmp_path, monkeypatch):
+    loop = kfc.Track.resolve("loop")
+    t, x, y = lap_samples(kfc.Trajectory.infeasible(loop, 2.0), dt=0.05)
+    rows = "\n".join(f"{a:.4f},{b:.6f},{c:.6f}" for a, b, c in zip(t, x, y))
+    for name in ("loop_b.csv", "loop_a.csv"):
+        (tmp_path / name).write_text("t_s,x_m,y_m\n" + rows + "\n")
+    cells = kfc.paper_cells(controllers=["kfc-path"], runs=1, tables=["X"], references=tmp_path)
+    assert [c["reference"].rsplit("/", 1)[-1] for c in cells] == ["loop_a.csv", "loop_b.csv"]
+    assert {(c["table"], c["track"], c["kind"]) for c in cells} == {("X", "loop", "samples")}
+    monkeypatch.setenv("KFC_REFERENCES_DIR", str(tmp_path))
+    assert kfc.paper_cells(controllers=["kfc-path"], runs=1, tables=["X"]) == cells
+    records = kfc.run_grid(cells, jobs=1)
+    assert [r["reference_name"] for r in records] == ["loop_a", "loop_b"]
+    for r in records:
+        assert r["completed_runs"] == 1
+        assert np.hypot(r["rmse_along_m_mean"], r["rmse_cross_m_mean"]) == pytest.approx(r["rmse_t_m_mean"], abs=1e-9)
+        for k in ["steer_rate_median_radps_mean", "steer_rate_limited_share_mean", "steer_reversal_share_mean"]:
+            assert r[k] >= 0.0, k
+    run = kfc.run("loop", "infeasible", 2.0, controller="kfc")
+    for k in ["rmse_along_m_mean", "rmse_cross_m_mean", "steer_rate_median_radps_mean"]:
+        assert k in run, k
+    trace, metrics = kfc.run_trace("loop", "infeasible", 2.0, controller="kfc")
+    assert {"err_along_m", "err_cross_m", "cmd_steer_rate_radps"} <= set(trace)
+    assert {"rmse_along_m", "rmse_cross_m", "steer_reversal_share"} <= set(metrics)
+    monkeypatch.delenv("KFC_REFERENCES_DIR")
+    with pytest.raises(kfc.SettingsError, match="references"):
+        kfc.paper_cells(tables=["X"])
+    (tmp_path / "Atlantis_1.csv").write_text("t_s,x_m,y_m\n" + rows + "\n")
+    with pytest.raises(kfc.TrackError, match="Atlantis_1.csv"):
+        kfc.paper_cells(tables=["X"], references=tmp_path)

@@ -31,9 +31,9 @@ pub use experiment::{
 };
 pub use f1tenth::{F1tenthParams, F1tenthParamsError, rear_axle_state_from_body_velocity};
 pub use grid::{
-    CSV_HEADER, MAX_GRID_A_MAX_MPS2, MAX_JOBS, PAPER_TABLES_CSV, PaperGrid, PaperRow, RACELINE_SCALES, REFERENCES_TABLE, TABLES,
-    csv_row, markdown_report, paper_rows, paper_track_name, raceline_report, reference_track, references_report, run_grid,
-    summary_report,
+    CSV_HEADER, MAX_GRID_A_MAX_MPS2, MAX_JOBS, PAPER_TABLES_CSV, PaperGrid, PaperRow, RACELINE_SCALES,
+    REFERENCES_TABLE, TABLES, csv_row, markdown_report, paper_rows, paper_track_name, raceline_report, reference_track,
+    references_report, run_grid, summary_report,
 };
 pub use kfc_stack::metrics::RunMetrics;
 pub use kinematic::KinematicPlant;
