@@ -7,6 +7,7 @@ use kfc_core::{Command, Controller, DriveMode, Output, Status, StepError};
 
 use crate::problem::{Limits, Settings};
 use crate::qp::{FirstRate, Qp};
+use crate::sqp::SqpConfig;
 use crate::workspace::Workspace;
 use crate::{NewError, StepInfo, sqp};
 
@@ -36,6 +37,7 @@ pub struct Nmpc {
     params: Params,
     settings: Settings,
     limits: Limits,
+    sqp: SqpConfig,
     ws: Workspace,
     qp: Qp,
     /// Time the plan in `ws.plan` was made, when there is one.
@@ -82,11 +84,14 @@ impl Nmpc {
             *r = [v0 * settings.dt_s * i as f64, 0.0, 0.0, v0];
         }
         let first = FirstRate { u_applied: [0.0; 2], delta0: [2.0 * limits.u_max[0], 2.0 * limits.u_max[1]] };
+        let sqp = SqpConfig::new(&params, &settings, &limits);
+        sqp.grip.fill(&mut ws, sqp.u_max, first.u0_box(sqp.u_max), sqp.delta, sqp.dt_s);
         let qp = Qp::new(&settings, &limits, &ws, first)?;
         Ok(Self {
             params,
             settings,
             limits,
+            sqp,
             ws,
             qp,
             plan_t_s: None,
@@ -162,19 +167,18 @@ impl Nmpc {
     }
 }
 
-/// The plan's first input `raw` applied: projected on the bounds `±u_max` and the first step's
-/// rate band around the input applied last; a non-finite one replaced by the last input. With
-/// which components sit at a bound of the band.
-fn project_first(raw: [f64; 2], u_max: [f64; 2], first: &FirstRate) -> ([f64; 2], [bool; 2]) {
-    let FirstRate { u_applied, delta0 } = *first;
+/// The plan's first input `raw` applied: projected on the first stage's box (the bounds
+/// `±u_max`, the grip guard's `±bound`, the rate band around the input applied last:
+/// [`FirstRate::u0_box_within`]); a non-finite one replaced by the last input. With which
+/// components sit at a side of the box.
+fn project_first(raw: [f64; 2], u_max: [f64; 2], first: &FirstRate, bound: [f64; 2]) -> ([f64; 2], [bool; 2]) {
+    let u0_box = first.u0_box_within(u_max, bound);
     let mut u = [0.0; 2];
     let mut sat = [false; 2];
     for c in 0..2 {
-        let lo = (-u_max[c]).max(u_applied[c] - delta0[c]);
-        let hi = u_max[c].min(u_applied[c] + delta0[c]);
-        // lo ≤ hi unless the previous input was outside the bounds; the bounds win then.
-        let v = if lo <= hi { raw[c].clamp(lo, hi) } else { raw[c].clamp(-u_max[c], u_max[c]) };
-        u[c] = if v.is_finite() { v } else { u_applied[c].clamp(-u_max[c], u_max[c]) };
+        let (lo, hi) = u0_box[c];
+        let v = raw[c].clamp(lo, hi);
+        u[c] = if v.is_finite() { v } else { first.u_applied[c].clamp(-u_max[c], u_max[c]) };
         sat[c] = u[c] <= lo + ACTIVE_TOL || u[c] >= hi - ACTIVE_TOL;
     }
     (u, sat)
@@ -224,8 +228,7 @@ impl Controller for Nmpc {
             None => ([0.0; 2], [2.0 * u_max[0], 2.0 * u_max[1]]),
         };
         let first = FirstRate { u_applied, delta0 };
-        let out =
-            sqp::run(&self.params, state, &mut self.ws, &mut self.qp, first, dt, (st.sqp_iterations, st.sqp_step_tol));
+        let out = sqp::run(&self.params, state, &mut self.ws, &mut self.qp, first, &self.sqp);
         let failed = !out.status.is_ok();
         if failed {
             self.failures += 1;
@@ -233,19 +236,27 @@ impl Controller for Nmpc {
         self.steps += 1;
         self.ws.plan.copy_from_slice(&self.ws.ubar);
         self.plan_t_s = Some(t_s);
-        let (u, sat) = project_first(self.ws.ubar[0], u_max, &first);
+        let (u, sat) = project_first(self.ws.ubar[0], u_max, &first, self.ws.bound[0]);
         // The speed set point integrates the planned acceleration over the time since the last
         // step (SPEC 5: "the integrated v + a dt"), starting from the measured speed: a car whose
-        // low-level speed loop lags then still gets a set point that runs ahead of it.
+        // low-level speed loop lags then still gets a set point that runs ahead of it. Ours: the
+        // integrator is held within `speed_lead_max_mps` of the measured speed (anti-windup: in
+        // a slide the measured forward speed falls and the plan asks to catch up).
         let dt_cmd = match self.last {
             Some((_, t_last)) if t_s > t_last => (t_s - t_last).min(0.1),
             _ => st.control_period_s,
         };
-        let v_prev = self.v_cmd_mps.unwrap_or(state.v_mps);
+        let mut v_prev = self.v_cmd_mps.unwrap_or(state.v_mps);
+        let lead = st.speed_lead_max_mps;
+        if lead > 0.0 {
+            v_prev = v_prev.clamp(state.v_mps - lead, state.v_mps + lead);
+        }
         self.last = Some((u, t_s));
-        let v_raw = v_prev + u[0] * dt_cmd;
+        let v_int = v_prev + u[0] * dt_cmd;
+        let tau = if u[0] > 0.0 { st.speed_lead_up_s } else { st.speed_lead_down_s };
+        let v_raw = v_int + tau * u[0];
         let speed = v_raw.clamp(self.params.speed_min_mps, self.params.speed_max_mps);
-        self.v_cmd_mps = Some(speed);
+        self.v_cmd_mps = Some(v_int.clamp(self.params.speed_min_mps, self.params.speed_max_mps));
         self.info = StepInfo {
             sqp_iterations: out.iterations,
             qp_iterations: out.qp_iterations,

@@ -3,6 +3,7 @@
 
 mod controller;
 mod error;
+mod grip;
 mod problem;
 mod qp;
 mod sqp;

@@ -89,6 +89,32 @@ pub struct Settings {
     /// clarabel's `equilibrate_enable` (default true). The scaling is computed once at setup
     /// from a representative linearization and reused by every in-place update.
     pub qp_equilibrate: bool,
+    /// Grip guard (ours, not SPEC 5's; [`Settings::paper`] turns it off): the share of the
+    /// tyres' grip `μ g` a stage's lateral acceleration may ask, which bounds the steering at
+    /// speed (see the crate README, "Grip guard": measured, it lost more laps than it saved, so it
+    /// is off by default), `[0, 2]`, 0 = off (default 0).
+    pub grip_fraction: f64,
+    /// Grip guard: the lateral budget lost per m/s² of the stage's braking or acceleration
+    /// (the load it moves off one axle), `≥ 0`, down to half the budget at most (default 0.49,
+    /// the f1tenth_gym car's rear axle while braking, `μ h / lf`).
+    pub grip_load_transfer: f64,
+    /// Grip guard: the car's understeer gradient `K_us`, rad/(m/s²), `≥ 0`: the steering it
+    /// needs beyond the kinematic `atan(L κ)` per m/s² of lateral acceleration (default
+    /// 0.00279, the f1tenth_gym car's `(1/C_Sf − 1/C_Sr) / (μ g)`).
+    pub grip_understeer_rad_per_mps2: f64,
+    /// Most the integrated speed command may run ahead of or behind the measured speed, m/s,
+    /// `≥ 0`, 0 = unbounded as in SPEC 5 (ours, default 0; 1 with the leads below completes 5 of
+    /// the 8 feasible sample references: see the crate README, "Speed command"). In a slide the
+    /// measured forward speed drops and an unbounded integrator winds up.
+    pub speed_lead_max_mps: f64,
+    /// Lead of the speed command while speeding up, s, `≥ 0` (ours; default 0 = none, as in
+    /// SPEC 5; 0.21 is the f1tenth_gym car's speed loop `a = k (v_cmd − v)`, `τ = 1 / k`, as
+    /// `kfc-path`'s): the command is the integrated speed plus `τ a_0`, so the car's own loop
+    /// realizes `a_0` now instead of lagging the plan by `a_0 τ`.
+    pub speed_lead_up_s: f64,
+    /// Lead of the speed command while slowing down, s, `≥ 0` (default 0; 0.053 for the
+    /// f1tenth_gym car braking).
+    pub speed_lead_down_s: f64,
 }
 
 impl Default for Settings {
@@ -112,11 +138,35 @@ impl Default for Settings {
             qp_iterative_refinement: false,
             qp_screening: true,
             qp_equilibrate: true,
+            grip_fraction: 0.0,
+            grip_load_transfer: 0.49,
+            grip_understeer_rad_per_mps2: 0.00279,
+            speed_lead_max_mps: 0.0,
+            speed_lead_up_s: 0.0,
+            speed_lead_down_s: 0.0,
         }
     }
 }
 
 impl Settings {
+    /// The defaults in SPEC 5's formulation: [`Settings::spec5`] of [`Settings::default`].
+    pub fn paper() -> Self {
+        Self::default().spec5()
+    }
+
+    /// These settings with everything that is ours and not SPEC 5's off (no grip guard, an
+    /// unbounded speed integrator without lead); every other field kept. The formulation the
+    /// paper grid's Tables I-IV run.
+    pub fn spec5(self) -> Self {
+        Self { grip_fraction: 0.0, speed_lead_max_mps: 0.0, ..self.without_speed_lead() }
+    }
+
+    /// These settings without the speed-command lead, for a car that takes the commanded speed
+    /// at once (the simulator's kinematic plant has no speed loop to lead).
+    pub fn without_speed_lead(self) -> Self {
+        Self { speed_lead_up_s: 0.0, speed_lead_down_s: 0.0, ..self }
+    }
+
     /// Check every field against its documented range.
     ///
     /// # Errors
@@ -139,6 +189,12 @@ impl Settings {
             ("r_accel", self.r_accel),
             ("r_steer", self.r_steer),
             ("sqp_step_tol", self.sqp_step_tol),
+            ("grip_fraction", self.grip_fraction),
+            ("grip_understeer_rad_per_mps2", self.grip_understeer_rad_per_mps2),
+            ("grip_load_transfer", self.grip_load_transfer),
+            ("speed_lead_max_mps", self.speed_lead_max_mps),
+            ("speed_lead_up_s", self.speed_lead_up_s),
+            ("speed_lead_down_s", self.speed_lead_down_s),
         ];
         for (name, w) in weights {
             if !(w.is_finite() && w >= 0.0) {
@@ -160,6 +216,9 @@ impl Settings {
                 "control_period_s",
                 "(0, dt_s]: a control period is at most one prediction step",
             ));
+        }
+        if self.grip_fraction > 2.0 {
+            return Err(SettingsError::OutOfRange("grip_fraction", "0 (off) to 2 times the tyres' grip"));
         }
         if self.sqp_iterations == 0 {
             return Err(SettingsError::OutOfRange("sqp_iterations", "at least 1"));

@@ -15,8 +15,40 @@
 use kfc_bicycle::{Input, Params, State, model};
 
 use crate::QpStatus;
+use crate::grip::Grip;
+use crate::problem::{Limits, Settings};
 use crate::qp::{FirstRate, Qp};
 use crate::workspace::Workspace;
+
+/// What one SQP run needs besides the data: the model step, the stopping rule and the bounds.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SqpConfig {
+    /// Prediction step `dt`, s.
+    pub dt_s: f64,
+    /// Most iterations (1 = real-time iteration).
+    pub max_iter: u16,
+    /// Stop once `max |u − ū|` is at most this.
+    pub step_tol: f64,
+    /// `u_max = [accel_max, steer_max]`.
+    pub u_max: [f64; 2],
+    /// Change allowed between stages, `[jerk_max, steer_rate_max] dt`.
+    pub delta: [f64; 2],
+    /// The grip guard's per-stage bounds.
+    pub grip: Grip,
+}
+
+impl SqpConfig {
+    pub(crate) fn new(params: &Params, settings: &Settings, limits: &Limits) -> Self {
+        Self {
+            dt_s: settings.dt_s,
+            max_iter: settings.sqp_iterations,
+            step_tol: settings.sqp_step_tol,
+            u_max: limits.u_max,
+            delta: [limits.rate[0] * settings.dt_s, limits.rate[1] * settings.dt_s],
+            grip: Grip::new(params, settings),
+        }
+    }
+}
 
 /// The previous plan `plan`, made at `elapsed_s` ago, shifted to now into `ws.ubar`: input `j`
 /// is the plan at `j dt + elapsed` (linear between stages, the last stage held).
@@ -60,21 +92,24 @@ pub(crate) struct SqpOutcome {
 }
 
 /// Run the SQP from the linearization point in `ws.ubar`; on success `ws.ubar` holds the new
-/// plan; it stops after `max_iter` iterations or once the step is at most `step_tol`. On a QP failure it stops and leaves `ws.ubar` at the last accepted iterate (the shifted
-/// plan when the first QP fails).
+/// plan; it stops after `max_iter` iterations or once the step is at most `step_tol`. On a QP
+/// failure it stops and leaves `ws.ubar` at the last accepted iterate (the shifted plan when
+/// the first QP fails). Each iteration sets the stages' bounds `ws.bound` from its
+/// linearization ([`Grip::fill`]).
 pub(crate) fn run(
     params: &Params,
     x0: &State,
     ws: &mut Workspace,
     qp: &mut Qp,
     first: FirstRate,
-    dt_s: f64,
-    (max_iter, step_tol): (u16, f64),
+    cfg: &SqpConfig,
 ) -> SqpOutcome {
     let mut out = SqpOutcome::default();
-    for _ in 0..max_iter {
+    let u0_box = first.u0_box(cfg.u_max);
+    for _ in 0..cfg.max_iter {
         out.iterations += 1;
-        linearize(params, x0, ws, dt_s);
+        linearize(params, x0, ws, cfg.dt_s);
+        cfg.grip.fill(ws, cfg.u_max, u0_box, cfg.delta, cfg.dt_s);
         if let Err(s) = qp.load(ws, first) {
             out.status = s;
             return out;
@@ -96,7 +131,7 @@ pub(crate) fn run(
             }
         }
         out.step_norm = step;
-        if step <= step_tol {
+        if step <= cfg.step_tol {
             out.converged = true;
             break;
         }

@@ -1,6 +1,8 @@
 //! Preallocated buffers of one controller: sized once for the horizon `N`, reused every step.
 
 use kfc_bicycle::State;
+
+use crate::grip::GripRow;
 use nalgebra::{Matrix4, Matrix4x2};
 
 /// Every per-step buffer of the SQP, sized for a horizon `N` at construction.
@@ -28,6 +30,11 @@ pub(crate) struct Workspace {
     pub jac_b: Vec<Matrix4x2<f64>>,
     /// The QP solution: inputs `u` (`2N`, `[a_0, δ_0, a_1, …]`).
     pub usol: Vec<f64>,
+    /// Per stage, the magnitude bounds `[a, δ]` of the inputs: the vehicle's `u_max`, and the
+    /// grip guard's steering box on stage 0 ([`crate::grip`]).
+    pub bound: Vec<[f64; 2]>,
+    /// Per stage, the grip guard's linearized steering bound (rows of the QP for `j ≥ 1`).
+    pub grip: Vec<GripRow>,
 }
 
 impl Workspace {
@@ -43,6 +50,8 @@ impl Workspace {
             jac_a: vec![Matrix4::identity(); n],
             jac_b: vec![Matrix4x2::zeros(); n],
             usol: vec![0.0; 2 * n],
+            bound: vec![[f64::INFINITY; 2]; n],
+            grip: vec![GripRow::default(); n],
         }
     }
 }

@@ -51,7 +51,8 @@ pub struct Run {
 /// Run `steps` control steps from `x0` at `t = 0`.
 pub fn closed_loop(settings: Settings, traj: &Trajectory, x0: State, steps: usize) -> Run {
     let params = Params::default();
-    let mut nmpc = Nmpc::new(params, settings).expect("nmpc");
+    // The plant takes the commanded speed at once: no speed loop for the command to lead.
+    let mut nmpc = Nmpc::new(params, settings.without_speed_lead()).expect("nmpc");
     let mut reference = traj.sampler();
     let mut x = x0;
     nmpc.reset(0.0, &x);

@@ -10,6 +10,9 @@
 //!                 u_k − u_{k−2} ≤ Δ_c,   −u_k + u_{k−2} ≤ Δ_c
 //! ```
 //!
+//! (The bounds are `ws.bound`: the vehicle's `u_max`, and on `δ_0` the grip guard's when it is
+//! on; its rows on the later stages follow the input rows, see `grip_rows`.)
+//!
 //! The first-step rate band from the input applied last and the bounds on `u_0` are one box
 //! (`lo ≤ u_0 ≤ hi`, the bounds alone if the band misses them), so `u_0` has 2 rows per input,
 //! not 4; only those 4 entries of `b` change from step to step.
@@ -51,6 +54,10 @@ use crate::QpStatus;
 use crate::problem::{Limits, QpForm, Settings};
 use crate::workspace::Workspace;
 
+mod grip_rows;
+
+use grip_rows::GripRows;
+
 /// Where the variable Jacobian entries of stage `i` sit in the sparse `A`'s values: `A_i(0,2)`,
 /// `A_i(0,3)`, `A_i(1,2)`, `A_i(1,3)`, `A_i(2,3)` (absent for `i = 0`), `B_i(2,1)`, `B_i(3,0)`.
 const A_ENTRIES: [(usize, usize); 5] = [(0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
@@ -75,6 +82,16 @@ impl FirstRate {
             let lo = (-u_max[c]).max(self.u_applied[c] - self.delta0[c]);
             let hi = u_max[c].min(self.u_applied[c] + self.delta0[c]);
             if lo <= hi { (lo, hi) } else { (-u_max[c], u_max[c]) }
+        })
+    }
+
+    /// [`FirstRate::u0_box`] within the first stage's bounds `±bound` (the grip guard's, which
+    /// always reach the box's point nearest zero: [`crate::grip`]); the box alone if they miss.
+    pub fn u0_box_within(&self, u_max: [f64; 2], bound: [f64; 2]) -> [(f64, f64); 2] {
+        let b = self.u0_box(u_max);
+        core::array::from_fn(|c| {
+            let (lo, hi) = (b[c].0.max(-bound[c]), b[c].1.min(bound[c]));
+            if lo <= hi { (lo, hi) } else { b[c] }
         })
     }
 }
@@ -114,9 +131,13 @@ struct QpData {
     r_diag: [f64; 2],
     /// `Δ = rate · dt`, the change allowed between stages.
     delta: [f64; 2],
+    /// Prediction step `dt`, s.
+    dt: f64,
     /// Per input component: the rate rows between stages exist (not implied by the bounds).
     rate_rows: [bool; 2],
     u_max: [f64; 2],
+    /// The grip guard's rows, when it is on.
+    grip: Option<GripRows>,
 }
 
 /// A CSC matrix from triplets `(col, row, value)` by clarabel's `new_from_triplets`, which keeps
@@ -168,6 +189,7 @@ impl QpData {
             b[k] = self.u_max[k % 2];
             b[nu + k] = self.u_max[k % 2];
         }
+        let bound0 = self.u_max;
         let mut r = 2 * nu;
         for k in 2..nu {
             if self.rate_rows[k % 2] {
@@ -176,25 +198,39 @@ impl QpData {
                 r += 2;
             }
         }
-        self.fill_first(r0, first);
+        self.fill_first(r0, first, bound0);
     }
 
-    /// The 4 entries of the `u_0` box, from row `r0` of `b`.
-    fn fill_first(&mut self, r0: usize, first: FirstRate) {
+    /// The 4 entries of the `u_0` box within the first stage's bounds `bound0`, from row `r0`
+    /// of `b`.
+    fn fill_first(&mut self, r0: usize, first: FirstRate, bound0: [f64; 2]) {
         let nu = 2 * self.n;
-        for (c, (lo, hi)) in first.u0_box(self.u_max).into_iter().enumerate() {
+        for (c, (lo, hi)) in first.u0_box_within(self.u_max, bound0).into_iter().enumerate() {
             self.b[r0 + c] = hi;
             self.b[r0 + nu + c] = -lo;
         }
     }
 
-    /// True when `u` satisfies every bound and rate row of the stages `j ≥ 1`.
+    /// The bounds of the stages `j ≥ 1` (`±ws.bound[j]`), from row `r0` of `b`.
+    fn fill_stage_bounds(&mut self, r0: usize, ws: &Workspace) {
+        let nu = 2 * self.n;
+        for k in 2..nu {
+            let bound = ws.bound[k / 2][k % 2];
+            self.b[r0 + k] = bound;
+            self.b[r0 + nu + k] = bound;
+        }
+    }
+
+    /// True when `u` satisfies every bound and rate row of the stages `j ≥ 1` (condensed form:
+    /// the bounds are rows `k` and `2N + k` of `b`).
     fn satisfies_later_rows(&self, u: &[f64]) -> bool {
-        (2..2 * self.n).all(|k| {
+        let nu = 2 * self.n;
+        (2..nu).all(|k| {
             let c = k % 2;
-            u[k].abs() <= self.u_max[c] + SCREEN_TOL
+            u[k] <= self.b[k] + SCREEN_TOL
+                && -u[k] <= self.b[nu + k] + SCREEN_TOL
                 && (!self.rate_rows[c] || (u[k] - u[k - 2]).abs() <= self.delta[c] + SCREEN_TOL)
-        })
+        }) && self.grip.as_ref().is_none_or(|g| g.satisfied(u, &self.b, SCREEN_TOL))
     }
 
     /// Condensed form: `P = R̄ + Sᵀ Q̄ S` (upper triangle, column-major) and `q = −Sᵀ Q̄ e`, by the
@@ -304,12 +340,15 @@ impl Qp {
             q_diag: settings.q_diag(),
             r_diag: settings.r_diag(),
             delta,
+            dt: settings.dt_s,
             rate_rows: [2.0 * limits.u_max[0] > delta[0], 2.0 * limits.u_max[1] > delta[1]],
             u_max: limits.u_max,
+            grip: None,
         };
+        let grip = settings.grip_fraction > 0.0;
         match settings.form {
-            QpForm::Condensed => Self::condensed(qp, settings, ws, first, clarabel_settings),
-            QpForm::Sparse => Self::sparse(qp, ws, first, clarabel_settings),
+            QpForm::Condensed => Self::condensed(qp, settings, ws, first, clarabel_settings, grip),
+            QpForm::Sparse => Self::sparse(qp, ws, first, clarabel_settings, grip),
         }
     }
 
@@ -321,6 +360,7 @@ impl Qp {
         ws: &Workspace,
         first: FirstRate,
         clarabel_settings: DefaultSettings<f64>,
+        grip: bool,
     ) -> Result<Self, SolverError> {
         let (n, nu) = (qp.n, 2 * qp.n);
         let mut t = Vec::new();
@@ -334,10 +374,17 @@ impl Qp {
         qp.p_vals = vec![0.0; rowval.len()];
         qp.q = vec![0.0; nu];
         qp.e = vec![Vector4::zeros(); n];
-        let m = qp.input_rows(0, &mut t);
-        let a = csc_from_triplets(m, nu, t);
+        let m_in = qp.input_rows(0, &mut t);
+        let m = m_in + if grip { GripRows::triplets(n, m_in, None, &mut t) } else { 0 };
+        let mut a = csc_from_triplets(m, nu, t);
         qp.b = vec![0.0; m];
         qp.fill_bounds(0, first);
+        if grip {
+            qp.grip = Some(GripRows::new(&a, n, m_in, None, qp.dt));
+            qp.a_vals = a.nzval.clone();
+            qp.fill_grip(ws);
+            a.nzval.copy_from_slice(&qp.a_vals);
+        }
         qp.condense(ws);
         let p = CscMatrix::new(nu, nu, colptr, rowval, qp.p_vals.clone());
         let cones = [SupportedConeT::NonnegativeConeT(m)];
@@ -360,6 +407,7 @@ impl Qp {
         ws: &Workspace,
         first: FirstRate,
         clarabel_settings: DefaultSettings<f64>,
+        grip: bool,
     ) -> Result<Self, SolverError> {
         let (n, nu) = (qp.n, 2 * qp.n);
         let mut t = Vec::new();
@@ -381,6 +429,7 @@ impl Qp {
             t.push((2 * j + 1, 4 * j + 2, 0.0));
         }
         let m_in = qp.input_rows(m_eq, &mut t);
+        let m_grip = if grip { GripRows::triplets(n, m_eq + m_in, Some(nu), &mut t) } else { 0 };
         for i in 0..n {
             for s in 0..4 {
                 let col = nu + 4 * i + s;
@@ -396,7 +445,7 @@ impl Qp {
                 }
             }
         }
-        let mut a = csc_from_triplets(m_eq + m_in, nz, t);
+        let mut a = csc_from_triplets(m_eq + m_in + m_grip, nz, t);
         qp.jac_idx = (0..n)
             .map(|i| {
                 let mut idx = [NONE; 7];
@@ -410,13 +459,17 @@ impl Qp {
                 idx
             })
             .collect();
+        if grip {
+            qp.grip = Some(GripRows::new(&a, n, m_eq + m_in, Some(nu), qp.dt));
+        }
         qp.a_vals = a.nzval.clone();
         qp.q = vec![0.0; nz];
-        qp.b = vec![0.0; m_eq + m_in];
+        qp.b = vec![0.0; m_eq + m_in + m_grip];
         qp.fill_bounds(m_eq, first);
         qp.fill_sparse(ws);
+        qp.fill_grip(ws);
         a.nzval.copy_from_slice(&qp.a_vals);
-        let cones = [SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m_in)];
+        let cones = [SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m_in + m_grip)];
         let full = DefaultSolver::new(&p, &qp.q, &a, &qp.b, &cones, clarabel_settings)?;
         Ok(Self { d: qp, full, screened: None })
     }
@@ -429,13 +482,18 @@ impl Qp {
         let nu = 2 * d.n;
         let ok = match d.form {
             QpForm::Condensed => {
-                d.fill_first(0, first);
+                d.fill_first(0, first, ws.bound[0]);
+                d.fill_stage_bounds(0, ws);
+                d.fill_grip(ws);
                 d.condense(ws);
                 d.p_vals.iter().chain(&d.q).all(|v| v.is_finite())
+                    && (d.grip.is_none() || d.a_vals.iter().chain(&d.b).all(|v| v.is_finite()))
             }
             QpForm::Sparse => {
-                d.fill_first(4 * d.n, first);
+                d.fill_first(4 * d.n, first, ws.bound[0]);
+                d.fill_stage_bounds(4 * d.n, ws);
                 d.fill_sparse(ws);
+                d.fill_grip(ws);
                 d.a_vals.iter().chain(&d.q).chain(&d.b).all(|v| v.is_finite())
             }
         };
@@ -458,6 +516,9 @@ impl Qp {
 
     /// Refresh the full condensed QP from the data.
     fn load_full(s: &mut DefaultSolver<f64>, d: &QpData) -> Result<(), DataUpdateError> {
+        if d.grip.is_some() {
+            s.update_A(&d.a_vals)?;
+        }
         s.update_P(&d.p_vals).and_then(|_| s.update_q(&d.q)).and_then(|_| s.update_b(&d.b))
     }
 
