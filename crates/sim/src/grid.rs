@@ -106,6 +106,22 @@ impl PaperGrid {
         Ok(())
     }
 
+    /// The cell of `table` that runs `controller` on `reference` with this grid's plant, runs,
+    /// seed and start (the configuration's NMPC horizon and step).
+    fn cell(&self, table: &str, reference: ReferenceSpec, controller: ControllerKind) -> Cell {
+        let run = RunSpec {
+            reference,
+            controller,
+            plant: self.plant,
+            runs: self.runs,
+            seed: self.seed,
+            start: self.start,
+            nmpc_horizon: None,
+            nmpc_dt_s: None,
+        };
+        Cell { table: Some(table.to_string()), ..Cell::of(run) }
+    }
+
     /// The cells of Tables I-IV:
     ///
     /// - I: feasible, V_max 8, 10, 12 m/s on IMS, Monza, Silverstone, Oschersleben;
@@ -129,17 +145,7 @@ impl PaperGrid {
                     speed_scale: scale,
                     ..ReferenceSpec::new(track, kind, speed)
                 };
-                let run = RunSpec {
-                    reference,
-                    controller,
-                    plant: self.plant,
-                    runs: self.runs,
-                    seed: self.seed,
-                    start: self.start,
-                    nmpc_horizon: None,
-                    nmpc_dt_s: None,
-                };
-                cells.push(Cell { table: Some(table.to_string()), ..Cell::of(run) });
+                cells.push(self.cell(table, reference, controller));
             }
         };
         for track in large {

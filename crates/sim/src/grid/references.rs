@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use kfc_stack::{ReferenceSpec, RunSpec};
+use kfc_stack::ReferenceSpec;
 use kfc_trajectory::{Kind, Track};
 
 use super::PaperGrid;
@@ -56,17 +56,7 @@ impl PaperGrid {
             for &controller in &self.controllers {
                 let reference =
                     ReferenceSpec { reference: Some(file.clone()), ..ReferenceSpec::new(&track, Kind::Samples, 0.0) };
-                let run = RunSpec {
-                    reference,
-                    controller,
-                    plant: self.plant,
-                    runs: self.runs,
-                    seed: self.seed,
-                    start: self.start,
-                    nmpc_horizon: None,
-                    nmpc_dt_s: None,
-                };
-                cells.push(Cell { table: Some(REFERENCES_TABLE.to_string()), ..Cell::of(run) });
+                cells.push(self.cell(REFERENCES_TABLE, reference, controller));
             }
         }
         Ok(self.sweep_nmpc(cells))
