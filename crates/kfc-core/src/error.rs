@@ -37,6 +37,13 @@ pub enum SettingsError {
     NotPositive(&'static str),
     /// The named field must be finite and non-negative.
     Negative(&'static str),
+    /// The named field exceeds its bound (described in words).
+    AtMost {
+        /// The field.
+        name: &'static str,
+        /// Its bound, in words.
+        bound: &'static str,
+    },
     /// The vehicle parameters are invalid.
     Vehicle(kfc_bicycle::ParamsError),
 }
@@ -46,6 +53,7 @@ impl fmt::Display for SettingsError {
         match self {
             Self::NotPositive(name) => write!(f, "setting `{name}` must be finite and > 0"),
             Self::Negative(name) => write!(f, "setting `{name}` must be finite and >= 0"),
+            Self::AtMost { name, bound } => write!(f, "setting `{name}` must be at most {bound}"),
             Self::Vehicle(e) => write!(f, "{e}"),
         }
     }

@@ -29,8 +29,9 @@
 //!    removes what remains.
 //! 6. **Yaw damping.** Near the tyre limit the car's yaw is lightly damped: in Silverstone's and
 //!    Oschersleben's S-bends it kept rotating after the steering had reversed and spun. The
-//!    heading differences give the yaw rate `ψ̇`; against the steady yaw rate of the tracking
-//!    law's own steering, `r_d = V tan δ_track / (L + K_us V²)`, the steering adds
+//!    yaw rate `ψ̇` is the least-squares slope of the last six measured headings (less the
+//!    kinematic yaw rate; [`yaw`], chosen in "The yaw-rate fit" below); against the steady yaw
+//!    rate of the tracking law's own steering, `r_d = V tan δ_track / (L + K_us V²)`, the steering adds
 //!    `−K_ψ (ψ̇ − r_d) L / V`, a counter-steer that cancels a fraction `K_ψ` of the excess yaw
 //!    rate. Comparing with `δ_track` (not with the final command) keeps the counter-steer out
 //!    of its own reference; comparing with the command made an algebraic loop that went unstable
@@ -91,6 +92,39 @@
 //! at 10 m/s (ε 1.9 m). `delay_s` 0.02 is best with one period of delay and spins the car with
 //! three (`--sensing realistic`: 10 of 12 Table I cells, 7 of 12 race lines); 0.04 costs Table
 //! II a cell; 0.03 completes them all.
+//!
+//! ## The yaw-rate fit (issue 20)
+//!
+//! On the dynamic plant kfc-path's steering command chattered: on the race lines it moved at the
+//! actuator's rate limit in 45 % of the steps, a ±0.03 rad square wave at 50 Hz; without
+//! measurement noise (`--no-noise`) its median rate was 0.03 rad/s, and with `yaw_damping = 0`
+//! 0.41 rad/s (but the car spins). It was the heading noise, differentiated by the yaw damping:
+//! the estimator's 0.005 rad of white noise makes 0.71 rad/s of noise in the difference quotient,
+//! most of it near 50 Hz, and the 20 ms filter after it still changed by 0.28 rad/s from step to
+//! step, times `K_ψ L / V` ≈ 0.12 rad per rad/s at 8 m/s. The least-squares slope of six
+//! headings has the same delay (25 ms) with 0.12 rad/s of step change ([`yaw`]). More delay buys
+//! a smoother command but loses the yaw loop's margin where the car has three periods of delay
+//! (`--sensing realistic`): the loop is as close to its limit as `K_ψ` 3.5 (spins) shows.
+//! Measured with `kfc grid --tables T --runs 3 --controllers kfc-path
+//! --config c.toml` with `[kfc_path]` as in the first column (seed 1; cells: 12 of Table R and
+//! of Table I, 16 of Table X; "limited": share of steps at the rate limit, mean over the cells
+//! and worst cell; the median command rate in rad/s; rmse in m; `real`: `--sensing realistic`):
+//!
+//! | `[kfc_path]` | R: limited | R: median rate | R: rmse_t / rmse_p | R real: runs, limited | I a_max 5: limited | I a_max 5 real: runs, rmse_t | X: runs |
+//! | --- | --- | --- | --- | --- | --- | --- | --- |
+//! | `yaw_window_s = 0.01`, `yaw_filter_s = 0.02` (before) | 0.45 (0.52) | 2.88 | 0.034 / 0.028 | 36/36, 0.68 | 0.43 | 36/36, 0.070 | 48/48 |
+//! | `yaw_window_s = 0.01`, `yaw_filter_s = 0.04` | 0.26 (0.33) | 1.93 | 0.033 / 0.028 | 36/36, 0.53 | 0.26 | 35/36, 0.712 | 47/48 |
+//! | `yaw_window_s = 0.04` | 0.32 (0.43) | 2.19 | 0.033 / 0.028 | 36/36, 0.62 | 0.31 | 36/36, 0.070 | 48/48 |
+//! | **`yaw_window_s = 0.05` (default)** | 0.18 (0.29) | 1.58 | 0.033 / 0.028 | 36/36, 0.50 | 0.20 | 36/36, 0.071 | 48/48 |
+//! | `yaw_window_s = 0.06` | 0.10 (0.22) | 1.28 | 0.033 / 0.028 | 36/36, 0.41 | 0.15 | 36/36, 0.073 | 48/48 |
+//! | `yaw_window_s = 0.07` | 0.07 (0.19) | 1.09 | 0.033 / 0.028 | 35/36, 0.35 | 0.13 | 36/36, 3.014 | 48/48 |
+//! | `yaw_window_s = 0.05`, `yaw_filter_s = 0.01` | 0.04 (0.13) | 0.92 | 0.033 / 0.028 | 35/36, 0.32 | 0.10 | 36/36, 0.982 | 48/48 |
+//!
+//! With seed 11 the old estimate lost two runs of Table I a_max 5 with realistic sensing (34/36)
+//! and `yaw_window_s = 0.06` one (35/36); the default completed every run of every table with
+//! seeds 1, 11 and 21. So the default halves the chatter at no cost; the issue's target (under
+//! 5 % of steps at the limit) needs a yaw rate measured by a gyro or a slower fit on a car with
+//! less delay, not a smoother one here: on the race lines the NMPC's median rate is 0.52 rad/s.
 //!
 //! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
 //! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):
@@ -153,7 +187,9 @@ use crate::controller::{check_inputs, check_reference, step_dt};
 use crate::{Command, Controller, DriveMode, Output, SettingsError, Status, StepError, flatness};
 
 mod governor;
+mod yaw;
 use governor::{GOVERNOR_PERIOD, speed_governor};
+use yaw::{YAW_WINDOW_MAX, YawSlope};
 
 /// Half width of the time window searched for the projection around its last value, s.
 const PROJECTION_WINDOW_S: f64 = 2.0;
@@ -246,8 +282,14 @@ pub struct PathSettings {
     /// successive measured headings; the wanted one is the steady yaw rate
     /// `V tan δ_track / (L + K_us V²)` of the tracking law's own steering.
     pub yaw_damping: f64,
-    /// Time constant of the yaw-rate estimate, s (default 0.02).
+    /// Time constant of a first-order filter after the yaw-rate fit, s (default 0: none).
+    /// Before issue 20 the yaw rate was this filter (0.02 s) of the heading differences
+    /// (`yaw_window_s = 0.01`).
     pub yaw_filter_s: f64,
+    /// Span of the measured headings the yaw rate is fitted over (least-squares slope), s
+    /// (default 0.05: five periods, six headings; at most 16 periods `dt_s`; 0.01 or less: the
+    /// difference quotient of the last two). The fit's delay is half the span.
+    pub yaw_window_s: f64,
     /// The speed governor's lateral acceleration where the reference asks more than the tyres
     /// have, as a fraction of the car's grip `μ g` (`Params::mu`), dimensionless (default 0.83:
     /// 8.5 m/s² on the f1tenth_gym car; 0: governor off). See item 9 of the module doc.
@@ -292,7 +334,8 @@ impl Default for PathSettings {
             catch_up_gain_per_s: 1.5,
             curvature_window_s: 0.2,
             yaw_damping: 3.0,
-            yaw_filter_s: 0.02,
+            yaw_filter_s: 0.0,
+            yaw_window_s: 0.05,
             governor_lateral_grip: 0.83,
             governor_brake_grip: 0.2,
             governor_preview_m: 15.0,
@@ -339,13 +382,22 @@ impl PathSettings {
             ("curvature_window_s", self.curvature_window_s),
             ("yaw_damping", self.yaw_damping),
             ("yaw_filter_s", self.yaw_filter_s),
+            ("yaw_window_s", self.yaw_window_s),
             ("governor_lateral_grip", self.governor_lateral_grip),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
             }
         }
+        if self.yaw_window_s > YAW_WINDOW_MAX as f64 * self.dt_s + 1e-9 {
+            return Err(SettingsError::AtMost { name: "yaw_window_s", bound: "16 control periods (`dt_s`)" });
+        }
         Ok(())
+    }
+
+    /// Heading increments the yaw-rate fit spans (`yaw_window_s / dt_s`, at least 1).
+    fn yaw_increments(&self) -> usize {
+        ((self.yaw_window_s / self.dt_s).round() as usize).clamp(1, YAW_WINDOW_MAX)
     }
 }
 
@@ -370,6 +422,8 @@ pub struct PathKfc {
     t_proj_s: Option<f64>,
     /// Last measured heading, for the yaw-rate estimate, rad.
     last_theta_rad: Option<f64>,
+    /// The residual headings (measured minus kinematic) the yaw rate is fitted to.
+    yaw_slope: YawSlope,
     /// Filtered yaw rate minus the kinematic yaw rate of the last command, rad/s.
     yaw_excess_radps: f64,
     /// The last steering of the tracking law alone (before the yaw damping and the limits), rad.
@@ -400,6 +454,7 @@ impl PathKfc {
             v_lat_mps: 0.0,
             t_proj_s: None,
             last_theta_rad: None,
+            yaw_slope: YawSlope::default(),
             yaw_excess_radps: 0.0,
             steer_track_rad: 0.0,
             governor_cap_mps: f64::INFINITY,
@@ -454,6 +509,7 @@ impl Controller for PathKfc {
         self.v_lat_mps = 0.0;
         self.t_proj_s = None;
         self.last_theta_rad = None;
+        self.yaw_slope.clear();
         self.yaw_excess_radps = 0.0;
         self.steer_track_rad = 0.0;
         self.governor_cap_mps = f64::INFINITY;
@@ -571,8 +627,9 @@ impl PathKfc {
                 let v = state.v_mps;
                 let r_kin =
                     v * self.steer_track_rad.tan() / (self.params.wheelbase_m() + k.understeer_radpmps2 * v * v);
+                self.yaw_slope.push(d - r_kin * dt, dt, k.yaw_increments());
                 let alpha = dt / (k.yaw_filter_s + dt);
-                self.yaw_excess_radps += alpha * (d / dt - r_kin - self.yaw_excess_radps);
+                self.yaw_excess_radps += alpha * (self.yaw_slope.slope() - self.yaw_excess_radps);
             }
             self.last_theta_rad = Some(state.theta_rad);
         }

@@ -59,3 +59,50 @@ fn yaw_damping_counter_steers_a_car_that_rotates_faster_than_it_steers() {
     let l = Params::default().wheelbase_m();
     assert!(damped < undamped - 0.5 * 3.0 * l / 5.0, "damped {damped}, undamped {undamped}");
 }
+
+#[test]
+fn heading_noise_shakes_the_steering_less_with_the_fitted_yaw_rate() {
+    // Straight reference at 8 m/s, the car on it, its measured heading with white noise of
+    // 0.005 rad (the simulator's estimator): the yaw damping sees only noise. The fit over six
+    // headings moves the command less from step to step than the old filtered difference
+    // quotient (issue 20: a ±0.03 rad square wave at 50 Hz): 0.015 against 0.022 rad per step
+    // (the rest is the heading noise through the cross-track rate, which both share).
+    let mean_step = |settings: PathSettings| {
+        let mut c = PathKfc::new(Params::default(), settings).unwrap();
+        let mut reference = Circle { radius_m: 1e6, speed_mps: 8.0 };
+        let mut lcg = 7u64;
+        let mut gauss = || {
+            let mut s = 0.0;
+            for _ in 0..12 {
+                lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s += (lcg >> 11) as f64 / (1u64 << 53) as f64;
+            }
+            s - 6.0
+        };
+        let (mut last, mut sum, mut count) = (0.0, 0.0, 0.0);
+        for k in 0..2000 {
+            let t = k as f64 * 0.01;
+            let theta = core::f64::consts::FRAC_PI_2 + 0.005 * gauss();
+            let state = State { x_m: 1e6, y_m: 8.0 * t, theta_rad: theta, v_mps: 8.0 };
+            if k == 0 {
+                c.reset(t, &state);
+            }
+            let steer = c.step(t, &state, &mut reference).unwrap().command.steer_rad;
+            if k > 100 {
+                sum += (steer - last).abs();
+                count += 1.0;
+            }
+            last = steer;
+        }
+        sum / count
+    };
+    let fitted = mean_step(PathSettings::default());
+    let old = mean_step(PathSettings { yaw_window_s: 0.01, yaw_filter_s: 0.02, ..PathSettings::default() });
+    assert!(fitted < 0.8 * old, "fitted {fitted} rad per step, old {old}");
+}
+
+#[test]
+fn a_yaw_window_beyond_the_buffer_is_refused() {
+    let s = PathSettings { yaw_window_s: 0.2, ..PathSettings::default() };
+    assert!(matches!(s.validate(), Err(SettingsError::AtMost { name: "yaw_window_s", .. })));
+}

@@ -1,0 +1,154 @@
+//! The excess yaw rate of kfc-path's yaw damping: a least-squares slope over a window of
+//! measured headings.
+//!
+//! The yaw damping (item 6 of the module doc) needs the rate at which the car turns beyond what
+//! its steering asks. The measured heading carries the estimator's white noise (σ_θ); its
+//! step-to-step difference divided by the period has `√2 σ_θ / dt` of noise, most of it near
+//! the Nyquist frequency, where the car cannot respond but the steering command can: a first-order
+//! filter of those differences made a ±0.03 rad square wave of the command at 50 Hz (issue 20).
+//! The slope of the straight line fitted to the last `n` residual headings (heading minus the
+//! integrated kinematic yaw rate) has noise `σ_θ √(12 / (n (n² − 1))) / dt` and a delay of
+//! `(n − 1) dt / 2` on a ramp, with no phase lag beyond that pure delay; for the same delay it
+//! has about half the noise of a first-order filter, and far less step-to-step change (the
+//! command's rate). The sample times are the measured ones, so a jittering loop period is fitted
+//! as it came.
+
+/// Most heading increments the window holds (16 increments: 0.16 s at 100 Hz).
+pub(super) const YAW_WINDOW_MAX: usize = 16;
+
+/// The last increments of the residual heading and their periods, newest last.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct YawSlope {
+    /// Residual heading increments, rad (ring buffer).
+    inc_rad: [f64; YAW_WINDOW_MAX],
+    /// Their periods, s.
+    dt_s: [f64; YAW_WINDOW_MAX],
+    /// Index of the oldest increment.
+    head: usize,
+    /// Increments held.
+    len: usize,
+}
+
+impl Default for YawSlope {
+    fn default() -> Self {
+        Self { inc_rad: [0.0; YAW_WINDOW_MAX], dt_s: [0.0; YAW_WINDOW_MAX], head: 0, len: 0 }
+    }
+}
+
+impl YawSlope {
+    /// Forget every increment.
+    pub(super) fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Add the residual heading change `inc_rad` over `dt_s`, keeping the newest `increments`
+    /// (at least 1, at most [`YAW_WINDOW_MAX`]).
+    pub(super) fn push(&mut self, inc_rad: f64, dt_s: f64, increments: usize) {
+        let keep = increments.clamp(1, YAW_WINDOW_MAX);
+        let tail = (self.head + self.len) % YAW_WINDOW_MAX;
+        self.inc_rad[tail] = inc_rad;
+        self.dt_s[tail] = dt_s;
+        if self.len < YAW_WINDOW_MAX {
+            self.len += 1;
+        } else {
+            self.head = (self.head + 1) % YAW_WINDOW_MAX;
+        }
+        while self.len > keep {
+            self.head = (self.head + 1) % YAW_WINDOW_MAX;
+            self.len -= 1;
+        }
+    }
+
+    /// Least-squares slope of the residual heading over the window, rad/s (0 when empty).
+    pub(super) fn slope(&self) -> f64 {
+        if self.len == 0 {
+            return 0.0;
+        }
+        // Points (t_i, φ_i), i = 0..=len, from the oldest: t_0 = φ_0 = 0.
+        let mut pts = [(0.0, 0.0); YAW_WINDOW_MAX + 1];
+        let (mut t, mut phi, mut st, mut sp) = (0.0, 0.0, 0.0, 0.0);
+        for (j, pt) in pts.iter_mut().enumerate().skip(1).take(self.len) {
+            let i = (self.head + j - 1) % YAW_WINDOW_MAX;
+            t += self.dt_s[i];
+            phi += self.inc_rad[i];
+            *pt = (t, phi);
+            st += t;
+            sp += phi;
+        }
+        let n = (self.len + 1) as f64;
+        let (tm, pm) = (st / n, sp / n);
+        let (mut stt, mut stp) = (0.0, 0.0);
+        for &(t, phi) in &pts[..=self.len] {
+            stt += (t - tm) * (t - tm);
+            stp += (t - tm) * (phi - pm);
+        }
+        if stt > 0.0 { stp / stt } else { 0.0 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_increment_is_the_difference_quotient() {
+        let mut y = YawSlope::default();
+        y.push(0.02, 0.01, 1);
+        assert!((y.slope() - 2.0).abs() < 1e-12);
+        y.push(-0.01, 0.01, 1);
+        assert!((y.slope() + 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_ramp_is_fitted_exactly_whatever_the_periods() {
+        let mut y = YawSlope::default();
+        for (k, dt) in [0.01, 0.012, 0.008, 0.01, 0.011, 0.009, 0.01, 0.01, 0.013].into_iter().enumerate() {
+            y.push(0.7 * dt, dt, 7);
+            assert!((y.slope() - 0.7).abs() < 1e-12, "step {k}: {}", y.slope());
+        }
+    }
+
+    #[test]
+    fn the_window_keeps_only_the_newest_increments() {
+        let mut y = YawSlope::default();
+        for _ in 0..40 {
+            y.push(0.05, 0.01, 4);
+        }
+        for _ in 0..4 {
+            y.push(0.0, 0.01, 4);
+        }
+        assert!(y.slope().abs() < 1e-12, "{}", y.slope());
+    }
+
+    #[test]
+    fn white_heading_noise_gives_the_predicted_slope_noise() {
+        // Residual heading = white noise of σ: slope noise σ √(12 / (n (n² − 1))) / dt.
+        let (sigma, dt, inc) = (0.005, 0.01, 7usize);
+        let mut y = YawSlope::default();
+        let mut state = 12345u64;
+        let mut gauss = || {
+            // Sum of 12 uniforms minus 6 (Irwin-Hall): unit variance.
+            let mut s = 0.0;
+            for _ in 0..12 {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s += (state >> 11) as f64 / (1u64 << 53) as f64;
+            }
+            s - 6.0
+        };
+        let mut last = gauss() * sigma;
+        let (mut sum2, mut count) = (0.0, 0.0);
+        for k in 0..20000 {
+            let now = gauss() * sigma;
+            y.push(now - last, dt, inc);
+            last = now;
+            if k > inc {
+                sum2 += y.slope() * y.slope();
+                count += 1.0;
+            }
+        }
+        let n = (inc + 1) as f64;
+        let expected = sigma * (12.0 / (n * (n * n - 1.0))).sqrt() / dt;
+        let measured = (sum2 / count).sqrt();
+        assert!((measured / expected - 1.0).abs() < 0.05, "{measured} vs {expected}");
+    }
+}
