@@ -402,7 +402,18 @@ impl Trajectory {
         if (0.0..lap).contains(&t_s) {
             return t_s;
         }
-        let w = t_s.rem_euclid(lap);
+        // One lap after or before (the previews and windows that cross the lap's end or start):
+        // exactly what `rem_euclid` gives (`t − lap` is exact there). Further laps (a car loop
+        // that runs for minutes, whose time and projection grow lap after lap): the same to
+        // rounding, without `rem_euclid`'s software `fmod`, which was 8 % of kfc-path's step.
+        let w = if (lap..2.0 * lap).contains(&t_s) {
+            t_s - lap
+        } else if t_s > -lap && t_s < 0.0 {
+            t_s + lap
+        } else {
+            let w = t_s - lap * (t_s / lap).floor();
+            if w < 0.0 { w + lap } else { w }
+        };
         if w >= lap { 0.0 } else { w }
     }
 
@@ -455,6 +466,33 @@ mod tests {
         let sigma = (p.u[i] * tau + 0.5 * p.a[i] * tau * tau + p.jerk[i] * tau * tau * tau / 6.0).clamp(0.0, p.d[i]);
         let knots = traj.path().knots();
         knots[i] + sigma * (knots[i + 1] - knots[i]) / p.d[i]
+    }
+
+    #[test]
+    fn lap_wrapping_is_exactly_rem_euclid() {
+        let track = Track::resolve("loop", None).unwrap();
+        let traj = Trajectory::infeasible(&track, 2.7).unwrap();
+        let lap = traj.lap_time_s();
+        let rem = |t: f64| {
+            let w = t.rem_euclid(lap);
+            if w >= lap { 0.0 } else { w }
+        };
+        let mut times =
+            vec![0.0, -0.0, lap, -lap, 2.0 * lap, -2.0 * lap, 1e-300, -1e-300, 7.5 * lap, -3.3 * lap, 1e6 * lap];
+        for k in -300..=300 {
+            let t = lap * f64::from(k) / 100.0;
+            times.extend([t, t.next_up(), t.next_down()]);
+        }
+        for t in times {
+            let (w, exact) = (traj.wrap_time(t), rem(t));
+            if t > -lap && t < 2.0 * lap {
+                assert_eq!(w.to_bits(), exact.to_bits(), "t = {t:e}");
+            } else {
+                // Further laps: the same to rounding (either may also land on the other end).
+                let d = (w - exact).abs();
+                assert!((0.0..lap).contains(&w) && d.min(lap - d) <= 1e-12 * t.abs(), "t = {t:e}: {w} vs {exact}");
+            }
+        }
     }
 
     #[test]

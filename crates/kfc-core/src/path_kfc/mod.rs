@@ -2,7 +2,8 @@
 //!
 //! The faithful [`Kfc`](crate::Kfc) stays exactly as SPEC section 4. This controller keeps what
 //! makes it attractive (a closed-form law through the same flatness inverse
-//! [`flatness::inverse`], about a microsecond of CPU (`kfc_path_step`: 0.99 µs mean, 0.58 µs median, 2.1 µs p99),
+//! [`flatness::inverse`], a few microseconds of CPU (`kfc_path_step` on a shared 2.0 GHz Xeon core: 2.2 µs criterion mean,
+//! 1.6 µs median step, 7.0 µs p99, the p99 being the governor's steps; `kfc_step` 0.16, 0.19 and 0.29 µs in the same run),
 //! no allocation, no solver) and adds what the measurements on the dynamic single-track plant
 //! showed missing at 8-12 m/s:
 //!
@@ -120,11 +121,13 @@
 //! | `yaw_window_s = 0.07` | 0.07 (0.19) | 1.09 | 0.033 / 0.028 | 35/36, 0.35 | 0.13 | 36/36, 3.014 | 48/48 |
 //! | `yaw_window_s = 0.05`, `yaw_filter_s = 0.01` | 0.04 (0.13) | 0.92 | 0.033 / 0.028 | 35/36, 0.32 | 0.10 | 36/36, 0.982 | 48/48 |
 //!
-//! With seed 11 the old estimate lost two runs of Table I a_max 5 with realistic sensing (34/36)
-//! and `yaw_window_s = 0.06` one (35/36); the default completed every run of every table with
-//! seeds 1, 11 and 21. So the default halves the chatter at no cost; the issue's target (under
-//! 5 % of steps at the limit) needs a yaw rate measured by a gyro or a slower fit on a car with
-//! less delay, not a smoother one here: on the race lines the NMPC's median rate is 0.52 rad/s.
+//! More seeds, where runs are lost (`--runs 20`): on Table I a_max 5 with realistic sensing,
+//! seeds 11, 31 and 51 (720 runs), the old estimate lost 11 runs (IMS 12 m/s) and the default 4
+//! (IMS 12, Silverstone 10 and 12); on IMS_feasible_12 of Table X (seed 101) 4 of 20 against 1;
+//! Table R and Table I a_max 2 with realistic sensing (240 runs each) none for either. So the
+//! default halves the chatter and loses fewer runs; the issue's target (under 5 % of steps at
+//! the limit) is not met: it needs a measured yaw rate (a gyro) or a slower fit on a car with
+//! less delay. On the race lines the NMPC's median command rate is 0.52 rad/s.
 //!
 //! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
 //! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):
@@ -195,6 +198,11 @@ use yaw::{YAW_WINDOW_MAX, YawSlope};
 const PROJECTION_WINDOW_S: f64 = 2.0;
 /// Newton steps of the projection per control step (warm-started, one or two suffice).
 const PROJECTION_ITERATIONS: usize = 3;
+
+/// Longest RK4 step of the delay predictor, s: the default `delay_s` (30 ms) in one step. Its
+/// error against three 10 ms steps is below 1e-7 m at 12 m/s turning at 1 rad/s (order
+/// `V τ (ψ̇ τ)⁵ / 120`), and the three steps' twelve `sin_cos` were a fifth of the step's cost.
+const PREDICT_STEP_MAX_S: f64 = 0.05;
 
 /// Samples of the curvature window (odd, so the projection itself is one of them).
 const CURVATURE_SAMPLES: usize = 5;
@@ -477,13 +485,14 @@ impl PathKfc {
         Ok(())
     }
 
-    /// The state `delay_s` ahead under the last command (kinematic bicycle, RK4 in ≤ 10 ms steps).
+    /// The state `delay_s` ahead under the last command (kinematic bicycle, RK4 in steps of at
+    /// most [`PREDICT_STEP_MAX_S`]).
     fn predict(&self, state: &State) -> State {
         let tau = self.settings.delay_s;
         if tau <= 0.0 || self.last_t_s.is_none() {
             return *state;
         }
-        let steps = (tau / 0.01).ceil().clamp(1.0, 20.0);
+        let steps = (tau / PREDICT_STEP_MAX_S).ceil().clamp(1.0, 20.0);
         let h = tau / steps;
         let u = Input { a_mps2: self.v_dot_mps2, delta_rad: self.steer_rad };
         let mut x = *state;
