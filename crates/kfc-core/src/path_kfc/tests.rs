@@ -70,15 +70,7 @@ fn heading_noise_shakes_the_steering_less_with_the_fitted_yaw_rate() {
     let mean_step = |settings: PathSettings| {
         let mut c = PathKfc::new(Params::default(), settings).unwrap();
         let mut reference = Circle { radius_m: 1e6, speed_mps: 8.0 };
-        let mut lcg = 7u64;
-        let mut gauss = || {
-            let mut s = 0.0;
-            for _ in 0..12 {
-                lcg = lcg.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                s += (lcg >> 11) as f64 / (1u64 << 53) as f64;
-            }
-            s - 6.0
-        };
+        let mut gauss = super::yaw::test_gauss(7);
         let (mut last, mut sum, mut count) = (0.0, 0.0, 0.0);
         for k in 0..2000 {
             let t = k as f64 * 0.01;

@@ -86,6 +86,21 @@ impl YawSlope {
     }
 }
 
+/// A deterministic unit normal sequence for the tests (no dependency, no_std): an LCG's
+/// uniforms, twelve summed minus 6 (Irwin-Hall, unit variance).
+#[cfg(test)]
+pub(super) fn test_gauss(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        let mut s = 0.0;
+        for _ in 0..12 {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s += (state >> 11) as f64 / (1u64 << 53) as f64;
+        }
+        s - 6.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,16 +140,7 @@ mod tests {
         // Residual heading = white noise of σ: slope noise σ √(12 / (n (n² − 1))) / dt.
         let (sigma, dt, inc) = (0.005, 0.01, 7usize);
         let mut y = YawSlope::default();
-        let mut state = 12345u64;
-        let mut gauss = || {
-            // Sum of 12 uniforms minus 6 (Irwin-Hall): unit variance.
-            let mut s = 0.0;
-            for _ in 0..12 {
-                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                s += (state >> 11) as f64 / (1u64 << 53) as f64;
-            }
-            s - 6.0
-        };
+        let mut gauss = test_gauss(12345);
         let mut last = gauss() * sigma;
         let (mut sum2, mut count) = (0.0, 0.0);
         for k in 0..20000 {
