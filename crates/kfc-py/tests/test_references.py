@@ -23,11 +23,13 @@ def test_numpy_samples_of_a_lap_give_the_same_metrics_as_the_planned_reference(t
     sampled = kfc.Trajectory.from_samples(t, x, y, name="Oschersleben")
     assert sampled.kind == "samples"
     assert sampled.lap_time_s == pytest.approx(planned.lap_time_s, abs=1e-9)
-    a = kfc.run("Oschersleben", planned, controller="kfc-path", runs=2, tracks_dir=tracks_dir)
-    b = kfc.run("Oschersleben", sampled, controller="kfc-path", runs=2, tracks_dir=tracks_dir)
-    assert b["kind"] == "samples" and b["completed_runs"] == 2
-    for k in ["rmse_t_m_mean", "rmse_p_m_mean", "eps_m_mean", "lap_time_s_mean"]:
-        assert b[k] == pytest.approx(a[k], rel=0.01), k
+    a = kfc.run("Oschersleben", planned, controller="kfc-path", runs=4, tracks_dir=tracks_dir)
+    b = kfc.run("Oschersleben", sampled, controller="kfc-path", runs=4, tracks_dir=tracks_dir)
+    assert b["kind"] == "samples" and b["completed_runs"] == 4
+    # As crates/sim/tests/references_from_samples.rs: since issue 20's yaw-rate fit the samples
+    # give a 3 % lower ε (one point of the lap) and 0.7-0.9 % lower rmse over 4 runs.
+    for k, rel in [("rmse_t_m_mean", 0.01), ("rmse_p_m_mean", 0.01), ("eps_m_mean", 0.05), ("lap_time_s_mean", 0.01)]:
+        assert b[k] == pytest.approx(a[k], rel=rel), k
 
 
 def test_the_sampled_reference_passes_every_sample_at_its_time():
