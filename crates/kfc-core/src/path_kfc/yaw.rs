@@ -12,6 +12,52 @@
 //! has about half the noise of a first-order filter, and far less step-to-step change (the
 //! command's rate). The sample times are the measured ones, so a jittering loop period is fitted
 //! as it came.
+//!
+//! # The measurements that chose it (issue 20)
+//!
+//! On the dynamic plant kfc-path's steering command chattered: on the race lines it moved at the
+//! actuator's rate limit in 45 % of the steps, a ±0.03 rad square wave at 50 Hz; without
+//! measurement noise (`--no-noise`) its median rate was 0.03 rad/s, and with `yaw_damping = 0`
+//! 0.41 rad/s (but the car spins). It was the heading noise, differentiated by the yaw damping:
+//! the estimator's 0.005 rad of white noise makes 0.71 rad/s of noise in the difference quotient,
+//! most of it near 50 Hz, and the 20 ms filter after it still changed by 0.28 rad/s from step to
+//! step, times `K_ψ L / V` ≈ 0.12 rad per rad/s at 8 m/s. The least-squares slope of six
+//! headings has the same delay (25 ms) with 0.12 rad/s of step change (this module). More delay buys
+//! a smoother command but loses the yaw loop's margin where the car has three periods of delay
+//! (`--sensing realistic`): the loop is as close to its limit as `K_ψ` 3.5 (spins) shows.
+//! Measured with `kfc grid --tables T --runs 3 --controllers kfc-path
+//! --config c.toml` with `[kfc_path]` as in the first column (seed 1; cells: 12 of Table R and
+//! of Table I, 16 of Table X; "limited": share of steps at the rate limit, mean over the cells
+//! and worst cell; the median command rate in rad/s; rmse in m; `real`: `--sensing realistic`;
+//! measured before the one-step predictor of `PREDICT_STEP_MAX_S` (the parent module), with which the default's row
+//! is the same to the digits shown):
+//!
+//! | `[kfc_path]` | R: limited | R: median rate | R: rmse_t / rmse_p | R real: runs, limited | I a_max 5: limited | I a_max 5 real: runs, rmse_t | X: runs | III: rmse_t |
+//! | --- | --- | --- | --- | --- | --- | --- | --- | --- |
+//! | `yaw_window_s = 0.01`, `yaw_filter_s = 0.02` (before) | 0.45 (0.52) | 2.88 | 0.034 / 0.028 | 36/36, 0.68 | 0.43 | 36/36, 0.070 | 48/48 | 0.0235 |
+//! | `yaw_window_s = 0.01`, `yaw_filter_s = 0.04` | 0.26 (0.33) | 1.93 | 0.033 / 0.028 | 36/36, 0.53 | 0.26 | 35/36, 0.712 | 47/48 | 0.0217 |
+//! | `yaw_window_s = 0.02`, `yaw_filter_s = 0.03` | 0.08 (0.15) | 1.21 | 0.033 / 0.028 | 36/36, 0.41 | 0.10 | 36/36, 0.070 | 48/48 | 0.0218 |
+//! | `yaw_window_s = 0.03`, `yaw_filter_s = 0.02` | 0.06 (0.12) | 1.10 | 0.033 / 0.028 | 36/36, 0.37 | 0.09 | 36/36, 0.072 | 48/48 | 0.0228 |
+//! | `yaw_window_s = 0.04` | 0.32 (0.43) | 2.19 | 0.033 / 0.028 | 36/36, 0.62 | 0.31 | 36/36, 0.070 | 48/48 | 0.0243 |
+//! | **`yaw_window_s = 0.05` (default)** | 0.18 (0.29) | 1.58 | 0.033 / 0.028 | 36/36, 0.50 | 0.20 | 36/36, 0.071 | 48/48 | 0.0260 |
+//! | `yaw_window_s = 0.06` | 0.10 (0.22) | 1.28 | 0.033 / 0.028 | 36/36, 0.41 | 0.15 | 36/36, 0.073 | 48/48 | 0.0269 |
+//! | `yaw_window_s = 0.07` | 0.07 (0.19) | 1.09 | 0.033 / 0.028 | 35/36, 0.35 | 0.13 | 36/36, 3.014 | 48/48 | |
+//! | `yaw_window_s = 0.05`, `yaw_filter_s = 0.01` | 0.04 (0.13) | 0.92 | 0.033 / 0.028 | 35/36, 0.32 | 0.10 | 36/36, 0.982 | 48/48 | 0.0295 |
+//!
+//! (Table III: `--tables III --runs 3`, the mean rmse_t of its 3 cells.) The smoother variants
+//! lose runs where they are rare, so they were run again with more seeds (`--runs 20`): on Table
+//! I a_max 5 with realistic sensing, seeds 11, 31 and 51 (720 runs), the old estimate lost 11
+//! runs (IMS 12 m/s), the default 4 (IMS 12, Silverstone 10 and 12), `yaw_window_s = 0.03,
+//! yaw_filter_s = 0.02` 13 and `0.02, 0.03` 12; on IMS_feasible_12 of Table X (seed 101, 20
+//! runs) 4, 1, 1 and 4; on Table R with realistic sensing (seed 101, 240 runs) 0, 0, 1 and 0;
+//! on Table I a_max 2 with realistic sensing (240 runs) none. The default is the one that loses
+//! fewest runs: it halves the chatter (45 % → 18 % of race-line steps at the limit) at the cost of
+//! 2.5 mm of rmse_t on Table III's small tracks (Table I within 1 mm per cell in
+//! `docs/paper_grid.md`, Table R's means equal). The issue's
+//! target, under 5 % of steps at the limit, is not met by any estimate that keeps the car on the
+//! track with three periods of delay: it needs a measured yaw rate (a gyro). On a car with one
+//! period of delay, `yaw_window_s = 0.03, yaw_filter_s = 0.02` gives 6 %. On the race lines the
+//! NMPC's median command rate is 0.52 rad/s.
 
 /// Most heading increments the window holds (16 increments: 0.16 s at 100 Hz).
 pub(super) const YAW_WINDOW_MAX: usize = 16;
