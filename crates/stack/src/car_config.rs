@@ -56,6 +56,9 @@
 //! # lock_memory = true # mlockall(MCL_CURRENT | MCL_FUTURE)
 //! # cpu = 1            # pin the loop thread to this CPU
 //! required = false     # true: a setting the OS refuses is an error (exit 1), not a warning
+//!
+//! [ros2]               # kfc-ros2-bridge: crate::ros2_section (topics, frames, QoS, domain)
+//! odom_topic = "/ego_racecar/odom"
 //! ```
 //!
 //! Every section and field is optional. Every error names the file, the line and the field
@@ -65,6 +68,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::log::{LogCompression, RecorderSettings};
+pub use crate::ros2_section::{PosePoint, Ros2Reliability, Ros2Section, dds_topic_name};
 use crate::{ConfigText, ControllerKind, PlantKind, ReferenceSpec, StackConfig, Start};
 use kfc_core::TickSettings;
 use kfc_trajectory::{Kind, Track, Trajectory};
@@ -246,6 +250,8 @@ pub struct CarConfig {
     pub log: LogSection,
     /// Scheduling of the loop thread.
     pub realtime: RealtimeSection,
+    /// The ROS 2 side of `kfc-ros2-bridge` (topics, frames, QoS, domain).
+    pub ros2: Ros2Section,
     /// The file it came from, indexed (not a TOML field).
     #[serde(skip)]
     pub source: ConfigText,
@@ -261,12 +267,13 @@ impl Default for CarConfig {
             transport: TransportSection::default(),
             log: LogSection::default(),
             realtime: RealtimeSection::default(),
+            ros2: Ros2Section::default(),
             source: ConfigText::defaults(),
         }
     }
 }
 
-crate::read_fields!(CarConfig { controller, trajectory, monitor, transport, log, realtime } beside stack: StackConfig);
+crate::read_fields!(CarConfig { controller, trajectory, monitor, transport, log, realtime, ros2 } beside stack: StackConfig);
 
 impl CarConfig {
     /// Read and validate `path`; `None` gives the defaults.
@@ -330,6 +337,7 @@ impl CarConfig {
         self.validate_transport()?;
         self.validate_log()?;
         self.validate_realtime()?;
+        self.ros2.check().map_err(|(field, message)| self.err_at("ros2", field, message))?;
         let src = &self.source;
         src.check(
             "monitor",

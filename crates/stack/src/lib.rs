@@ -23,8 +23,10 @@ pub mod fields;
 pub mod log;
 pub mod metrics;
 pub mod planner;
+pub mod ros2_section;
 mod spec;
 pub mod vehicle;
+pub mod watchdog;
 
 pub use config::{StackConfig, check_limit_speed_factor};
 pub use config_file::{ConfigFileError, ConfigText, FieldOf};
