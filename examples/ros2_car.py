@@ -471,7 +471,9 @@ class Ros2Car:
         """Run until the duration is over or SIGINT / SIGTERM; return the report:
         ``BridgeSim.report`` (``states_published`` counts the publication grid's ticks,
         ``commands_received`` the drives the watchdog saw) plus :meth:`Ros2Link.report` and
-        ``pose_point``, ``pose_offset_m``, ``odom_qos``, ``domain_id``."""
+        ``pose_point``, ``pose_offset_m``, ``odom_qos``, ``domain_id``, ``last_rear_axle`` (the
+        plant's rear-axle ``[x, y, theta]`` of the last odometry published, the truth a bridge's
+        conversion is checked against)."""
         sim, link = self.sim, self.link
         x, y, _, _ = sim.start
         rate_hz = 1e3 / sim.publish_every
@@ -483,6 +485,7 @@ class Ros2Car:
             flush=True,
         )
         t0_ns = None
+        last_rear_axle = None
         with _StopFlag() as stop:
             while not stop.set:
                 wait_ns = sim.deadline_ns - monotonic_ns()
@@ -501,12 +504,14 @@ class Ros2Car:
                         px = math.nan
                     py = tick.y_m + self.pose_offset_m * s
                     link.publish_odom(px, py, tick.theta_rad, tick.v_mps, tick.yaw_rate_radps, realtime_ns())
+                    last_rear_axle = [tick.x_m, tick.y_m, tick.theta_rad]
                 if tick.done:
                     break
         report = dict(sim.report(monotonic_ns(), 0))
         report.update(link.report())
         report.update(
-            pose_point=self.pose_point, pose_offset_m=self.pose_offset_m, odom_qos=self.odom_qos, domain_id=self.domain_id
+            pose_point=self.pose_point, pose_offset_m=self.pose_offset_m, odom_qos=self.odom_qos, domain_id=self.domain_id,
+            last_rear_axle=last_rear_axle,
         )
         print(
             f"ros2_car: {report['odom_published']} odometry published ({report['states_published']} states), "
@@ -538,9 +543,9 @@ def latency_probe(
     odom_reliable: bool = True,
     grace_s: float = 0.2,
 ) -> dict:
-    """Publish odometry at ``rate_hz`` for ``duration_s`` (publication ``i`` from 0 has
+    """Publish odometry at ``rate_hz`` for ``duration_s`` (publication ``i`` from 1 has
     ``pose.position.x = i``, y 0, yaw 0, twist zero, a fresh stamp) and time the drives that
-    answer (``i = round(drive.speed)``): receive minus publish time, ``CLOCK_MONOTONIC``. Drives
+    answer (``i = round(drive.speed)``; speed 0, a watchdog's, answers none): receive minus publish time, ``CLOCK_MONOTONIC``. Drives
     are waited for ``grace_s`` after the last publication. Returns ``latencies_us`` (one per
     matched drive, in arrival order), their ``latency_us_median`` / ``_p99`` / ``_max``,
     ``odom_published``, ``drives_received``, ``drives_unmatched`` (no such publication) and the
@@ -567,10 +572,10 @@ def latency_probe(
         while not stop.set:
             now = monotonic_ns()
             if now >= next_ns and next_ns < end_ns:
-                i = len(sent_ns)
+                i = len(sent_ns) + 1
                 sent_ns.append(monotonic_ns())
                 link.publish_odom(float(i), 0.0, 0.0, 0.0, 0.0, realtime_ns())
-                next_ns = start_ns + (i + 1) * period_ns
+                next_ns = start_ns + i * period_ns
                 continue
             if next_ns >= end_ns and now >= end_ns + round(grace_s * 1e9):
                 break
@@ -579,8 +584,8 @@ def latency_probe(
             rx_ns = link.drive_log[-1][0] if drives else 0  # when this batch was taken
             for d in drives:
                 i = round(d.drive.speed) if math.isfinite(d.drive.speed) else -1
-                if 0 <= i < len(sent_ns):
-                    latencies_us.append((rx_ns - sent_ns[i]) * 1e-3)
+                if 1 <= i <= len(sent_ns):
+                    latencies_us.append((rx_ns - sent_ns[i - 1]) * 1e-3)
                 else:
                     unmatched += 1
     s = sorted(latencies_us)

@@ -15,11 +15,15 @@ use kfc_car::config::{CarConfig, Ros2Reliability, dds_topic_name};
 use kfc_car::transport::{BridgeLink, Services};
 use kfc_stack::metrics::LatencyHistogram;
 use kfc_stack::watchdog::CommandWatch;
-use rustdds::mio1::{Events, Interest, Poll, Token};
+use std::os::fd::{AsRawFd, OwnedFd};
+
+use mio::unix::SourceFd;
+use mio::{Events, Interest, Poll, Token};
 use rustdds::no_key::{DataReader, DataWriter};
 use rustdds::policy::{Durability, History, Reliability};
 use rustdds::serialization::{CDRDeserializerAdapter, CDRSerializerAdapter};
 use rustdds::{DomainParticipant, QosPolicies, QosPolicyBuilder, TopicKind};
+use rustix::time::{Itimerspec, TimerfdClockId, TimerfdFlags, TimerfdTimerFlags, Timespec};
 use serde::Serialize;
 
 use crate::convert::{OdomConversion, Refusal, drive_of, map_stamp};
@@ -30,16 +34,19 @@ type DriveWriter = DataWriter<AckermannDriveStamped, CDRSerializerAdapter<Ackerm
 
 const ODOM: Token = Token(1);
 const TWIST: Token = Token(2);
+const TIMER: Token = Token(3);
 /// Samples taken from a reader per wake-up at most (the rest on the next turn).
 const MAX_TAKE: usize = 256;
 /// How often the SIGINT/SIGTERM flag is looked at, ns.
 const SIGNAL_CHECK_NS: u64 = 10_000_000;
-/// The look for a command of the loop turns fast this long before the next one is due, ns (the
-/// loop's wake-up jitter, about 0.1-0.7 ms p99 here, with margin).
-pub const COMMAND_WINDOW_NS: u64 = 1_500_000;
-/// The slowest look for a command, ns: outside the window, before the first command and while
-/// the watchdog holds the car (it publishes once per control period then).
-pub const SLOW_POLL_NS: u64 = 2_000_000;
+/// The look for the loop's next command starts this long before it is due, ns.
+pub const COMMAND_WINDOW_NS: u64 = 500_000;
+/// How much later than the grid a command may set the next due time, ns (see
+/// `Bridge::expect_next`).
+pub const DUE_CREEP_NS: u64 = 200_000;
+/// How often the bridge looks for a command before the first one and while its watchdog holds
+/// the car, ns (it publishes speed 0 once per control period then).
+pub const IDLE_POLL_NS: u64 = 5_000_000;
 
 /// Error setting the bridge up.
 #[derive(Debug, thiserror::Error)]
@@ -89,6 +96,8 @@ pub struct Report {
     pub odom_superseded: u64,
     /// States published to the loop.
     pub states_published: u64,
+    /// The last state published: rear-axle `[x_m, y_m, theta_rad]` (none before the first).
+    pub last_state: Option<[f64; 3]>,
     /// Twist messages received on `twist_topic`.
     pub twist_received: u64,
     /// Stamps ahead of this machine's wall clock (taken at arrival).
@@ -101,6 +110,13 @@ pub struct Report {
     pub stamp_age_us_p99: f64,
     /// Largest stamp age, µs.
     pub stamp_age_us_max: f64,
+    /// From the loop's send (a command's `stamp_ns`) to its drive message written, µs (median,
+    /// p99, max): how long a command waits in the bridge.
+    pub command_wait_us_median: f64,
+    /// p99 of the command wait, µs.
+    pub command_wait_us_p99: f64,
+    /// Longest command wait, µs.
+    pub command_wait_us_max: f64,
     /// Commands received from the loop.
     pub commands_received: u64,
     /// Drive messages published for the loop's commands.
@@ -122,6 +138,7 @@ pub struct Bridge {
     twist: Option<OdomReader>,
     drive: DriveWriter,
     poll: Poll,
+    timer: OwnedFd,
     link: BridgeLink,
     conversion: OdomConversion,
     watch: CommandWatch,
@@ -130,7 +147,10 @@ pub struct Bridge {
     period_ns: u64,
     poll_period: Duration,
     last_twist: Option<(Odometry, u64)>,
+    next_due_ns: Option<u64>,
+    was_tripped: bool,
     ages: LatencyHistogram,
+    command_waits: LatencyHistogram,
     noticed: [bool; 4],
     noticed_malformed: bool,
     noticed_future: bool,
@@ -192,6 +212,14 @@ impl Bridge {
             .create_datawriter_no_key_cdr::<AckermannDriveStamped>(&drive_topic, Some(drive_qos))
             .map_err(dds("drive writer"))?;
         let poll = Poll::new().map_err(dds("poll"))?;
+        // The wake-up between odometry: a CLOCK_MONOTONIC timerfd beside the readers (epoll's
+        // own timeout has whole milliseconds only).
+        let timer =
+            rustix::time::timerfd_create(TimerfdClockId::Monotonic, TimerfdFlags::NONBLOCK | TimerfdFlags::CLOEXEC)
+                .map_err(dds("timerfd"))?;
+        poll.registry()
+            .register(&mut SourceFd(&timer.as_raw_fd()), TIMER, Interest::READABLE)
+            .map_err(dds("poll timer"))?;
         poll.registry().register(&mut odom, ODOM, Interest::READABLE).map_err(dds("poll odometry"))?;
         if let Some(t) = twist.as_mut() {
             poll.registry().register(t, TWIST, Interest::READABLE).map_err(dds("poll twist"))?;
@@ -205,6 +233,7 @@ impl Bridge {
             twist,
             drive,
             poll,
+            timer,
             link,
             conversion: OdomConversion {
                 pose_ahead_m: r.pose_ahead_m(config.stack.vehicle.lr_m),
@@ -216,7 +245,10 @@ impl Bridge {
             period_ns: (1e9 / config.controller.rate_hz) as u64,
             poll_period: Duration::from_secs_f64(r.poll_period_s),
             last_twist: None,
+            next_due_ns: None,
+            was_tripped: false,
             ages: LatencyHistogram::new(),
+            command_waits: LatencyHistogram::new(),
             noticed: [false; 4],
             noticed_malformed: false,
             noticed_future: false,
@@ -233,12 +265,23 @@ impl Bridge {
         let mut last_watchdog_drive = 0;
         let (mut odom_ready, mut twist_ready) = (true, true);
         loop {
-            let timeout = self.poll_timeout(monotonic_ns());
-            // An interrupted poll (a signal) is a turn like any other.
-            let _ = self.poll.poll(&mut events, Some(timeout));
+            // Wake at the next look for a command (the timer) or on odometry, whichever first.
+            let wake = monotonic_ns() + self.poll_timeout(monotonic_ns()).as_nanos() as u64;
+            let at = Timespec { tv_sec: (wake / 1_000_000_000) as _, tv_nsec: (wake % 1_000_000_000) as _ };
+            let spec = Itimerspec { it_interval: Timespec { tv_sec: 0, tv_nsec: 0 }, it_value: at };
+            if rustix::time::timerfd_settime(&self.timer, TimerfdTimerFlags::ABSTIME, &spec).is_err() {
+                std::thread::sleep(self.poll_period); // cannot happen with a valid fd: poll slowly
+            }
+            // An interrupted wait (a signal) is a turn like any other.
+            let _ = self.poll.poll(&mut events, Some(Duration::from_nanos(IDLE_POLL_NS)));
             for e in &events {
                 odom_ready |= e.token() == ODOM;
                 twist_ready |= e.token() == TWIST;
+                if e.token() == TIMER {
+                    // Read the expiry so that the next one is a new edge (nothing to read: fine).
+                    let mut buf = [0u8; 8];
+                    let _ = rustix::io::read(&self.timer, &mut buf);
+                }
             }
             let now = monotonic_ns();
             if now.saturating_sub(last_signal_check) >= SIGNAL_CHECK_NS {
@@ -253,17 +296,19 @@ impl Bridge {
             if odom_ready {
                 odom_ready = self.take_odometry();
             }
-            let command = match self.link.receive() {
-                Ok(c) => c.map(|m| m.command()),
-                Err(_) => None,
-            };
+            let received = self.link.receive().ok().flatten();
+            let command = received.map(|m| m.command());
             let now = monotonic_ns();
             if let Some(notice) = self.watch.poll(command, now) {
                 eprintln!("kfc-ros2-bridge: {notice} (speed 0 on /drive until commands return)");
             }
-            if command.is_some() {
+            if let Some(m) = received {
+                self.expect_next(now);
+                self.was_tripped = false;
                 self.publish_drive(false);
+                self.command_waits.record(monotonic_ns().saturating_sub(m.stamp_ns));
             } else if self.watch.tripped {
+                self.was_tripped = true;
                 if now.saturating_sub(last_watchdog_drive) >= self.period_ns {
                     last_watchdog_drive = now;
                     self.publish_drive(true);
@@ -276,21 +321,32 @@ impl Bridge {
 
     /// How long the next wait on the odometry may last at `now`: odometry wakes it at once
     /// whenever it arrives; the loop's commands, which iceoryx2 does not signal, are looked for
-    /// every `[ros2] poll_period_s` from [`COMMAND_WINDOW_NS`] before the next one is due (one
-    /// control period after the last) until it comes, and otherwise at most every
-    /// [`SLOW_POLL_NS`] (before the first command, while the watchdog holds the car, or early
-    /// in a period), never past the watchdog's deadline.
+    /// every `[ros2] poll_period_s` from [`COMMAND_WINDOW_NS`] before the next one is due until
+    /// it comes. The loop ticks on absolute deadlines, one control period apart, and sends its
+    /// command a little after each (its wake-up lateness and its step): the next one is due one
+    /// period after the earliest such time seen ([`Self::expect_next`]). Before the first command
+    /// and while the watchdog holds the car the bridge looks every [`IDLE_POLL_NS`]; never past
+    /// the watchdog's deadline. Each wake-up costs about 25 µs of CPU here (the kernel's switch,
+    /// measured with `perf`), so the waits are as long as the commands allow.
     fn poll_timeout(&self, now: u64) -> Duration {
         let fast = self.poll_period.as_nanos() as u64;
-        let wait = match self.watch.last_rx_ns {
-            Some(rx) if !self.watch.tripped => {
-                let due = rx + self.period_ns;
+        let wait = match (self.watch.last_rx_ns, self.next_due_ns) {
+            (Some(rx), Some(due)) if !self.watch.tripped => {
                 let watchdog = (rx + self.watch.timeout_ns).saturating_sub(now);
-                due.saturating_sub(COMMAND_WINDOW_NS).saturating_sub(now).clamp(fast, SLOW_POLL_NS).min(watchdog)
+                let to_window = due.saturating_sub(COMMAND_WINDOW_NS).saturating_sub(now);
+                if to_window > 0 { to_window } else { fast }.min(watchdog.max(fast))
             }
-            _ => SLOW_POLL_NS,
+            _ => IDLE_POLL_NS,
         };
-        Duration::from_nanos(wait.max(fast.min(SLOW_POLL_NS)))
+        Duration::from_nanos(wait)
+    }
+
+    /// After a command at `rx`: the next is due one period after the earlier of `rx` and the
+    /// time this one was due plus [`DUE_CREEP_NS`] (a late tick does not move the grid; a loop
+    /// restarted at a later phase is followed within a few periods).
+    fn expect_next(&mut self, rx: u64) {
+        let grid = self.next_due_ns.filter(|_| !self.was_tripped).map_or(rx, |due| rx.min(due + DUE_CREEP_NS));
+        self.next_due_ns = Some(grid + self.period_ns);
     }
 
     fn publish_drive(&mut self, watchdog: bool) {
@@ -377,7 +433,10 @@ impl Bridge {
         let state = twist.and_then(|t| self.conversion.state(odom, t, mapped.stamp_ns));
         match state {
             Ok(s) => match self.link.publish(&s) {
-                Ok(()) => self.report.states_published += 1,
+                Ok(()) => {
+                    self.report.states_published += 1;
+                    self.report.last_state = Some([s.x_m, s.y_m, s.theta_rad]);
+                }
                 Err(_) => self.report.state_send_errors += 1,
             },
             Err(why) => self.refuse(why),
@@ -410,6 +469,9 @@ impl Bridge {
         r.stamp_age_us_median = self.ages.quantile_ns(0.5) * 1e-3;
         r.stamp_age_us_p99 = self.ages.quantile_ns(0.99) * 1e-3;
         r.stamp_age_us_max = self.ages.max_ns() as f64 * 1e-3;
+        r.command_wait_us_median = self.command_waits.quantile_ns(0.5) * 1e-3;
+        r.command_wait_us_p99 = self.command_waits.quantile_ns(0.99) * 1e-3;
+        r.command_wait_us_max = self.command_waits.max_ns() as f64 * 1e-3;
         r.clone()
     }
 }

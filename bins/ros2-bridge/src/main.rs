@@ -85,7 +85,8 @@ fn summary(r: &Report) {
     let refused = r.refused_non_finite + r.refused_bad_quaternion + r.refused_wrong_frame + r.refused_no_twist;
     eprintln!(
         "kfc-ros2-bridge: {} odometry received, {} states published, {} refused, {} malformed; {} commands, {} drives \
-         published, {} watchdog episode(s) ({} speed-0 drives); stamp age median {:.0} us, p99 {:.0} us",
+         published, {} watchdog episode(s) ({} speed-0 drives); odometry stamp age median {:.0} us, p99 {:.0} us; \
+         command wait median {:.0} us, p99 {:.0} us",
         r.odom_received,
         r.states_published,
         refused,
@@ -96,5 +97,7 @@ fn summary(r: &Report) {
         r.watchdog_drives_published,
         r.stamp_age_us_median,
         r.stamp_age_us_p99,
+        r.command_wait_us_median,
+        r.command_wait_us_p99,
     );
 }

@@ -17,8 +17,13 @@ Scenarios (each writes a JSON object to ``--out``):
   report (its own watchdog, the ``ackermann_mux`` timeout's stand-in, brakes);
 - ``car-silent``: the car stops publishing odometry mid-lap; the loop's stderr;
 - ``nan-odom``: the car publishes x = NaN from mid-lap; the bridge's report and the loop's stderr;
+- ``malformed-odom``: mid-lap the car's odometry stops and another publisher sends, on the same
+  topic and type name, messages that are not an Odometry (a bare header): the bridge's report
+  (they do not decode: refused, counted) and the loop's stderr (it brakes);
 - ``latency``: the bridge between the car's latency probe (odometry x = its index) and an echo
-  loop (answers each state at once with speed = x): odometry publish → ``/drive`` received.
+  loop (answers each state at once with speed = x): odometry publish → ``/drive`` received;
+- ``latency-direct``: the same probe against a Cyclone node that answers each odometry itself
+  (what the path costs without the bridge and the loop's wire).
 """
 
 from __future__ import annotations
@@ -133,8 +138,13 @@ class World:
                 p.wait(10)
 
 
+def car_args(args) -> list:
+    """The car's arguments from the scenario's: the odometry rate and the extra ones."""
+    return [*(["--rate-hz", str(args.rate_hz)] if args.rate_hz else []), *args.car_args]
+
+
 def lap(w: World, args) -> dict:
-    car = w.car(*(["--rate-hz", str(args.rate_hz)] if args.rate_hz else []), *args.car_args)
+    car = w.car(*car_args(args))
     bridge = w.bridge()
     if not w.wait_for("bridge", "subscribed", 30) or not w.wait_for("car", "dynamic car", 30):
         raise RuntimeError("the bridge or the car did not start:\n" + w.err("bridge") + w.err("car"))
@@ -148,10 +158,11 @@ def lap(w: World, args) -> dict:
     return {"loop_rc": loop.returncode, "bridge_cpu_percent": 100 * cpu / run, "bridge_peak_rss_kib": rss}
 
 
-def fault_run(w: World, args, car_args=(), kill=None) -> dict:
+def fault_run(w: World, args, faults=(), kill=None) -> dict:
     """The car, the bridge and a loop running laps until stopped; after ``--fault-at`` s of
-    running, SIGKILL of ``kill`` (``loop`` or ``bridge``) if given; then ``--after`` s more."""
-    w.car(*car_args)
+    running, SIGKILL of ``kill`` (``loop`` or ``bridge``) if given; then ``--after`` s more.
+    ``faults``: the car's fault arguments."""
+    w.car(*car_args(args), *faults)
     w.bridge()
     if not w.wait_for("bridge", "subscribed", 30):
         raise RuntimeError("the bridge did not start:\n" + w.err("bridge"))
@@ -192,12 +203,81 @@ def echo(prefix: str) -> None:
         pub.loan_uninit().write_payload(msg).send()
 
 
-def latency(w: World, args) -> dict:
-    bridge = w.bridge()
-    w.start("echo", [sys.executable, __file__, "echo", "--prefix", w.prefix, "--out", os.devnull])
+def malformed_publisher(rate_hz: float) -> None:
+    """Publish, until SIGTERM, a bare ``std_msgs/Header`` under Odometry's DDS type name on the
+    odometry topic: CDR that ends where an Odometry has barely begun."""
+    from dataclasses import dataclass
+
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.idl import IdlStruct
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.topic import Topic
+
+    @dataclass
+    class NotOdometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
+        header: ros2_car.Header_
+
+    dp = DomainParticipant(0)
+    writer = DataWriter(dp, Topic(dp, ros2_car.dds_topic("/ego_racecar/odom"), NotOdometry), qos=ros2_car.ros2_qos(True))
+    stop = {"flag": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
+    while not stop["flag"]:
+        writer.write(NotOdometry(header=ros2_car.Header_(stamp=ros2_car.ros_time(ros2_car.realtime_ns()), frame_id="map")))
+        time.sleep(1.0 / rate_hz)
+
+
+def malformed(w: World, args) -> dict:
+    w.car(*car_args(args), "--stop-odom-after", str(args.fault_at + 1.0))
+    w.bridge()
     if not w.wait_for("bridge", "subscribed", 30):
         raise RuntimeError("the bridge did not start:\n" + w.err("bridge"))
-    time.sleep(1.0)
+    w.loop("--laps", "0")
+    if not w.wait_for("loop", "running", 30):
+        raise RuntimeError("the loop did not start:\n" + w.err("loop"))
+    time.sleep(args.fault_at)
+    w.start("malformed", [sys.executable, __file__, "malformed-publisher", "--out", os.devnull])
+    time.sleep(args.after + 1.0)
+    w.stop("loop", "bridge", "car", "malformed")
+    return {}
+
+
+def direct_echo() -> None:
+    """A ROS 2 node on Cyclone DDS in place of bridge + loop, for ``latency-direct``: each
+    odometry answered at once by a drive of speed = its x (a waitset, no polling)."""
+    from cyclonedds.core import ReadCondition, SampleState, InstanceState, ViewState, WaitSet
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+    from cyclonedds.util import duration
+
+    dp = DomainParticipant(0)
+    reader = DataReader(dp, Topic(dp, "rt/ego_racecar/odom", ros2_car.Odometry_), qos=ros2_car.ros2_qos(False))
+    writer = DataWriter(dp, Topic(dp, "rt/drive", ros2_car.AckermannDriveStamped_), qos=ros2_car.ros2_qos(True))
+    waitset = WaitSet(dp)
+    waitset.attach(ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any))
+    stop = {"flag": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
+    while not stop["flag"]:
+        waitset.wait(duration(milliseconds=100))
+        for m in reader.take(N=64):
+            if isinstance(m, ros2_car.Odometry_):
+                drive = ros2_car.AckermannDrive_(0.0, 0.0, m.pose.pose.position.x, 0.0, 0.0)
+                header = ros2_car.Header_(stamp=ros2_car.ros_time(ros2_car.realtime_ns()), frame_id="base_link")
+                writer.write(ros2_car.AckermannDriveStamped_(header=header, drive=drive))
+
+
+def latency(w: World, args, direct: bool = False) -> dict:
+    """The probe against the bridge and the echo loop, or (``direct``) against a Cyclone node
+    answering in their place: the same path without the bridge, to subtract."""
+    if direct:
+        bridge = w.start("echo", [sys.executable, __file__, "direct-echo", "--out", os.devnull])
+    else:
+        bridge = w.bridge()
+        w.start("echo", [sys.executable, __file__, "echo", "--prefix", w.prefix, "--out", os.devnull])
+        if not w.wait_for("bridge", "subscribed", 30):
+            raise RuntimeError("the bridge did not start:\n" + w.err("bridge"))
+    time.sleep(1.5)
     cpu0, t0 = cpu_s(bridge.pid), time.monotonic()
     probe = w.start("probe", [sys.executable, str(EXAMPLES / "ros2_car.py"), "--latency-probe", "--rate-hz",
                               str(args.rate_hz or 100), "--duration", str(args.after),
@@ -205,7 +285,7 @@ def latency(w: World, args) -> dict:
     probe.wait(args.after + 60)
     cpu, run = cpu_s(bridge.pid) - cpu0, time.monotonic() - t0
     rss = peak_rss_kib(bridge.pid)
-    w.stop("echo", "bridge")
+    w.stop(*[n for n in ("echo", "bridge") if n in w.procs])
     return {"bridge_cpu_percent": 100 * cpu / run, "bridge_peak_rss_kib": rss}
 
 
@@ -213,9 +293,11 @@ SCENARIOS = {
     "lap": lap,
     "loop-killed": lambda w, a: fault_run(w, a, kill="loop"),
     "bridge-killed": lambda w, a: fault_run(w, a, kill="bridge"),
-    "car-silent": lambda w, a: fault_run(w, a, car_args=("--stop-odom-after", str(a.fault_at + 1.0))),
-    "nan-odom": lambda w, a: fault_run(w, a, car_args=("--nan-after", str(a.fault_at + 1.0))),
+    "car-silent": lambda w, a: fault_run(w, a, faults=("--stop-odom-after", str(a.fault_at + 1.0))),
+    "nan-odom": lambda w, a: fault_run(w, a, faults=("--nan-after", str(a.fault_at + 1.0))),
+    "malformed-odom": malformed,
     "latency": latency,
+    "latency-direct": lambda w, a: latency(w, a, direct=True),
 }
 
 
@@ -234,7 +316,7 @@ def run_isolated(scenario: str, tmp: pathlib.Path, *extra: str, timeout_s: float
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("scenario", choices=[*SCENARIOS, "echo"])
+    ap.add_argument("scenario", choices=[*SCENARIOS, "echo", "direct-echo", "malformed-publisher"])
     ap.add_argument("--out", required=True, help="the JSON result")
     ap.add_argument("--tmp", help="folder for the processes' files (default: a new one)")
     ap.add_argument("--config", default=str(EXAMPLES / "car.toml"), help="the car's TOML (default examples/car.toml)")
@@ -246,6 +328,12 @@ def main() -> int:
     args = ap.parse_args()
     if args.scenario == "echo":
         echo(args.prefix)
+        return 0
+    if args.scenario == "direct-echo":
+        direct_echo()
+        return 0
+    if args.scenario == "malformed-publisher":
+        malformed_publisher(args.rate_hz or 50.0)
         return 0
     try:
         ros2_car.private_network()

@@ -5,6 +5,7 @@ and the bridge's messages decoded with the Cyclone side's types. Skipped, with t
 network namespaces are not permitted or the cyclonedds package is missing."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -74,18 +75,28 @@ def test_a_lap_through_ros2_matches_the_lap_on_kfc_bridge_sim(tmp_path):
     # After the lap the loop stops commanding: the bridge's watchdog sends speed 0.
     assert bridge["watchdog_episodes"] == 1 and bridge["watchdog_drives_published"] >= 1
     assert speeds[-1] == 0.0
+    last = car["last_drive"]
+    assert (last["steering_angle_velocity"], last["acceleration"], last["jerk"]) == (0.0, 0.0, 0.0)
 
 
 def test_the_pose_of_the_centre_of_gravity_is_moved_to_the_rear_axle(tmp_path):
     config = tmp_path / "cg.toml"
-    config.write_text(CAR_TOML.read_text() + '\n[ros2]\npose_point = "cg"\n')
+    text = CAR_TOML.read_text()
+    assert 'pose_point = "rear_axle"' in text
+    config.write_text(text.replace('pose_point = "rear_axle"', 'pose_point = "cg"'))
     out = world("lap", tmp_path, "--config", str(config), "--car-arg=--pose-point", "--car-arg=cg", "--rate-hz", "40")
     loop = out["loop"]
     assert loop["lap_completed"], out["loop_err"]
     print(f"odometry at the cg, 40 Hz: rmse_t {loop['rmse_t_m']:.4f}, rmse_p {loop['rmse_p_m']:.4f}, eps {loop['eps_m']:.4f}")
-    # Left at the cg the pose would sit lr = 0.17 m ahead: the controller would track 0.17 m behind.
     assert loop["rmse_p_m"] < 0.08 and loop["rmse_t_m"] < 0.3
     assert "pose at the cg" in out["bridge_err"]
+    # The state the loop drove on is the car's true rear axle (left at the cg it would lie
+    # lr = 0.171 m ahead of it): the last one published against the plant's own, the car at rest.
+    x, y, theta = out["bridge"]["last_state"]
+    tx, ty, ttheta = out["car"]["last_rear_axle"]
+    print(f"last state ({x:.4f}, {y:.4f}), the plant's rear axle ({tx:.4f}, {ty:.4f})")
+    assert math.hypot(x - tx, y - ty) < 0.01
+    assert abs(math.remainder(theta - ttheta, math.tau)) < 1e-6, "the yaw of the quaternion, in (-pi, pi]"
 
 
 def test_the_bridge_sends_speed_zero_when_the_loop_is_killed(tmp_path):
@@ -122,6 +133,14 @@ def test_non_finite_odometry_is_refused_counted_and_the_loop_brakes(tmp_path):
     assert "refused odometry with a non-finite" in out["bridge_err"]
     assert "BRAKE:" in out["loop_err"], out["loop_err"]
     assert bridge["states_published"] == bridge["odom_received"] - bridge["refused_non_finite"] - bridge["odom_superseded"]
+
+
+def test_odometry_that_does_not_decode_is_refused_counted_and_the_loop_brakes(tmp_path):
+    out = world("malformed-odom", tmp_path)
+    bridge = out["bridge"]
+    assert bridge["odom_malformed"] > 20, bridge
+    assert "refused odometry that does not decode" in out["bridge_err"]
+    assert "BRAKE:" in out["loop_err"], out["loop_err"]
 
 
 def test_a_bad_ros2_section_names_file_line_and_field(tmp_path):
