@@ -527,13 +527,6 @@ class Ros2Car:
 # ---- the latency probe -------------------------------------------------------------------------
 
 
-def _nearest_rank(sorted_values: List[float], p: float) -> float:
-    """The ``p``-quantile by nearest rank (``kfc.quantile``'s statistic), NaN when empty."""
-    if not sorted_values:
-        return math.nan
-    return sorted_values[max(1, math.ceil(p * len(sorted_values))) - 1]
-
-
 def latency_probe(
     rate_hz: float,
     duration_s: float,
@@ -551,6 +544,7 @@ def latency_probe(
     ``odom_published``, ``drives_received``, ``drives_unmatched`` (no such publication) and the
     run's settings. Stops early on SIGINT / SIGTERM."""
     from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+    from kfc import quantile  # the project's nearest rank
 
     link = Ros2Link(domain_id, odom_topic, drive_topic, odom_reliable)
     waitset = WaitSet(link.participant)
@@ -598,8 +592,8 @@ def latency_probe(
         "odom_published": link.odom_published,
         "drives_received": link.drives_received,
         "drives_unmatched": unmatched,
-        "latency_us_median": _nearest_rank(s, 0.5),
-        "latency_us_p99": _nearest_rank(s, 0.99),
+        "latency_us_median": quantile(s, 0.5) if s else math.nan,
+        "latency_us_p99": quantile(s, 0.99) if s else math.nan,
         "latency_us_max": s[-1] if s else math.nan,
         "latencies_us": latencies_us,
     }

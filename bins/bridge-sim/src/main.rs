@@ -99,11 +99,7 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     kfc_car::config::check_run_seconds("--duration", args.duration)?;
-    let mut config = CarConfig::load(args.config.as_deref())?;
-    if let Some(p) = &args.prefix {
-        config.transport.prefix.clone_from(p);
-    }
-    config.validate()?;
+    let config = CarConfig::load_with_prefix(args.config.as_deref(), args.prefix.as_deref())?;
     let (mut plant, first) = placed_car(&config, args.start_t)?;
     let prefix = config.transport.prefix.clone();
     let mut link = Services::open(&prefix, "kfc-bridge-sim")?.bridge_link()?;

@@ -40,11 +40,7 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     kfc_car::config::check_run_seconds("--duration", args.duration)?;
-    let mut config = CarConfig::load(args.config.as_deref())?;
-    if let Some(p) = &args.prefix {
-        config.transport.prefix.clone_from(p);
-    }
-    config.validate()?;
+    let config = CarConfig::load_with_prefix(args.config.as_deref(), args.prefix.as_deref())?;
     if let Some(path) = &args.report_json {
         // Refuse a report path that cannot be written before joining the graph, not at the end.
         std::fs::write(path, b"{}\n").map_err(|e| format!("--report-json {}: {e}", path.display()))?;

@@ -288,6 +288,20 @@ impl CarConfig {
         Self::from_source(source)
     }
 
+    /// Read `path` (`None`: the defaults) as a binary does, with its `--prefix` override of
+    /// `[transport] prefix` applied, and validate the result.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the file and the field (or the override).
+    pub fn load_with_prefix(path: Option<&Path>, prefix: Option<&str>) -> Result<Self, ConfigError> {
+        let mut c = Self::load(path)?;
+        if let Some(p) = prefix {
+            c.transport.prefix = p.to_owned();
+            c.validate()?;
+        }
+        Ok(c)
+    }
+
     /// Parse and validate TOML text that came from `file`.
     ///
     /// # Errors
