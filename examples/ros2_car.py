@@ -17,8 +17,9 @@ publication grid ``[transport] state_rate_hz`` and the report); only the wire di
 
     python examples/ros2_car.py --config examples/car.toml --duration 30 --report-json car.json
 
-``--latency-probe`` needs no ``kfc``: it publishes odometry whose ``pose.position.x`` is the
-publication's index and times the drives that echo it back in ``drive.speed``.
+``--latency-probe`` runs no plant: it publishes odometry whose ``pose.position.x`` is the
+publication's index and times the drives that echo it back in ``drive.speed`` (its quantiles
+are ``kfc.quantile``'s).
 
 ``private_network()`` puts a test harness (and every child it starts afterwards) in a private
 network namespace with only the loopback interface, multicast on, so that no DDS traffic leaves

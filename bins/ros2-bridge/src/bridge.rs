@@ -1,12 +1,13 @@
 //! The bridge at run time: a DDS participant on the ROS 2 side, kfc-car's iceoryx2 link on the
 //! other, one thread between them (RustDDS runs its own event thread).
 //!
-//! Each turn waits on the odometry readers (`mio` poll) for at most `[ros2] poll_period_s`:
-//! odometry is passed on the moment it arrives (the newest of what came, judged by
-//! [`OdomConversion`], its stamp put on the loop's clock by [`map_stamp`]); then the newest
-//! command of the loop, if one came, goes to `/drive` through the watchdog
-//! ([`CommandWatch`]): when commands stop for `[transport] command_timeout_s` it publishes speed 0
-//! (steering held) once per control period until they return, and says so on stderr.
+//! Each turn waits (`mio` poll) on the odometry readers and a `timerfd` set to the next look for
+//! the loop's command (`Bridge::poll_timeout`): odometry is passed on the moment it arrives (the
+//! newest of what came, judged by [`OdomConversion`], its stamp put on the loop's clock by
+//! [`map_stamp`]); then the newest command of the loop, if one came, goes to `/drive` through
+//! the watchdog ([`CommandWatch`]): when commands stop for `[transport] command_timeout_s` it
+//! publishes speed 0 (steering held) once per control period until they return, and says so on
+//! stderr.
 
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 

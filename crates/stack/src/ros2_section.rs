@@ -110,9 +110,9 @@ pub struct Ros2Section {
     pub drive_reliability: Ros2Reliability,
     /// Keep-last history depth of readers and writer, 1..=100 (default 1).
     pub history_depth: u32,
-    /// How often the bridge looks for the loop's next command while it is due (from 1 ms before
-    /// one control period after the last until it comes), s, in [0.0001, 0.01] (default
-    /// 0.00025: a command waits 0.125 ms on average).
+    /// How often the bridge looks for the loop's next command while it is due (from 0.5 ms
+    /// before one control period after the earliest recent one until it comes), s, in
+    /// [0.0001, 0.01] (default 0.00025: measured 0.2 ms median wait at 100 Hz).
     pub poll_period_s: f64,
 }
 
