@@ -284,8 +284,16 @@ class Ros2Link:
     ``AckermannDriveStamped_`` reader on ``rt/<drive_topic>`` (reliable, keep last 10), with
     the counters and the log of every drive received."""
 
-    def __init__(self, domain_id: int, odom_topic: str, drive_topic: str, odom_reliable: bool = True) -> None:
+    def __init__(
+        self, domain_id: int, odom_topic: str, drive_topic: str, odom_reliable: bool = True, twist_topic: Optional[str] = None
+    ) -> None:
         self.participant = DomainParticipant(domain_id)
+        #: With a ``twist_topic``, the odometry carries no twist (as a particle filter's pose) and
+        #: an Odometry with the twist (frame ``odom``, as the VESC's wheel odometry) goes there.
+        self.twist_writer = None
+        if twist_topic is not None:
+            twist = Topic(self.participant, dds_topic(twist_topic), Odometry_)
+            self.twist_writer = DataWriter(self.participant, twist, qos=ros2_qos(odom_reliable))
         self.odom_topic = odom_topic
         self.drive_topic = drive_topic
         odom = Topic(self.participant, dds_topic(odom_topic), Odometry_)
@@ -306,13 +314,19 @@ class Ros2Link:
         """Publish the odometry of a pose in ``map`` (z 0, heading ``yaw_rad``) with forward
         speed ``v_mps`` and yaw rate ``yaw_rate_radps`` in ``ego_racecar/base_link``, stamped
         ``stamp_ns`` (``CLOCK_REALTIME``); covariances zero."""
+        twist = TwistWithCovariance_(
+            twist=Twist_(linear=Vector3_(v_mps, 0.0, 0.0), angular=Vector3_(0.0, 0.0, yaw_rate_radps))
+        )
+        if self.twist_writer is not None:
+            self.twist_writer.write(
+                Odometry_(header=Header_(stamp=ros_time(stamp_ns), frame_id="odom"), child_frame_id="base_link", twist=twist)
+            )
+            twist = TwistWithCovariance_()
         msg = Odometry_(
             header=Header_(stamp=ros_time(stamp_ns), frame_id="map"),
             child_frame_id="ego_racecar/base_link",
             pose=PoseWithCovariance_(pose=Pose_(position=Point_(x_m, y_m, 0.0), orientation=yaw_quaternion(yaw_rad))),
-            twist=TwistWithCovariance_(
-                twist=Twist_(linear=Vector3_(v_mps, 0.0, 0.0), angular=Vector3_(0.0, 0.0, yaw_rate_radps))
-            ),
+            twist=twist,
         )
         self.writer.write(msg)
         self.odom_published += 1
@@ -414,7 +428,9 @@ class Ros2Car:
     ahead of it, the F1tenth gym's point) or a distance ahead of the rear axle in m.
     ``odom_reliable``: the odometry writer's reliability. Faults: ``stop_odom_after_s`` (no
     more odometry after that much run time while the plant keeps going) and ``nan_after_s``
-    (odometry x NaN from then), s. Raises ``kfc.SettingsError`` for a bad file."""
+    (odometry x NaN from then), s. ``twist_topic``: publish the twist there (an Odometry in
+    ``odom``, as a VESC's wheel odometry) and none with the pose (as a particle filter's).
+    Raises ``kfc.SettingsError`` for a bad file."""
 
     def __init__(
         self,
@@ -430,6 +446,7 @@ class Ros2Car:
         odom_reliable: bool = True,
         stop_odom_after_s: Optional[float] = None,
         nan_after_s: Optional[float] = None,
+        twist_topic: Optional[str] = None,
     ) -> None:
         import kfc
 
@@ -457,7 +474,7 @@ class Ros2Car:
         self.domain_id = domain_id
         self.stop_odom_after_s = stop_odom_after_s
         self.nan_after_s = nan_after_s
-        self.link = Ros2Link(domain_id, odom_topic, drive_topic, odom_reliable)
+        self.link = Ros2Link(domain_id, odom_topic, drive_topic, odom_reliable, twist_topic)
 
     def _command(self, drive: AckermannDriveStamped_) -> Any:
         """The ``kfc.bridge.Command`` of a drive: ``drive`` mode, its speed and steering angle,
@@ -629,6 +646,10 @@ def main(argv: Optional[list] = None) -> int:
     )
     ap.add_argument("--odom-topic", default="/ego_racecar/odom", help="odometry topic (default /ego_racecar/odom)")
     ap.add_argument("--drive-topic", default="/drive", help="drive topic (default /drive)")
+    ap.add_argument(
+        "--twist-topic", metavar="T",
+        help="publish the twist as an Odometry on T (a real car's /odom) and none with the pose (a particle filter's)",
+    )
     ap.add_argument("--domain-id", type=int, default=0, metavar="N", help="DDS domain, ROS_DOMAIN_ID (default 0)")
     ap.add_argument(
         "--pose-point", default="rear_axle", metavar="rear_axle|cg|M",
@@ -672,6 +693,7 @@ def main(argv: Optional[list] = None) -> int:
                 odom_reliable=args.odom_qos == "reliable",
                 stop_odom_after_s=args.stop_odom_after,
                 nan_after_s=args.nan_after,
+                twist_topic=args.twist_topic,
             )
         except (kfc.KfcError, ValueError, OSError) as e:
             print(f"ros2_car: error: {e}", file=sys.stderr)

@@ -99,6 +99,22 @@ def test_the_pose_of_the_centre_of_gravity_is_moved_to_the_rear_axle(tmp_path):
     assert abs(math.remainder(theta - ttheta, math.tau)) < 1e-6, "the yaw of the quaternion, in (-pi, pi]"
 
 
+def test_speed_and_yaw_rate_come_from_the_twist_topic_beside_a_pose_without_twist(tmp_path):
+    # A real F1tenth car: the particle filter's pose (no twist) and the VESC's wheel odometry.
+    config = tmp_path / "twist.toml"
+    text = CAR_TOML.read_text()
+    assert '# twist_topic = "/odom"' in text
+    config.write_text(text.replace('# twist_topic = "/odom"', 'twist_topic = "/odom"'))
+    out = world("lap", tmp_path, "--config", str(config), "--car-arg=--twist-topic", "--car-arg=/odom")
+    loop, bridge = out["loop"], out["bridge"]
+    assert loop["lap_completed"], out["loop_err"]
+    assert bridge["twist_received"] > 900 and bridge["refused_no_twist"] == 0, bridge
+    assert "twist from /odom" in out["bridge_err"]
+    print(f"pose and twist apart: rmse_t {loop['rmse_t_m']:.4f}, rmse_p {loop['rmse_p_m']:.4f}")
+    # The pose's own twist is zero here: read as the speed, the loop would not follow the lap.
+    assert loop["rmse_t_m"] < 0.2 and loop["rmse_p_m"] < 0.06
+
+
 def test_the_bridge_sends_speed_zero_when_the_loop_is_killed(tmp_path):
     out = world("loop-killed", tmp_path)
     timeout_ns = 100e6  # examples/car.toml [transport] command_timeout_s
