@@ -34,7 +34,6 @@ import json
 import math
 import os
 import re
-import signal
 import socket
 import struct
 import sys
@@ -374,24 +373,6 @@ class Ros2Link:
         }
 
 
-class _StopFlag:
-    """Set by SIGINT / SIGTERM while installed (a context manager restoring the handlers)."""
-
-    def __init__(self) -> None:
-        self.set = False
-
-    def __enter__(self) -> "_StopFlag":
-        self._old = [signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)]
-        return self
-
-    def _on_signal(self, signum: int, frame: Any) -> None:
-        self.set = True
-
-    def __exit__(self, *exc: Any) -> None:
-        for s, h in zip((signal.SIGINT, signal.SIGTERM), self._old):
-            signal.signal(s, h)
-
-
 # ---- the car -----------------------------------------------------------------------------------
 
 
@@ -502,29 +483,30 @@ class Ros2Car:
             file=sys.stderr,
             flush=True,
         )
+        from kfc.bridge import drive_plant
+
         t0_ns = None
         last_rear_axle = None
-        with _StopFlag() as stop:
-            while not stop.set:
-                wait_ns = sim.deadline_ns - monotonic_ns()
-                if wait_ns > 0:
-                    time.sleep(wait_ns * 1e-9)
-                drives = link.take_drives()
-                tick = sim.step(monotonic_ns(), self._command(drives[-1]) if drives else None)
-                t0_ns = tick.stamp_ns if t0_ns is None else t0_ns
-                if tick.notice is not None:
-                    print(f"ros2_car: {tick.notice}", file=sys.stderr, flush=True)
-                run_s = (tick.stamp_ns - t0_ns) * 1e-9
-                if tick.publish and (self.stop_odom_after_s is None or run_s < self.stop_odom_after_s):
-                    c, s = math.cos(tick.theta_rad), math.sin(tick.theta_rad)
-                    px = tick.x_m + self.pose_offset_m * c
-                    if self.nan_after_s is not None and run_s >= self.nan_after_s:
-                        px = math.nan
-                    py = tick.y_m + self.pose_offset_m * s
-                    link.publish_odom(px, py, tick.theta_rad, tick.v_mps, tick.yaw_rate_radps, realtime_ns())
-                    last_rear_axle = [tick.x_m, tick.y_m, tick.theta_rad]
-                if tick.done:
-                    break
+
+        def latest_command() -> Any:
+            drives = link.take_drives()
+            return self._command(drives[-1]) if drives else None
+
+        def publish(tick: Any) -> None:
+            nonlocal t0_ns, last_rear_axle
+            t0_ns = tick.stamp_ns if t0_ns is None else t0_ns
+            run_s = (tick.stamp_ns - t0_ns) * 1e-9
+            if self.stop_odom_after_s is not None and run_s >= self.stop_odom_after_s:
+                return
+            c, s = math.cos(tick.theta_rad), math.sin(tick.theta_rad)
+            px = tick.x_m + self.pose_offset_m * c
+            if self.nan_after_s is not None and run_s >= self.nan_after_s:
+                px = math.nan
+            py = tick.y_m + self.pose_offset_m * s
+            link.publish_odom(px, py, tick.theta_rad, tick.v_mps, tick.yaw_rate_radps, realtime_ns())
+            last_rear_axle = [tick.x_m, tick.y_m, tick.theta_rad]
+
+        drive_plant(sim, "ros2_car", latest_command, publish)
         report = dict(sim.report(monotonic_ns(), 0))
         report.update(link.report())
         report.update(
@@ -563,6 +545,7 @@ def latency_probe(
     run's settings. Stops early on SIGINT / SIGTERM."""
     from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
     from kfc import quantile  # the project's nearest rank
+    from kfc.bridge import StopOnSignal
 
     link = Ros2Link(domain_id, odom_topic, drive_topic, odom_reliable)
     waitset = WaitSet(link.participant)
@@ -579,7 +562,7 @@ def latency_probe(
     )
     start_ns = monotonic_ns()
     end_ns = start_ns + round(duration_s * 1e9)
-    with _StopFlag() as stop:
+    with StopOnSignal() as stop:
         next_ns = start_ns
         while not stop.set:
             now = monotonic_ns()

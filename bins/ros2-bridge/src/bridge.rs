@@ -63,6 +63,14 @@ pub enum SetupError {
         /// RustDDS's error.
         detail: String,
     },
+    /// The operating system (the poll, the timer).
+    #[error("{what}: {detail}")]
+    System {
+        /// What was being created.
+        what: &'static str,
+        /// The error.
+        detail: String,
+    },
     /// The iceoryx2 side.
     #[error(transparent)]
     Link(#[from] kfc_car::transport::SetupError),
@@ -70,6 +78,10 @@ pub enum SetupError {
 
 fn dds<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> SetupError {
     move |e| SetupError::Dds { what, detail: format!("{e:?}") }
+}
+
+fn system<E: std::fmt::Display>(what: &'static str) -> impl FnOnce(E) -> SetupError {
+    move |e| SetupError::System { what, detail: e.to_string() }
 }
 
 /// Counters and figures of a run (`--report-json`; the summary line on stderr).
@@ -144,7 +156,7 @@ pub struct Bridge {
     conversion: OdomConversion,
     watch: CommandWatch,
     drive_frame: String,
-    twist_max_age_ns: u64,
+    stale_after_ns: u64,
     period_ns: u64,
     poll_period: Duration,
     last_twist: Option<(Odometry, u64)>,
@@ -152,7 +164,8 @@ pub struct Bridge {
     was_tripped: bool,
     ages: LatencyHistogram,
     command_waits: LatencyHistogram,
-    noticed: [bool; 4],
+    /// A refusal's reason said on stderr already, by [`Refusal`] discriminant.
+    noticed: [bool; Refusal::COUNT],
     noticed_malformed: bool,
     noticed_future: bool,
     noticed_old: bool,
@@ -212,18 +225,18 @@ impl Bridge {
         let drive = publisher
             .create_datawriter_no_key_cdr::<AckermannDriveStamped>(&drive_topic, Some(drive_qos))
             .map_err(dds("drive writer"))?;
-        let poll = Poll::new().map_err(dds("poll"))?;
+        let poll = Poll::new().map_err(system("poll"))?;
         // The wake-up between odometry: a CLOCK_MONOTONIC timerfd beside the readers (epoll's
         // own timeout has whole milliseconds only).
         let timer =
             rustix::time::timerfd_create(TimerfdClockId::Monotonic, TimerfdFlags::NONBLOCK | TimerfdFlags::CLOEXEC)
-                .map_err(dds("timerfd"))?;
+                .map_err(system("timerfd"))?;
         poll.registry()
             .register(&mut SourceFd(&timer.as_raw_fd()), TIMER, Interest::READABLE)
-            .map_err(dds("poll timer"))?;
-        poll.registry().register(&mut odom, ODOM, Interest::READABLE).map_err(dds("poll odometry"))?;
+            .map_err(system("poll timer"))?;
+        poll.registry().register(&mut odom, ODOM, Interest::READABLE).map_err(system("poll odometry"))?;
         if let Some(t) = twist.as_mut() {
-            poll.registry().register(t, TWIST, Interest::READABLE).map_err(dds("poll twist"))?;
+            poll.registry().register(t, TWIST, Interest::READABLE).map_err(system("poll twist"))?;
         }
         let mut topics = vec![odom_name];
         topics.extend(twist_name);
@@ -242,7 +255,7 @@ impl Bridge {
             },
             watch: CommandWatch::new((config.transport.command_timeout_s * 1e9) as u64),
             drive_frame: r.drive_frame.clone(),
-            twist_max_age_ns: (config.controller.stale_after_s * 1e9) as u64,
+            stale_after_ns: (config.controller.stale_after_s * 1e9) as u64,
             period_ns: (1e9 / config.controller.rate_hz) as u64,
             poll_period: Duration::from_secs_f64(r.poll_period_s),
             last_twist: None,
@@ -250,7 +263,7 @@ impl Bridge {
             was_tripped: false,
             ages: LatencyHistogram::new(),
             command_waits: LatencyHistogram::new(),
-            noticed: [false; 4],
+            noticed: [false; Refusal::COUNT],
             noticed_malformed: false,
             noticed_future: false,
             noticed_old: false,
@@ -419,7 +432,7 @@ impl Bridge {
             );
         }
         self.ages.record(mapped.age_ns);
-        if mapped.age_ns > self.twist_max_age_ns && !std::mem::replace(&mut self.noticed_old, true) {
+        if mapped.age_ns > self.stale_after_ns && !std::mem::replace(&mut self.noticed_old, true) {
             eprintln!(
                 "kfc-ros2-bridge: odometry {:.1} ms old by its stamp on arrival, older than [controller] stale_after_s: \
                  the loop brakes on it (is the sender's clock synchronised with this one?)",
@@ -428,7 +441,7 @@ impl Bridge {
         }
         let twist = match (&self.twist, &self.last_twist) {
             (None, _) => Ok(None),
-            (Some(_), Some((t, at))) if mono.saturating_sub(*at) <= self.twist_max_age_ns => Ok(Some(t)),
+            (Some(_), Some((t, at))) if mono.saturating_sub(*at) <= self.stale_after_ns => Ok(Some(t)),
             (Some(_), _) => Err(Refusal::NoTwist),
         };
         let state = twist.and_then(|t| self.conversion.state(odom, t, mapped.stamp_ns));
@@ -452,8 +465,7 @@ impl Bridge {
             Refusal::WrongFrame => r.refused_wrong_frame += 1,
             Refusal::NoTwist => r.refused_no_twist += 1,
         }
-        let i = Refusal::ALL.iter().position(|w| *w == why).unwrap_or(0);
-        if !std::mem::replace(&mut self.noticed[i], true) {
+        if !std::mem::replace(&mut self.noticed[why as usize], true) {
             eprintln!(
                 "kfc-ros2-bridge: refused odometry with {} (not passed on: the loop brakes on stale state; counted, \
                  first of its kind)",

@@ -8,6 +8,8 @@ use serde::Serialize;
 
 use crate::msg::{AckermannDrive, AckermannDriveStamped, Header, Odometry, Time};
 
+const _: () = assert!(Refusal::NoTwist as usize + 1 == Refusal::COUNT, "Refusal::COUNT is the number of reasons");
+
 /// A quaternion further than this from unit norm is refused (a real one is within 1e-6; an
 /// all-zero one, the default of an unset message, is 1 away).
 pub const QUATERNION_NORM_TOLERANCE: f64 = 0.01;
@@ -27,8 +29,8 @@ pub enum Refusal {
 }
 
 impl Refusal {
-    /// Every reason, in the report's order.
-    pub const ALL: [Self; 4] = [Self::NonFinite, Self::BadQuaternion, Self::WrongFrame, Self::NoTwist];
+    /// How many reasons there are (their discriminants are 0 to `COUNT - 1`).
+    pub const COUNT: usize = 4;
 
     /// What the stderr line says.
     pub fn describe(self) -> &'static str {

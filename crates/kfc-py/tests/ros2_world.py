@@ -42,19 +42,12 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 EXAMPLES = ROOT / "examples"
 sys.path.insert(0, str(EXAMPLES))
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
 
 import ros2_car  # noqa: E402  (examples/ros2_car.py)
+from binaries import binary  # noqa: E402
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
-
-
-def binary(name: str) -> str:
-    """target/release or target/debug (the newer where both exist), built when missing."""
-    found = [ROOT / "target" / p / name for p in ("release", "debug") if (ROOT / "target" / p / name).exists()]
-    if not found:
-        subprocess.run(["cargo", "build", "-p", "kfc-car", "-p", "kfc-ros2-bridge", "--bins"], cwd=ROOT, check=True)
-        found = [ROOT / "target" / "debug" / name]
-    return str(max(found, key=lambda p: p.stat().st_mtime))
 
 
 def cpu_s(pid: int) -> float:
@@ -158,10 +151,9 @@ def lap(w: World, args) -> dict:
     return {"loop_rc": loop.returncode, "bridge_cpu_percent": 100 * cpu / run, "bridge_peak_rss_kib": rss}
 
 
-def fault_run(w: World, args, faults=(), kill=None) -> dict:
-    """The car, the bridge and a loop running laps until stopped; after ``--fault-at`` s of
-    running, SIGKILL of ``kill`` (``loop`` or ``bridge``) if given; then ``--after`` s more.
-    ``faults``: the car's fault arguments."""
+def start_running(w: World, args, *faults: str) -> None:
+    """The car (with ``faults``), the bridge and a loop running laps until stopped; returns
+    after ``--fault-at`` s of the loop running."""
     w.car(*car_args(args), *faults)
     w.bridge()
     if not w.wait_for("bridge", "subscribed", 30):
@@ -170,6 +162,13 @@ def fault_run(w: World, args, faults=(), kill=None) -> dict:
     if not w.wait_for("loop", "running", 30):
         raise RuntimeError("the loop did not start:\n" + w.err("loop"))
     time.sleep(args.fault_at)
+
+
+def fault_run(w: World, args, faults=(), kill=None) -> dict:
+    """The car, the bridge and a loop running laps until stopped; after ``--fault-at`` s of
+    running, SIGKILL of ``kill`` (``loop`` or ``bridge``) if given; then ``--after`` s more.
+    ``faults``: the car's fault arguments."""
+    start_running(w, args, *faults)
     out = {}
     if kill:
         out["kill_mono_ns"] = time.clock_gettime_ns(time.CLOCK_MONOTONIC)
@@ -227,14 +226,7 @@ def malformed_publisher(rate_hz: float) -> None:
 
 
 def malformed(w: World, args) -> dict:
-    w.car(*car_args(args), "--stop-odom-after", str(args.fault_at + 1.0))
-    w.bridge()
-    if not w.wait_for("bridge", "subscribed", 30):
-        raise RuntimeError("the bridge did not start:\n" + w.err("bridge"))
-    w.loop("--laps", "0")
-    if not w.wait_for("loop", "running", 30):
-        raise RuntimeError("the loop did not start:\n" + w.err("loop"))
-    time.sleep(args.fault_at)
+    start_running(w, args, "--stop-odom-after", str(args.fault_at + 1.0))
     w.start("malformed", [sys.executable, __file__, "malformed-publisher", "--out", os.devnull])
     time.sleep(args.after + 1.0)
     w.stop("loop", "bridge", "car", "malformed")

@@ -15,19 +15,11 @@ import time
 import pytest
 
 import kfc
+from binaries import binary
 from kfc import bridge
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 CAR_TOML = ROOT / "examples" / "car.toml"
-
-
-def binary(name):
-    """target/release or target/debug (whichever exists, the newer first), built when missing."""
-    found = [ROOT / "target" / p / name for p in ("release", "debug") if (ROOT / "target" / p / name).exists()]
-    if not found:
-        subprocess.run(["cargo", "build", "-p", "kfc-car", "-p", "kfc-bridge-sim", "--bins"], cwd=ROOT, check=True)
-        found = [ROOT / "target" / "debug" / name]
-    return str(max(found, key=lambda p: p.stat().st_mtime))
 
 
 def test_the_messages_have_the_readme_layout():

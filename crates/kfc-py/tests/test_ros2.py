@@ -4,12 +4,10 @@ packet leaves it). A lap within 5 % of the same lap on kfc-bridge-sim, the fault
 and the bridge's messages decoded with the Cyclone side's types. Skipped, with the reason, where
 network namespaces are not permitted or the cyclonedds package is missing."""
 
-import json
 import math
 import os
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -18,7 +16,9 @@ pytest.importorskip("iceoryx2", reason="kfc-car's wire needs the iceoryx2 packag
 
 sys.path.insert(0, os.path.dirname(__file__))
 import ros2_world  # noqa: E402
-from ros2_world import ROOT, binary, ros2_car  # noqa: E402
+from binaries import binary  # noqa: E402
+from ros2_world import ROOT, ros2_car  # noqa: E402
+from test_bridge import lap  # noqa: E402  (one kfc-car lap against a bridge)
 
 CAR_TOML = ROOT / "examples" / "car.toml"
 
@@ -30,30 +30,12 @@ def world(scenario, tmp_path, *extra):
         pytest.skip(f"no network namespace for the DDS tests here: {e}")
 
 
-def bridge_sim_lap(tmp_path):
-    """The same lap of examples/car.toml on kfc-bridge-sim (iceoryx2 only): kfc-car's report."""
-    prefix = f"kfc-ros2-ref-{os.getpid()}"
-    report = tmp_path / "ref.json"
-    with open(tmp_path / "ref-bridge.err", "w") as err:
-        b = subprocess.Popen([binary("kfc-bridge-sim"), "--config", str(CAR_TOML), "--prefix", prefix, "--duration", "40"],
-                             cwd=tmp_path, stderr=err)
-        try:
-            time.sleep(1.0)
-            car = subprocess.run([binary("kfc-car"), "run", "--config", str(CAR_TOML), "--prefix", prefix, "--no-log",
-                                  "--report-json", str(report), "--wait-first-state", "20"],
-                                 cwd=tmp_path, capture_output=True, text=True, timeout=120)
-            assert car.returncode == 0, car.stderr
-        finally:
-            b.terminate()
-            b.wait(10)
-    return json.loads(report.read_text())
-
-
 def test_a_lap_through_ros2_matches_the_lap_on_kfc_bridge_sim(tmp_path):
     out = world("lap", tmp_path)
     loop, bridge, car = out["loop"], out["bridge"], out["car"]
     assert out["loop_rc"] == 0 and loop["lap_completed"], out["loop_err"]
-    ref = bridge_sim_lap(tmp_path)
+    # The same lap of examples/car.toml on kfc-bridge-sim (iceoryx2 only): kfc-car's report.
+    ref, _, _ = lap([binary("kfc-bridge-sim")], f"kfc-ros2-ref-{os.getpid()}", tmp_path, "ref")
     for k in ("rmse_t_m", "rmse_p_m", "eps_m", "lap_time_s"):
         print(f"{k}: through ROS 2 {loop[k]:.4f}, kfc-bridge-sim {ref[k]:.4f}")
         assert loop[k] == pytest.approx(ref[k], rel=0.05), k

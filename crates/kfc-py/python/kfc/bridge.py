@@ -41,6 +41,8 @@ __all__ = [
     "Command",
     "Bridge",
     "BridgeError",
+    "StopOnSignal",
+    "drive_plant",
 ]
 
 #: Version of the wire format (``version`` of both messages).
@@ -286,6 +288,58 @@ class Bridge:
 # ---- python -m kfc.bridge: the dynamic plant behind the bridge --------------------------------
 
 
+class StopOnSignal:
+    """``with StopOnSignal() as stop:`` ... ``stop.set`` turns true on SIGINT or SIGTERM; the
+    previous handlers are restored on leaving."""
+
+    def __init__(self) -> None:
+        self.set = False
+
+    def __enter__(self) -> "StopOnSignal":
+        import signal
+
+        self._old = [(s, signal.signal(s, self._on_signal)) for s in (signal.SIGINT, signal.SIGTERM)]
+        return self
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        self.set = True
+
+    def __exit__(self, *exc: Any) -> None:
+        import signal
+
+        for s, h in self._old:
+            signal.signal(s, h)
+
+
+def drive_plant(
+    sim: Any,
+    name: str,
+    latest_command: Any,
+    publish: Any,
+    on_braking: Optional[Any] = None,
+) -> None:
+    """Step ``sim`` (a ``kfc.BridgeSim``) on its 1 ms grid of absolute deadlines until its
+    duration is over or SIGINT / SIGTERM: each step takes ``latest_command()`` (the newest
+    command object, or ``None``), prints the watchdog's notices on stderr as ``<name>: ...``,
+    calls ``on_braking()`` while the car brakes (a place to clean up a dead loop) and
+    ``publish(tick)`` when a state is due. The loop of ``python -m kfc.bridge`` and of any other
+    transport in front of the same simulated car."""
+    with StopOnSignal() as stop:
+        while not stop.set:
+            wait_ns = sim.deadline_ns - monotonic_ns()
+            if wait_ns > 0:
+                time.sleep(wait_ns * 1e-9)
+            tick = sim.step(monotonic_ns(), latest_command())
+            if tick.notice is not None:
+                print(f"{name}: {tick.notice}", file=sys.stderr, flush=True)
+            if tick.braking and on_braking is not None:
+                on_braking()
+            if tick.publish:
+                publish(tick)
+            if tick.done:
+                break
+
+
 def serve(
     config: Optional[str] = None, prefix: Optional[str] = None, duration_s: Optional[float] = None, start_t_s: float = 0.0
 ) -> dict:
@@ -300,8 +354,6 @@ def serve(
     period's jitter (``period_us_*``, the interval between publications; ``jitter_us_*``, its
     distance from the nominal period; quantiles by nearest rank, :func:`kfc.quantile`). A bad
     file raises :class:`kfc.SettingsError` naming ``file:line``, the section and the field."""
-    import signal
-
     from ._kfc import BridgeSim
 
     sim = BridgeSim(config, prefix, start_t_s, duration_s)
@@ -313,44 +365,25 @@ def serve(
         file=sys.stderr,
         flush=True,
     )
-    stop = {"flag": False}
-
-    def on_signal(signum: int, frame: Any) -> None:
-        stop["flag"] = True
-
-    old = [signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)]
     flags = STATE_HAS_YAW_RATE | STATE_HAS_STEER
-    try:
-        while not stop["flag"]:
-            wait_ns = sim.deadline_ns - monotonic_ns()
-            if wait_ns > 0:
-                time.sleep(wait_ns * 1e-9)
-            command = bridge.latest_command()
-            tick = sim.step(monotonic_ns(), command)
-            if tick.notice is not None:
-                print(f"kfc.bridge: {tick.notice}", file=sys.stderr, flush=True)
-            if tick.braking:
-                bridge.cleanup_dead_nodes()
-            if tick.publish:
-                bridge._send(
-                    StateMsg(
-                        version=WIRE_VERSION,
-                        flags=flags,
-                        seq=tick.seq,
-                        stamp_ns=tick.stamp_ns,
-                        x_m=tick.x_m,
-                        y_m=tick.y_m,
-                        theta_rad=tick.theta_rad,
-                        v_mps=tick.v_mps,
-                        yaw_rate_radps=tick.yaw_rate_radps,
-                        steer_rad=tick.steer_rad,
-                    )
-                )
-            if tick.done:
-                break
-    finally:
-        for s, h in zip((signal.SIGINT, signal.SIGTERM), old):
-            signal.signal(s, h)
+
+    def publish(tick: Any) -> None:
+        bridge._send(
+            StateMsg(
+                version=WIRE_VERSION,
+                flags=flags,
+                seq=tick.seq,
+                stamp_ns=tick.stamp_ns,
+                x_m=tick.x_m,
+                y_m=tick.y_m,
+                theta_rad=tick.theta_rad,
+                v_mps=tick.v_mps,
+                yaw_rate_radps=tick.yaw_rate_radps,
+                steer_rad=tick.steer_rad,
+            )
+        )
+
+    drive_plant(sim, "kfc.bridge", bridge.latest_command, publish, bridge.cleanup_dead_nodes)
     report = sim.report(monotonic_ns(), bridge.stats["bad_version"])
     print(
         f"kfc.bridge: {report['states_published']} states published, {report['commands_received']} commands "
