@@ -67,7 +67,14 @@
 //!     integrated `V̇` (as in the KFC), which on references with acceleration steps (infinite
 //!     jerk at the switches) fell behind the car's own speed by up to 0.3 m/s after each switch,
 //!     so the car ran 0.2-0.4 m/s slow while the reference accelerated. The catch-up is not led,
-//!     so a late car or one held by the governor is not pushed harder.
+//!     so a late car is not pushed harder. `a_p` is the mean planned acceleration over the next
+//!     `speed_lead_up_s / 2` (`PathKfc::speed_lead`): a reference planned elsewhere has bumps of
+//!     9-10 m/s² at its acceleration switches, and the lead of the acceleration at the point
+//!     spun the car. Where the governor's cap holds the car, the lead is the cap's own (its
+//!     rate between two runs times `τ`; rising, at most the plan's lead). Before, the lead was
+//!     added below the cap and the cap clipped it: out of every bend, where the cap sits just
+//!     above the reference's speed, the car lost the lead and ran 0.3 m/s slow (Oschersleben
+//!     at 12 m/s: 2.5 m rmse_t).
 //!
 //! With `U = u_s T + u_n N`, `u_s = a_p + 2 ω_s (v_p + c − V_s)` (`a_p`, `v_p` the path profile's
 //! acceleration and speed at the foot, `c = clamp(g e_s, ±catch_up_mps)` the catch-up, `g = catch_up_gain_per_s`),
@@ -406,6 +413,9 @@ pub struct PathKfc {
     steer_track_rad: f64,
     /// The governor's last speed cap, m/s.
     governor_cap_mps: f64,
+    /// Rate of change of the governor's cap between its last two runs (bounded by the car's
+    /// `accel_max_mps2`; 0 when either was infinite), m/s².
+    governor_rate_mps2: f64,
     /// Steps until the governor runs again.
     governor_countdown: u8,
 }
@@ -434,6 +444,7 @@ impl PathKfc {
             yaw_excess_radps: 0.0,
             steer_track_rad: 0.0,
             governor_cap_mps: f64::INFINITY,
+            governor_rate_mps2: 0.0,
             governor_countdown: 0,
         })
     }
@@ -490,6 +501,7 @@ impl Controller for PathKfc {
         self.yaw_excess_radps = 0.0;
         self.steer_track_rad = 0.0;
         self.governor_cap_mps = f64::INFINITY;
+        self.governor_rate_mps2 = 0.0;
         self.governor_countdown = 0;
     }
 
@@ -509,8 +521,6 @@ impl Controller for PathKfc {
 struct PathInput {
     /// Along-track virtual acceleration, m/s².
     u_s: f64,
-    /// The reference's own planned acceleration along the path (the speed lead's input), m/s².
-    a_ff: f64,
     /// The along-track speed the law asks of the car now (the path's speed where the car is,
     /// plus the catch-up), m/s.
     v_des: f64,
@@ -551,6 +561,7 @@ impl PathKfc {
         let vl = self.v_lat_mps;
         let car_v = [x.v_mps * cos - vl * sin, x.v_mps * sin + vl * cos];
         let input = self.path_input(&x, &r, &rp, t_ref, car_v, [tx, ty], kappa, e_n);
+        let lead = self.speed_lead(reference, if k.projection { &rp } else { &r }, car_v[0] * tx + car_v[1] * ty)?;
 
         let span = (k.schedule_high_mps - k.schedule_low_mps).max(1e-6);
         let w = ((vr - k.schedule_low_mps) / span).clamp(0.0, 1.0);
@@ -576,7 +587,7 @@ impl PathKfc {
             state,
             dt,
             [v_dot_raw, delta_raw, delta_track],
-            [input.v_des, input.a_ff],
+            [input.v_des, lead],
             speed_cap,
             threshold_active,
         )
@@ -633,7 +644,11 @@ impl PathKfc {
         self.t_proj_s = Some(foot.t_s);
         let cap = if governed {
             if self.governor_countdown == 0 {
-                self.governor_cap_mps = speed_governor(reference, &foot, &k, &self.params)?;
+                let cap = speed_governor(reference, &foot, &k, &self.params)?;
+                let a_max = self.params.accel_max_mps2;
+                let rate = (cap - self.governor_cap_mps) / (f64::from(GOVERNOR_PERIOD) * dt);
+                self.governor_rate_mps2 = if rate.is_finite() { rate.clamp(-a_max, a_max) } else { 0.0 };
+                self.governor_cap_mps = cap;
                 self.governor_countdown = GOVERNOR_PERIOD - 1;
             } else {
                 self.governor_countdown -= 1;
@@ -643,6 +658,33 @@ impl PathKfc {
             f64::INFINITY
         };
         Ok((if k.projection { foot } else { r }, cap))
+    }
+
+    /// The speed lead of item 10 at the error point `rp`, for the car moving along the path at
+    /// `v_along`, m/s: `τ ā`, with `ā` the reference's mean planned acceleration over the next
+    /// `speed_lead_up_s / 2` of the car's time (the reference's time scaled by `v_along / v_p`)
+    /// and `τ` the lead up or down by its sign. The mean, not the acceleration at the point: a
+    /// reference planned elsewhere has acceleration steps and, through its spline, bumps of
+    /// 9-10 m/s² for a tenth of a second at the switches, and `τ` times those threw the speed
+    /// command up to 2 m/s above the reference's into an S-bend (a spin on IMS at 12 m/s). The
+    /// mean over the half window anticipates by 52 ms at the defaults; over the whole window
+    /// (0.1 s early) it cost Table I at a_max 5 m/s² 12 mm of rmse_t, over the half 4 mm.
+    fn speed_lead(&self, reference: &mut dyn Reference, rp: &FlatSample, v_along: f64) -> Result<f64, StepError> {
+        let k = self.settings;
+        let vp = rp.speed_mps();
+        let window = 0.5 * k.speed_lead_up_s.max(k.speed_lead_down_s);
+        if window <= 0.0 || vp <= 1e-6 {
+            return Ok(0.0);
+        }
+        let span = window * (v_along / vp).clamp(0.0, 2.0);
+        if span <= 0.0 {
+            return Ok(0.0);
+        }
+        let ahead = reference.sample(rp.t_s + span);
+        check_reference(&ahead)?;
+        // Speed change over `window` of the car's time, per second of it.
+        let accel = (ahead.speed_mps() - vp) / window;
+        Ok(accel * if accel > 0.0 { k.speed_lead_up_s } else { k.speed_lead_down_s })
     }
 
     /// The curvature the feed-forward uses at `rp`.
@@ -699,7 +741,6 @@ impl PathKfc {
             let kappa_car = kappa / (1.0 + kappa * e_n).max(0.5);
             PathInput {
                 u_s: a_p + 2.0 * ws * (vp + catch_up - v_along),
-                a_ff: a_p,
                 v_des: vp + catch_up,
                 u_n_ff: v_along * v_along * kappa_car,
                 de_n: -(cvx * nx + cvy * ny),
@@ -712,7 +753,6 @@ impl PathKfc {
             let catch_up = (k.catch_up_gain_per_s * e_s).clamp(-k.catch_up_mps, k.catch_up_mps);
             PathInput {
                 u_s: a_t + 2.0 * ws * de_s + ws * ws * e_s,
-                a_ff: a_t,
                 v_des: vr + catch_up,
                 u_n_ff: r.ax_mps2 * nx + r.ay_mps2 * ny,
                 de_n: dvx * nx + dvy * ny,
@@ -729,7 +769,7 @@ impl PathKfc {
         state: &State,
         dt: f64,
         [v_dot_raw, delta_raw, delta_track]: [f64; 3],
-        [v_des, a_ff]: [f64; 2],
+        [v_des, lead]: [f64; 2],
         speed_cap: f64,
         threshold_active: bool,
     ) -> Result<Output, StepError> {
@@ -743,9 +783,14 @@ impl PathKfc {
         let v_held = v_window.min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
         // The car's speed loop `a = (v_cmd − v) / τ` lags its set point by `V̇ τ`: lead it by the
         // reference's own planned acceleration, so the car's speed is the law's (the catch-up
-        // is not led, so a late car or one held by the governor is not pushed harder).
-        let lead = a_ff * if a_ff > 0.0 { k.speed_lead_up_s } else { k.speed_lead_down_s };
-        let speed = (v_held + lead).min(speed_cap).clamp(p.speed_min_mps, p.speed_max_mps);
+        // is not led, so a late car is not pushed harder). Where the governor's cap holds the
+        // car, the cap is led by its own rate instead: falling, so the car brakes onto it in
+        // time; rising (out of a bend), by no more than the plan's own lead, so a cap that jumps
+        // between two runs of the governor does not throw the car forward.
+        let rate = self.governor_rate_mps2;
+        let cap_lead =
+            if rate > 0.0 { (rate * k.speed_lead_up_s).min(lead.max(0.0)) } else { rate * k.speed_lead_down_s };
+        let speed = (v_window + lead).min(speed_cap + cap_lead).clamp(p.speed_min_mps, p.speed_max_mps);
         let rate = p.steer_rate_max_rad_step(dt);
         let steer_limited = delta_raw.clamp(self.steer_rad - rate, self.steer_rad + rate);
         let steer = steer_limited.clamp(-p.steer_max_rad, p.steer_max_rad);

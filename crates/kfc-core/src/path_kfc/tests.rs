@@ -98,3 +98,48 @@ fn a_yaw_window_beyond_the_buffer_is_refused() {
     let s = PathSettings { yaw_window_s: 0.2, ..PathSettings::default() };
     assert!(matches!(s.validate(), Err(SettingsError::AtMost { name: "yaw_window_s", .. })));
 }
+
+/// A straight reference along x at `v0_mps` with one burst of acceleration `accel_mps2` over
+/// `[t0_s, t0_s + burst_s]` (the bump a spline puts at a planner's acceleration switch).
+struct Burst {
+    v0_mps: f64,
+    accel_mps2: f64,
+    t0_s: f64,
+    burst_s: f64,
+}
+
+impl Reference for Burst {
+    fn sample(&mut self, t_s: f64) -> FlatSample {
+        let tau = (t_s - self.t0_s).clamp(0.0, self.burst_s);
+        let v = self.v0_mps + self.accel_mps2 * tau;
+        // ∫v: the burst's parabola, then the higher speed after it.
+        let x = self.v0_mps * t_s + self.accel_mps2 * (0.5 * tau * tau + tau * (t_s - self.t0_s - tau).max(0.0));
+        let a = if t_s > self.t0_s && t_s < self.t0_s + self.burst_s { self.accel_mps2 } else { 0.0 };
+        FlatSample { t_s, x_m: x, y_m: 0.0, vx_mps: v, vy_mps: 0.0, ax_mps2: a, ay_mps2: 0.0 }
+    }
+}
+
+#[test]
+fn a_short_burst_of_planned_acceleration_is_led_by_its_mean_not_its_peak() {
+    // 10 m/s² for 40 ms (+0.4 m/s) at 8 m/s from 1 s, the car on the reference at 0.96 s (its
+    // 30 ms delay puts the point it tracks 10 ms before the burst). The lead of the
+    // acceleration at the point would be τ_up · 10 = 2.1 m/s above the reference's speed; the
+    // mean over the next τ_up / 2 asks the 0.4 m/s within that window: τ_up · 0.4 / 0.105 =
+    // 0.8 m/s. After the burst, on the steady speed, no lead at all.
+    let settings = PathSettings::default();
+    let mut reference = Burst { v0_mps: 8.0, accel_mps2: 10.0, t0_s: 1.0, burst_s: 0.04 };
+    let command_at = |t: f64, reference: &mut Burst| {
+        let mut c = PathKfc::new(Params::default(), settings).unwrap();
+        let r = reference.sample(t);
+        let state = State { x_m: r.x_m, y_m: 0.0, theta_rad: 0.0, v_mps: r.speed_mps() };
+        c.reset(t, &state);
+        let out = c.step(t, &state, reference).unwrap();
+        (out.command.speed_mps, reference.sample(t + settings.delay_s).speed_mps())
+    };
+    let (speed, v_ref) = command_at(0.96, &mut reference);
+    let lead = speed - v_ref;
+    let expected = settings.speed_lead_up_s * 0.4 / (0.5 * settings.speed_lead_up_s);
+    assert!(lead > 0.7 * expected && lead < 1.2 * expected, "lead {lead} m/s, expected about {expected}");
+    let (speed, v_ref) = command_at(1.5, &mut reference);
+    assert!((speed - v_ref).abs() < 0.05, "{speed} against {v_ref} on the steady speed");
+}
