@@ -26,12 +26,14 @@ pub(super) const GOVERNOR_PERIOD: u8 = 5;
 ///
 /// ```text
 /// W_n = w_n,   W_j = min( w_j, W_{j+1} + 2 b_j Δd_j ),   cap² = W_0,
-/// w_j = max(v_j², a_y / |κ_j|)   where the reference's own v_j² |κ_j| ≤ μ g (the car can give it),
+/// w_j = max(v_j², a_c / |κ_j|)   where the reference's own v_j² |κ_j| ≤ μ g (the car can give it),
 /// w_j = a_y / |κ_j|              where it asks more than the tyres have,
 /// b_j = min( max(b, β_j), B(W_{j+1} max(|κ_j|, |κ_{j+1}|)) ),
 /// ```
 ///
 /// a backward pass over the preview, with `a_y = governor_lateral_grip · μ g`,
+/// `a_c = governor_catch_up_grip · μ g` (how fast a late car may catch up in a bend the
+/// reference itself takes within the tyres),
 /// `b = governor_brake_grip · μ g`, `v_j` and `κ_j` the reference's speed and curvature at
 /// preview point `j`, `Δd_j` the arc length of the segment to point `j + 1` (trapezoid over
 /// the reference's speed), `β_j` the reference's own braking on it, and `B(a_lat)` the braking
@@ -55,13 +57,13 @@ pub(super) fn speed_governor(
 ) -> Result<f64, StepError> {
     let grip = p.grip_mps2();
     let (a_y, b) = (k.governor_lateral_grip * grip, k.governor_brake_grip * grip);
+    let a_c = k.governor_catch_up_grip * grip;
     let allowed = |v: f64, kappa: f64| {
         let kappa = kappa.abs();
         if kappa == 0.0 {
             return f64::INFINITY;
         }
-        let w = a_y / kappa;
-        if v * v * kappa <= grip { w.max(v * v) } else { w }
+        if v * v * kappa <= grip { (a_c / kappa).max(v * v) } else { a_y / kappa }
     };
     let v0 = foot.speed_mps();
     // At least the distance the car needs to slow from the reference's speed to rest at the

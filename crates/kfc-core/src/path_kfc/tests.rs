@@ -1,6 +1,7 @@
 //! kfc-path's unit tests.
 
 use super::*;
+use core::f64::consts::FRAC_PI_2;
 use kfc_bicycle::Circle;
 
 fn on_circle(r: f64, v: f64) -> State {
@@ -142,4 +143,28 @@ fn a_short_burst_of_planned_acceleration_is_led_by_its_mean_not_its_peak() {
     assert!(lead > 0.7 * expected && lead < 1.2 * expected, "lead {lead} m/s, expected about {expected}");
     let (speed, v_ref) = command_at(1.5, &mut reference);
     assert!((speed - v_ref).abs() < 0.05, "{speed} against {v_ref} on the steady speed");
+}
+
+#[test]
+fn a_late_car_catches_up_in_a_bend_the_reference_takes_within_the_tyres() {
+    // A 20 m circle at 12.5 m/s (7.8 m/s², 0.76 μ g): the car 2 m behind the time law asks the
+    // full catch-up, and the governor lets it drive up to `governor_catch_up_grip` of the grip
+    // in the bend, not the `governor_lateral_grip` it keeps where a reference asks more.
+    let (r, v) = (20.0, 12.5);
+    let command = |settings: PathSettings| {
+        let mut c = PathKfc::new(Params::default(), settings).unwrap();
+        let mut reference = Circle { radius_m: r, speed_mps: v };
+        let behind = -2.0 / r;
+        let state = State { x_m: r * behind.cos(), y_m: r * behind.sin(), theta_rad: behind + FRAC_PI_2, v_mps: v };
+        c.reset(0.0, &state);
+        c.step(0.0, &state, &mut reference).unwrap().command.speed_mps
+    };
+    let settings = PathSettings::default();
+    let grip = Params::default().grip_mps2();
+    let (catch_up, lateral) =
+        ((settings.governor_catch_up_grip * grip * r).sqrt(), (settings.governor_lateral_grip * grip * r).sqrt());
+    let speed = command(settings);
+    assert!(speed > lateral + 0.2 && speed <= catch_up + 1e-9, "{speed} m/s: caps {lateral} and {catch_up}");
+    let held = command(PathSettings { governor_catch_up_grip: settings.governor_lateral_grip, ..settings });
+    assert!(held <= lateral + 1e-9, "{held} above {lateral}");
 }
