@@ -36,7 +36,10 @@
 //!    `−K_ψ (ψ̇ − r_d) L / V`, a counter-steer that cancels a fraction `K_ψ` of the excess yaw
 //!    rate. Comparing with `δ_track` (not with the final command) keeps the counter-steer out
 //!    of its own reference; comparing with the command made an algebraic loop that went unstable
-//!    from `K_ψ ≈ 1.4`.
+//!    from `K_ψ ≈ 1.4`. The excess `e = ψ̇ − r_d` is first shrunk by the fit's own noise `σ`
+//!    (measured from its residuals): the damping acts on `e · e² / (e² + (n σ)²)`, `n =
+//!    yaw_shrink_sigmas`, so the heading noise is not counter-steered (the steering's chatter)
+//!    and a slide is.
 //! 7. **Rate limits.** The steering command moves at most `steer_rate_max · dt` per step (the
 //!    actuator cannot follow faster, and a saturated steering loop adds lag), and `V̇` at most
 //!    `jerk_max · dt`.
@@ -210,6 +213,11 @@ const PROJECTION_ITERATIONS: usize = 3;
 /// `V τ (ψ̇ τ)⁵ / 120`), and the three steps' twelve `sin_cos` were a fifth of the step's cost.
 const PREDICT_STEP_MAX_S: f64 = 0.05;
 
+/// Time constant of the filter on the yaw-rate fit's noise, s: the estimator's noise level
+/// changes with the localisation, not from step to step, and a slow filter keeps the residuals
+/// of a car whose yaw accelerates (a slide starting) from widening the shrinkage at once.
+const YAW_NOISE_FILTER_S: f64 = 1.0;
+
 /// Samples of the curvature window (odd, so the projection itself is one of them).
 const CURVATURE_SAMPLES: usize = 5;
 
@@ -238,6 +246,9 @@ pub struct PathKfc {
     yaw_slope: YawSlope,
     /// Filtered yaw rate minus the kinematic yaw rate of the last command, rad/s.
     yaw_excess_radps: f64,
+    /// The variance of the yaw-rate fit from its residuals, filtered over
+    /// [`YAW_NOISE_FILTER_S`], (rad/s)².
+    yaw_noise_var: f64,
     /// The last steering of the tracking law alone (before the yaw damping and the limits), rad.
     steer_track_rad: f64,
     /// The governor's last speed cap, m/s.
@@ -271,6 +282,7 @@ impl PathKfc {
             last_theta_rad: None,
             yaw_slope: YawSlope::default(),
             yaw_excess_radps: 0.0,
+            yaw_noise_var: 0.0,
             steer_track_rad: 0.0,
             governor_cap_mps: f64::INFINITY,
             governor_rate_mps2: 0.0,
@@ -328,6 +340,7 @@ impl Controller for PathKfc {
         self.last_theta_rad = None;
         self.yaw_slope.clear();
         self.yaw_excess_radps = 0.0;
+        self.yaw_noise_var = 0.0;
         self.steer_track_rad = 0.0;
         self.governor_cap_mps = f64::INFINITY;
         self.governor_rate_mps2 = 0.0;
@@ -410,7 +423,7 @@ impl PathKfc {
         // Faded in between 1 and 3 m/s: slow, the car does not slide, and the heading noise
         // differentiated into a yaw rate would only shake the steering (its gain grows as 1 / V).
         let fade = ((x.v_mps - 1.0) / 2.0).clamp(0.0, 1.0);
-        let delta_raw = delta_track - fade * k.yaw_damping * self.yaw_excess_radps * l / v;
+        let delta_raw = delta_track - fade * k.yaw_damping * self.damped_yaw_excess() * l / v;
         self.limit_and_commit(
             t_s,
             state,
@@ -445,11 +458,26 @@ impl PathKfc {
                 let r_kin =
                     v * self.steer_track_rad.tan() / (self.params.wheelbase_m() + k.understeer_radpmps2 * v * v);
                 self.yaw_slope.push(d - r_kin * dt, dt, k.yaw_increments());
+                let (slope, variance) = self.yaw_slope.fit();
                 let alpha = dt / (k.yaw_filter_s + dt);
-                self.yaw_excess_radps += alpha * (self.yaw_slope.slope() - self.yaw_excess_radps);
+                self.yaw_excess_radps += alpha * (slope - self.yaw_excess_radps);
+                let beta = dt / (YAW_NOISE_FILTER_S + dt);
+                self.yaw_noise_var += beta * (variance - self.yaw_noise_var);
             }
             self.last_theta_rad = Some(state.theta_rad);
         }
+    }
+
+    /// The excess yaw rate the yaw damping acts on, rad/s: the estimate `e` shrunk towards 0 by
+    /// `e² / (e² + d²)`, `d` being `yaw_shrink_sigmas` standard deviations of the estimate's own
+    /// noise (measured from the fit's residuals). An excess within the heading noise is mostly
+    /// noise, and counter-steering it was the steering's chatter; one well beyond it (a car
+    /// starting to slide) is damped in full.
+    fn damped_yaw_excess(&self) -> f64 {
+        let e = self.yaw_excess_radps;
+        let d2 = self.settings.yaw_shrink_sigmas * self.settings.yaw_shrink_sigmas * self.yaw_noise_var;
+        let e2 = e * e;
+        if e2 + d2 > 0.0 { e * e2 / (e2 + d2) } else { 0.0 }
     }
 
     /// The point the errors are taken at (the projection of the predicted car `x` on the path,

@@ -98,6 +98,11 @@ pub struct PathSettings {
     /// (default 0.05: five periods, six headings; at most 16 periods `dt_s`; 0.01 or less: the
     /// difference quotient of the last two). The fit's delay is half the span.
     pub yaw_window_s: f64,
+    /// How many standard deviations of its own noise an excess yaw rate must reach before the
+    /// yaw damping acts on it in full, dimensionless (default 2; 0: the estimate as it is). The
+    /// damping acts on `e · e² / (e² + d²)`, `d` being this many of the fit's standard
+    /// deviations, measured from its residuals as the car drives.
+    pub yaw_shrink_sigmas: f64,
     /// The speed governor's lateral acceleration where the reference asks more than the tyres
     /// have, as a fraction of the car's grip `μ g` (`Params::mu`), dimensionless (default 0.83:
     /// 8.5 m/s² on the f1tenth_gym car; 0: governor off). See item 9 of the module doc.
@@ -151,6 +156,7 @@ impl Default for PathSettings {
             yaw_damping: 3.0,
             yaw_filter_s: 0.0,
             yaw_window_s: 0.05,
+            yaw_shrink_sigmas: 2.0,
             governor_lateral_grip: 0.83,
             governor_brake_grip: 0.2,
             governor_preview_m: 15.0,
@@ -199,6 +205,7 @@ impl PathSettings {
             ("yaw_damping", self.yaw_damping),
             ("yaw_filter_s", self.yaw_filter_s),
             ("yaw_window_s", self.yaw_window_s),
+            ("yaw_shrink_sigmas", self.yaw_shrink_sigmas),
             ("governor_lateral_grip", self.governor_lateral_grip),
             ("governor_catch_up_grip", self.governor_catch_up_grip),
         ] {

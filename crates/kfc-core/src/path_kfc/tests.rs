@@ -89,9 +89,64 @@ fn heading_noise_shakes_the_steering_less_with_the_fitted_yaw_rate() {
         }
         sum / count
     };
-    let fitted = mean_step(PathSettings::default());
-    let old = mean_step(PathSettings { yaw_window_s: 0.01, yaw_filter_s: 0.02, ..PathSettings::default() });
+    let unshrunk = PathSettings { yaw_shrink_sigmas: 0.0, ..PathSettings::default() };
+    let fitted = mean_step(unshrunk);
+    let old = mean_step(PathSettings { yaw_window_s: 0.01, yaw_filter_s: 0.02, ..unshrunk });
     assert!(fitted < 0.8 * old, "fitted {fitted} rad per step, old {old}");
+}
+
+/// kfc-path on a straight reference at `v` m/s, the car on it with its measured heading noisy
+/// (white, `sigma` rad) for `quiet` steps and then turning left at `slide_radps` beyond what it
+/// steers for `slide` steps: the mean step-to-step change of the steering command over the quiet
+/// steps after the first second, and the last command.
+fn noisy_straight(settings: PathSettings, sigma: f64, quiet: usize, slide: usize, slide_radps: f64) -> (f64, f64) {
+    let v = 8.0;
+    let mut c = PathKfc::new(Params::default(), settings).unwrap();
+    let mut reference = Circle { radius_m: 1e6, speed_mps: v };
+    let mut gauss = super::yaw::test_gauss(7);
+    let (mut last, mut sum, mut count, mut turned) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..quiet + slide {
+        let t = k as f64 * 0.01;
+        if k >= quiet {
+            turned += slide_radps * 0.01;
+        }
+        let theta = FRAC_PI_2 + sigma * gauss() + turned;
+        let state = State { x_m: 1e6, y_m: v * t, theta_rad: theta, v_mps: v };
+        if k == 0 {
+            c.reset(t, &state);
+        }
+        let steer = c.step(t, &state, &mut reference).unwrap().command.steer_rad;
+        if k > 100 && k < quiet {
+            sum += (steer - last).abs();
+            count += 1.0;
+        }
+        last = steer;
+    }
+    (sum / count.max(1.0), last)
+}
+
+#[test]
+fn the_yaw_damping_leaves_the_heading_noise_alone_but_not_a_slide() {
+    // Heading noise of 0.005 rad (the simulator's estimator): with the excess yaw rate shrunk
+    // by its own measured noise the command moves far less from step to step than with the
+    // estimate as it is (issue 20's chatter)...
+    let shrunk = PathSettings::default();
+    let raw = PathSettings { yaw_shrink_sigmas: 0.0, ..shrunk };
+    let (quiet_shrunk, _) = noisy_straight(shrunk, 0.005, 2000, 0, 0.0);
+    let (quiet_raw, _) = noisy_straight(raw, 0.005, 2000, 0, 0.0);
+    assert!(quiet_shrunk < 0.6 * quiet_raw, "shrunk {quiet_shrunk} rad per step, raw {quiet_raw}");
+    // ... but a car whose heading starts turning at 1 rad/s more than it steers (the rear
+    // sliding out), 0.1 s into the slide, is counter-steered (by about half of
+    // K_ψ · 1 rad/s · L / V against the undamped law, which also steers against the heading) as
+    // much as with the raw estimate.
+    let undamped = PathSettings { yaw_damping: 0.0, ..shrunk };
+    let (_, steer_shrunk) = noisy_straight(shrunk, 0.005, 300, 10, 1.0);
+    let (_, steer_raw) = noisy_straight(raw, 0.005, 300, 10, 1.0);
+    let (_, steer_free) = noisy_straight(undamped, 0.005, 300, 10, 1.0);
+    let full = shrunk.yaw_damping * 1.0 * Params::default().wheelbase_m() / 8.0;
+    assert!(steer_raw < steer_free - 0.4 * full, "raw {steer_raw}, undamped {steer_free}, full {full}");
+    let (counter_shrunk, counter_raw) = (steer_free - steer_shrunk, steer_free - steer_raw);
+    assert!(counter_shrunk > 0.9 * counter_raw, "counter-steer shrunk {counter_shrunk}, raw {counter_raw}");
 }
 
 #[test]

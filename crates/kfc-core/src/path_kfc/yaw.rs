@@ -58,6 +58,37 @@
 //! track with three periods of delay: it needs a measured yaw rate (a gyro). On a car with one
 //! period of delay, `yaw_window_s = 0.03, yaw_filter_s = 0.02` gives 6 %. On the race lines the
 //! NMPC's median command rate is 0.52 rad/s.
+//!
+//! # The shrinkage by the estimate's own noise (stop 28)
+//!
+//! The fit also measures its own noise: the residuals about the fitted line are the heading's
+//! white noise, so `RSS / ((n − 2) Σ(t_i − t̄)²)` is the variance of the slope
+//! ([`YawSlope::fit`]), filtered over a second (`YAW_NOISE_FILTER_S` in the parent module: the
+//! localisation's noise level changes slowly, a slide's yaw acceleration quickly). The yaw damping
+//! acts on `e · e² / (e² + d²)` with `d` = `yaw_shrink_sigmas` of those standard deviations: an
+//! excess within the noise is mostly noise and is left nearly alone, one well beyond it (a car
+//! starting to slide) is damped in full, with no delay added. The noise level comes from the
+//! car's own measurements, so the same setting serves the estimator's 0.005 rad and a particle
+//! filter's 0.01 rad. Measured with the tables above (`--runs 5`, seed 1; "real": `--sensing
+//! realistic`; X: the 8 feasible references; limited / median rate as above):
+//!
+//! | `yaw_shrink_sigmas` | R: limited, rate | I a_max 2: limited, rate | I a_max 5: limited, rate, rmse_p, ε | X: rmse_t | R real: limited | X real: runs, rmse_t (seed 11) | X real, μ × 0.95: runs, seeds 1 and 11 |
+//! | --- | --- | --- | --- | --- | --- | --- | --- |
+//! | 0 (before) | 19 %, 1.61 | 24 %, 1.77 | 20 %, 1.59, 0.049, 0.178 | 0.232 | 51 % | 40/40, 0.846 (39/40, 0.969) | 38/40, 37/40 |
+//! | 1.5 | 7.5 %, 0.97 | | 10 %, 1.03, 0.049, 0.188 | | | 40/40, 0.240 (40/40, 0.241) | 35/40, 38/40 |
+//! | **2 (default)** | 5 %, 0.82 | 8 %, 0.90 | 7 %, 0.89, 0.050, 0.192 | 0.229 | 22 % | 40/40, 0.242 (40/40, 0.235) | 34/40, 38/40 |
+//! | 2.5 | 3 %, 0.72 | 6 %, 0.80 | 5 %, 0.79, 0.051, 0.196 | 0.228 | 18 % | 40/40, 1.203 (a run slid) | |
+//! | 3 | 2 %, 0.65 | 4 %, 0.73 | 4 %, 0.73, 0.051, 0.200 | 0.228 | 14 % | 37/40, 4.83 | |
+//!
+//! 2 halves the chatter on every table with default sensing and with realistic sensing, and
+//! with realistic sensing it also keeps the car from sliding on the feasible references of
+//! Table X: the counter-steer no longer shakes the tyres at their limit (mean rmse_t 0.85 →
+//! 0.24 m; rmse_p 0.112 → 0.080 m). It costs 1 mm of rmse_p and 14 mm of ε on Table I at
+//! a_max 5 m/s² with default sensing (3 mm of ε at a_max 2). Tables R and I with realistic
+//! sensing are equal or better (rmse_p 0.037 → 0.036, 0.048 → 0.046, 0.058 → 0.057 m). More
+//! shrinkage meets the 5 % on Tables R and I but slides cars with realistic sensing;
+//! realistic sensing with 5 % less grip stays the hardest column for every value (34-38 of 40
+//! runs).
 
 /// Most heading increments the window holds (16 increments: 0.16 s at 100 Hz).
 pub(super) const YAW_WINDOW_MAX: usize = 16;
@@ -106,9 +137,19 @@ impl YawSlope {
     }
 
     /// Least-squares slope of the residual heading over the window, rad/s (0 when empty).
+    #[cfg(test)]
     pub(super) fn slope(&self) -> f64 {
+        self.fit().0
+    }
+
+    /// Least-squares slope of the residual heading over the window, rad/s (0 when empty), and
+    /// the variance of that slope estimated from the fit's residuals, (rad/s)²: `RSS / ((n − 2)
+    /// Σ(t_i − t̄)²)` for `n` headings (0 with fewer than three). The residuals are the
+    /// heading's white noise (the straight line takes the yaw rate itself), so this measures the
+    /// estimator's noise as the car drives, whatever its localisation.
+    pub(super) fn fit(&self) -> (f64, f64) {
         if self.len == 0 {
-            return 0.0;
+            return (0.0, 0.0);
         }
         // Points (t_i, φ_i), i = 0..=len, from the oldest: t_0 = φ_0 = 0.
         let mut pts = [(0.0, 0.0); YAW_WINDOW_MAX + 1];
@@ -123,12 +164,18 @@ impl YawSlope {
         }
         let n = (self.len + 1) as f64;
         let (tm, pm) = (st / n, sp / n);
-        let (mut stt, mut stp) = (0.0, 0.0);
+        let (mut stt, mut stp, mut spp) = (0.0, 0.0, 0.0);
         for &(t, phi) in &pts[..=self.len] {
             stt += (t - tm) * (t - tm);
             stp += (t - tm) * (phi - pm);
+            spp += (phi - pm) * (phi - pm);
         }
-        if stt > 0.0 { stp / stt } else { 0.0 }
+        if stt <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let slope = stp / stt;
+        let variance = if self.len >= 2 { ((spp - slope * stp) / (n - 2.0)).max(0.0) / stt } else { 0.0 };
+        (slope, variance)
     }
 }
 
@@ -202,5 +249,35 @@ mod tests {
         let expected = sigma * (12.0 / (n * (n * n - 1.0))).sqrt() / dt;
         let measured = (sum2 / count).sqrt();
         assert!((measured / expected - 1.0).abs() < 0.05, "{measured} vs {expected}");
+    }
+
+    #[test]
+    fn the_fit_estimates_its_own_slope_noise_from_the_residuals() {
+        // A ramp (the yaw rate) plus white heading noise: the mean estimated variance of the
+        // slope is the slope's actual variance about the ramp, and the ramp adds nothing.
+        let (sigma, dt, inc, rate) = (0.01, 0.01, 5usize, 0.8);
+        let mut y = YawSlope::default();
+        let mut gauss = test_gauss(777);
+        let mut last = gauss() * sigma;
+        let (mut err2, mut var, mut count) = (0.0, 0.0, 0.0);
+        for k in 0..40000 {
+            let now = gauss() * sigma;
+            y.push(rate * dt + now - last, dt, inc);
+            last = now;
+            if k > inc {
+                let (slope, v) = y.fit();
+                err2 += (slope - rate) * (slope - rate);
+                var += v;
+                count += 1.0;
+            }
+        }
+        let (actual, estimated) = (err2 / count, var / count);
+        assert!((estimated / actual - 1.0).abs() < 0.05, "estimated {estimated} vs actual {actual}");
+        // Without noise the residuals vanish.
+        let mut clean = YawSlope::default();
+        for _ in 0..10 {
+            clean.push(rate * dt, dt, inc);
+        }
+        assert!(clean.fit().1 < 1e-20 && (clean.fit().0 - rate).abs() < 1e-12);
     }
 }
