@@ -33,10 +33,12 @@ impl FlatSample {
         self.vy_mps.atan2(self.vx_mps)
     }
 
-    /// Speed `V = sqrt(ḟ1² + ḟ2²)`, m/s.
+    /// Speed `V = sqrt(ḟ1² + ḟ2²)`, m/s. The square root of the sum, not `hypot`: a speed's
+    /// squares cannot overflow, and libm's `hypot` (exact to an ulp, guarded against overflow) was
+    /// a sixth of kfc-path's step, which takes the speed of every reference sample it uses.
     #[inline]
     pub fn speed_mps(&self) -> f64 {
-        self.vx_mps.hypot(self.vy_mps)
+        Float::sqrt(self.vx_mps * self.vx_mps + self.vy_mps * self.vy_mps)
     }
 
     /// Signed path curvature `κ = (ḟ1 f̈2 − ḟ2 f̈1) / (ḟ1² + ḟ2²)^(3/2)`, rad/m (positive left);
@@ -107,8 +109,11 @@ impl Reference for Circle {
 ///
 /// The search is local: started near the last answer it follows the nearest point along the
 /// path, as a controller needs; it does not look for a global minimum on the far side of the
-/// track. A reference that stands still (`ḟ = 0`) returns the sample at `t_guess_s`.
-/// Allocation-free; `iterations + 1` samples.
+/// track. A reference that stands still (`ḟ = 0`) returns the sample at `t_guess_s`. The search
+/// stops early once the next step would move the point less than `tolerance_m` along the path
+/// (0: every iteration runs until the step is exactly zero); the answer is then within about
+/// `tolerance_m` of the foot along the path and, to first order, exact across it.
+/// Allocation-free; at most `iterations + 1` samples.
 pub fn nearest_sample(
     reference: &mut dyn Reference,
     x_m: f64,
@@ -116,6 +121,7 @@ pub fn nearest_sample(
     t_guess_s: f64,
     window_s: f64,
     iterations: usize,
+    tolerance_m: f64,
 ) -> FlatSample {
     let mut t = t_guess_s;
     let mut r = reference.sample(t);
@@ -135,7 +141,7 @@ pub fn nearest_sample(
         let curv = v2 + dx * r.ax_mps2 + dy * r.ay_mps2;
         let dg = if curv > 0.1 * v2 { curv } else { v2 };
         let step = (-g / dg).max(-max_step).min(max_step);
-        if !step.is_finite() {
+        if !step.is_finite() || step * step * v2 < tolerance_m * tolerance_m {
             break;
         }
         let next = (t + step).max(lo).min(hi);
@@ -171,14 +177,14 @@ mod tests {
         let angle: f64 = 0.6;
         let (x, y) = (11.0 * angle.cos(), 11.0 * angle.sin());
         let t_true = angle * 10.0 / 5.0;
-        let s = nearest_sample(&mut circle, x, y, t_true - 0.2, 2.0, 4);
+        let s = nearest_sample(&mut circle, x, y, t_true - 0.2, 2.0, 4, 0.0);
         assert!((s.t_s - t_true).abs() < 1e-9, "t {} vs {}", s.t_s, t_true);
         // Inside, near the centre (beyond the centre of curvature the Newton slope is negative).
         let (x, y) = (2.0 * angle.cos(), 2.0 * angle.sin());
-        let s = nearest_sample(&mut circle, x, y, t_true - 0.2, 2.0, 8);
+        let s = nearest_sample(&mut circle, x, y, t_true - 0.2, 2.0, 8, 0.0);
         assert!((s.t_s - t_true).abs() < 1e-6, "t {} vs {}", s.t_s, t_true);
         // Far ahead of the window: the answer stays inside it.
-        let s = nearest_sample(&mut circle, x, y, t_true - 1.0, 0.4, 8);
+        let s = nearest_sample(&mut circle, x, y, t_true - 1.0, 0.4, 8, 0.0);
         assert!((s.t_s - (t_true - 0.6)).abs() < 1e-12);
     }
 
@@ -188,15 +194,37 @@ mod tests {
         for (guess, window) in
             [(1.0, -1.0), (1.0, f64::NAN), (f64::NAN, 1.0), (f64::INFINITY, 1.0), (1.0, f64::INFINITY)]
         {
-            let s = nearest_sample(&mut circle, 3.0, 4.0, guess, window, 4);
+            let s = nearest_sample(&mut circle, 3.0, 4.0, guess, window, 4, 0.0);
             assert!(s.t_s == guess || (s.t_s.is_nan() && guess.is_nan()), "{guess} {window}: {}", s.t_s);
         }
     }
 
     #[test]
+    fn nearest_sample_stops_once_its_step_is_within_the_tolerance() {
+        // Counts the samples taken; a guess 0.1 s behind the foot on a 10 m circle at 5 m/s.
+        struct Counted(Circle, usize);
+        impl Reference for Counted {
+            fn sample(&mut self, t_s: f64) -> FlatSample {
+                self.1 += 1;
+                self.0.sample(t_s)
+            }
+        }
+        let angle: f64 = 0.6;
+        let (x, y) = (10.5 * angle.cos(), 10.5 * angle.sin());
+        let t_true = angle * 10.0 / 5.0;
+        let mut exact = Counted(Circle { radius_m: 10.0, speed_mps: 5.0 }, 0);
+        let e = nearest_sample(&mut exact, x, y, t_true - 0.1, 2.0, 6, 0.0);
+        let mut loose = Counted(Circle { radius_m: 10.0, speed_mps: 5.0 }, 0);
+        let l = nearest_sample(&mut loose, x, y, t_true - 0.1, 2.0, 6, 1e-4);
+        assert!((e.t_s - t_true).abs() < 1e-12, "{}", e.t_s);
+        assert!((l.t_s - t_true).abs() * 5.0 < 1e-4, "{} m along", (l.t_s - t_true).abs() * 5.0);
+        assert!(loose.1 < exact.1, "{} samples with the tolerance, {} without", loose.1, exact.1);
+    }
+
+    #[test]
     fn nearest_sample_of_a_standing_reference_is_the_guess() {
         let mut still = Circle { radius_m: 10.0, speed_mps: 0.0 };
-        let s = nearest_sample(&mut still, 3.0, 4.0, 1.5, 1.0, 4);
+        let s = nearest_sample(&mut still, 3.0, 4.0, 1.5, 1.0, 4, 0.0);
         assert_eq!(s.t_s, 1.5);
     }
 }

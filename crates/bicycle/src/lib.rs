@@ -9,7 +9,7 @@ mod params;
 mod state;
 
 pub use flat::{Circle, FlatSample, Reference, nearest_sample};
-pub use params::{Params, ParamsError};
+pub use params::{BrakingGrip, Params, ParamsError};
 pub use state::{Input, State};
 
 /// Standard gravity in m/s², used by friction bounds and load transfer.

@@ -102,18 +102,24 @@ impl Params {
     /// 4.2 m/s²: a reference that brakes at 5 m/s² there asks more than the rear tyres hold, and
     /// the car spins.
     pub fn braking_grip_mps2(&self, a_y_mps2: f64) -> f64 {
-        let grip = self.grip_mps2();
-        let a_y = Float::abs(a_y_mps2);
-        // A non-finite `a_y` or one beyond the grip leaves nothing for braking.
-        if a_y.is_nan() || a_y >= grip {
-            return 0.0;
-        }
-        let ratio = a_y / grip;
-        let ellipse = self.accel_max_mps2 * Float::sqrt(1.0 - ratio * ratio);
-        if self.cg_height_m > 0.0 {
-            ellipse.min((grip - a_y) * self.lf_m / (self.mu * self.cg_height_m))
-        } else {
-            ellipse
+        self.braking_grip(1.0).at(a_y_mps2)
+    }
+
+    /// [`Params::braking_grip_mps2`] of tyres with the share `share` of this car's grip (`share ·
+    /// B(a_y / share)`: the margin a planner keeps), its constants taken once for a loop over
+    /// many lateral accelerations.
+    #[inline]
+    pub fn braking_grip(&self, share: f64) -> BrakingGrip {
+        let cap = share * self.grip_mps2();
+        BrakingGrip {
+            cap_mps2: cap,
+            inv_cap: 1.0 / cap,
+            ellipse_mps2: share * self.accel_max_mps2,
+            load_per_mps2: if self.cg_height_m > 0.0 {
+                self.lf_m / (self.mu * self.cg_height_m)
+            } else {
+                f64::INFINITY
+            },
         }
     }
 
@@ -158,6 +164,37 @@ impl Params {
             return Err(ParamsError::SpeedRange);
         }
         Ok(())
+    }
+}
+
+/// The braking the tyres allow while they turn ([`Params::braking_grip`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BrakingGrip {
+    /// The lateral acceleration that leaves nothing for braking, m/s².
+    cap_mps2: f64,
+    /// `1 / cap_mps2`, 1/(m/s²).
+    inv_cap: f64,
+    /// The friction ellipse's braking axis, m/s².
+    ellipse_mps2: f64,
+    /// The rear axle's braking per m/s² of lateral grip left, `lf / (μ h)` (infinite without
+    /// a CG height: no load transfer).
+    load_per_mps2: f64,
+}
+
+impl BrakingGrip {
+    /// The largest deceleration while turning with lateral acceleration `a_y`, m/s²: the smaller
+    /// of the friction ellipse and the rear axle's limit (the square root only where the ellipse
+    /// is the smaller), 0 beyond the grip or for a non-finite `a_y`.
+    #[inline]
+    pub fn at(&self, a_y_mps2: f64) -> f64 {
+        let a_y = Float::abs(a_y_mps2);
+        if a_y.is_nan() || a_y >= self.cap_mps2 {
+            return 0.0;
+        }
+        let ratio = a_y * self.inv_cap;
+        let ellipse2 = self.ellipse_mps2 * self.ellipse_mps2 * (1.0 - ratio * ratio);
+        let load = (self.cap_mps2 - a_y) * self.load_per_mps2;
+        if load * load <= ellipse2 { load } else { Float::sqrt(ellipse2) }
     }
 }
 

@@ -1,6 +1,45 @@
 //! The speed governor of `kfc-path` (item 9 of the module doc of [`super`]): the highest speed
 //! at the car's point of the path from which it can still slow down, braking no harder than its
 //! tyres allow while they turn, to what it may drive at every point of a preview.
+//!
+//! # The preview's grid (stop 28)
+//!
+//! Before, the preview was 24 samples laid from the car's point at every run (every fifth
+//! step): those samples were half of the reference samples of the step (9.8 per step on the
+//! bench's IMS lap) and the whole of its tail (p99 7 µs against a 1.6 µs median), and the cap
+//! jumped as the grid, moving with the car, crossed a bend's apex. Now the grid is fixed in the
+//! reference's time and its points are kept ([`PreviewCache`]): a run samples the reference
+//! about twice (5.4 samples per step), and the backward pass keeps its values too, stopping
+//! where they come out as the last run's. The cap is the same to the bit as from an empty cache
+//! (tested). Measured with `kfc grid --tables X --runs 5 --controllers kfc-path --json` (Table
+//! X: feasible mean rmse_t in m, infeasible runs completed and mean rmse_t; "real":
+//! `--sensing realistic --runs 20 --seed 101`, the 8 feasible references; Tables R and I as
+//! in the parent module):
+//!
+//! | preview | X feasible | X infeasible | X feasible, real: runs, rmse_t |
+//! | --- | --- | --- | --- |
+//! | 24 samples from the car, `governor_combined_grip` 0.83 (before) | 0.232 | 40/40, 8.59 | 159/160, 0.383 |
+//! | grid of 16-32 points within the preview, 0.83 | 0.246 | 38/40, 10.56 | 156/160, 1.25 |
+//! | grid of 24-48 points, 0.83 | 0.192 | 40/40, 7.86 | 153/160 (IMS 12: 7 of 20 spun), 2.00 |
+//! | grid of 24-48 points, 0.815 | 0.210 | 40/40, 7.91 | 158/160, 0.68 |
+//! | **grid of 24-48 points, 0.8 (the default)** | 0.230 | 40/40, 7.97 | 160/160, 0.238 |
+//! | grid of 24-48 points, 0.77 | 0.276 | 40/40, 8.11 | 160/160, 0.280 |
+//!
+//! The sparser grid misses tight bends between its points, as issue 7 found. The dense fixed
+//! grid tracks the feasible references' time law better at the old margin, but brakes for IMS's
+//! first bend at 12 m/s a little later (the old moving grid's jumps had braked earlier), and with
+//! realistic sensing 7 of 20 cars spun there: the margin for braking while turning,
+//! `governor_combined_grip`, went from 0.83 to 0.8, which keeps every run and the feasible
+//! references' mean rmse_t where it was, and the infeasible ones' 7 % lower (their laps 25.2 %
+//! slower than the reference against 26.5 %). Tables R and I (a_max 2 and 5, both sensings) are
+//! unchanged to the millimetre.
+//!
+//! Also tried: letting the governor brake harder than the reference where the reference brakes
+//! (1.1 to 1.4 times its braking, up to the tyres' limit while turning) gave a feasible mean of
+//! 0.143-0.158 m with default sensing, but with realistic sensing spun Silverstone at 12 m/s in 9
+//! of 20 runs: the reference brakes into bends beyond what the rear axle holds (for 0.8-2.7 s of
+//! each lap on seven of the eight feasible references, against the car's own
+//! [`Params::braking_grip_mps2`]), and a later, harder braking leaves less margin there.
 
 // sqrt and abs without std; when std is linked (tests), its inherent f64 methods shadow the trait.
 #[allow(unused_imports)]
@@ -12,13 +51,125 @@ use super::PathSettings;
 use crate::StepError;
 use crate::controller::check_reference;
 
-/// Samples of the governor's preview.
-const GOVERNOR_SAMPLES: usize = 24;
+/// Points of the governor's preview beyond the car's own (the preview's time grid), at most.
+const GOVERNOR_SAMPLES: usize = 48;
+/// The preview has at least this many points of its grid within its distance: as dense as the
+/// 24 samples of the grid laid from the car before, which a sweep of issue 7 chose (sparser
+/// previews missed the tight bends between their samples).
+const GOVERNOR_SAMPLES_MIN: f64 = 24.0;
+/// The finest spacing of the preview's time grid, s; coarser ones double it.
+const GRID_BASE_S: f64 = 0.05;
+/// Points the cache holds: the grid point at or before the foot and the whole preview after it,
+/// with one to spare for the next run.
+const CACHE_POINTS: usize = GOVERNOR_SAMPLES + 2;
+/// Levels of the grid: spacings [`GRID_BASE_S`] to `GRID_BASE_S · 2^(GRID_LEVELS − 1)` (3.2 s:
+/// a preview of 77-154 s, a car at 0.1-0.2 m/s looking 15 m ahead).
+const GRID_LEVELS: u8 = 7;
 /// The governor runs every this many steps (20 Hz at 100 Hz) and its cap holds in between: its
 /// preview spans more than a second of driving, so 40 ms of hold moves the braking point by
 /// centimetres, and run every step it was about two thirds of the step's cost (a median step of
 /// 1.6 µs against 0.6 µs).
 pub(super) const GOVERNOR_PERIOD: u8 = 5;
+
+/// The reference's speed and curvature at the points of the preview's time grid, kept from one
+/// run of the governor to the next. The grid is fixed in the reference's time (point `k` at
+/// `k h`), not laid from the car's point, so the next run, a few centimetres further, finds all
+/// but the farthest point already sampled: a run samples the reference about once instead of
+/// 24 times (the tail of the step's cost, every fifth step, was those samples), and the cap moves
+/// smoothly with the car instead of jumping as a moving grid crosses a bend's apex.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PreviewCache {
+    /// Grid level: spacing `GRID_BASE_S · 2^level`; `None` when empty.
+    level: Option<u8>,
+    /// Grid index of the first point held.
+    first: i64,
+    /// Slot of the first point held (a ring of [`CACHE_POINTS`] slots).
+    head: usize,
+    /// Points held, from `first`.
+    len: usize,
+    /// Speed, m/s, and |curvature|, rad/m, of the points held, by slot.
+    v_mps: [f64; CACHE_POINTS],
+    kappa_radpm: [f64; CACHE_POINTS],
+    /// The backward pass's `W` (speed², m²/s²) of the points held from `w_low` to `w_far`, by
+    /// slot: the pass of the last run, from its farthest point `w_far` (`None`: none kept).
+    w_m2ps2: [f64; CACHE_POINTS],
+    w_low: i64,
+    w_far: Option<i64>,
+}
+
+impl Default for PreviewCache {
+    fn default() -> Self {
+        Self {
+            level: None,
+            first: 0,
+            head: 0,
+            len: 0,
+            v_mps: [0.0; CACHE_POINTS],
+            kappa_radpm: [0.0; CACHE_POINTS],
+            w_m2ps2: [0.0; CACHE_POINTS],
+            w_low: 0,
+            w_far: None,
+        }
+    }
+}
+
+impl PreviewCache {
+    /// Forget every point (a new reference, a reset).
+    pub(super) fn clear(&mut self) {
+        self.level = None;
+        self.len = 0;
+        self.w_far = None;
+    }
+
+    /// The slot of grid point `k` if it is held (no integer division: it is on the run's path).
+    fn slot(&self, k: i64) -> Option<usize> {
+        let offset = k.checked_sub(self.first)?;
+        if offset < 0 || offset >= self.len as i64 {
+            return None;
+        }
+        let slot = self.head + offset as usize;
+        Some(if slot >= CACHE_POINTS { slot - CACHE_POINTS } else { slot })
+    }
+
+    /// Sample grid point `k` again if it is held, and forget every point if the reference no
+    /// longer gives what was kept (a reference swapped without a reset): one sample per run.
+    fn check(&mut self, reference: &mut dyn Reference, k: i64, h: f64) -> Result<(), StepError> {
+        let Some(slot) = self.slot(k) else { return Ok(()) };
+        let r = reference.sample(k as f64 * h);
+        check_reference(&r)?;
+        if r.speed_mps() != self.v_mps[slot] || r.curvature_radpm().abs() != self.kappa_radpm[slot] {
+            self.len = 0;
+            self.w_far = None;
+        }
+        Ok(())
+    }
+
+    /// Speed and |curvature| of grid point `k` at spacing `h`, from the cache or sampled (and
+    /// kept). The points are asked for in increasing `k` from the first one needed.
+    fn point(&mut self, reference: &mut dyn Reference, k: i64, h: f64) -> Result<(f64, f64), StepError> {
+        if let Some(slot) = self.slot(k) {
+            return Ok((self.v_mps[slot], self.kappa_radpm[slot]));
+        }
+        let r = reference.sample(k as f64 * h);
+        check_reference(&r)?;
+        let (v, kappa) = (r.speed_mps(), r.curvature_radpm().abs());
+        if self.len == 0 || Some(k) != self.first.checked_add(self.len as i64) {
+            // Not the next point after those held: start again from this one.
+            (self.first, self.head, self.len, self.w_far) = (k, 0, 0, None);
+        } else if self.len == CACHE_POINTS {
+            self.first += 1;
+            self.w_low = self.w_low.max(self.first);
+            self.head = if self.head + 1 == CACHE_POINTS { 0 } else { self.head + 1 };
+            self.len -= 1;
+        }
+        let slot = self.head + self.len;
+        let slot = if slot >= CACHE_POINTS { slot - CACHE_POINTS } else { slot };
+        self.v_mps[slot] = v;
+        self.kappa_radpm[slot] = kappa;
+        self.len += 1;
+        Ok((v, kappa))
+    }
+}
 
 /// The speed governor: the highest speed at the car's point `foot` of the path from which the
 /// car can still slow down to what it may drive at every preview point `j` up to
@@ -39,18 +190,23 @@ pub(super) const GOVERNOR_PERIOD: u8 = 5;
 /// the reference's speed), `β_j` the reference's own braking on it, and `B(a_lat)` the braking
 /// the car's tyres allow while they hold the segment's lateral acceleration
 /// ([`Params::braking_grip_mps2`] on tyres with `governor_combined_grip` of the grip: the rear
-/// axle unloads as the car brakes). The preview reaches at least the distance `v_0² / (2 b)`
-/// the car needs to stop from the reference's speed `v_0` at the foot. Where the reference
-/// stays within the tyres, braking and turning together, `W_j ≥ v_j²` at every point: the cap
-/// never falls below the reference's own plan, however hard the reference brakes, and only
-/// bounds how fast a late car may catch up. Where it asks more (an infeasible reference, a race
-/// line faster than the car, a reference that brakes at its lateral limit), the car is slowed
-/// before the bend, on the straight, where braking costs no lateral grip.
+/// axle unloads as the car brakes). Point 0 is the foot itself; points 1 to n are those of a grid
+/// fixed in the reference's time ([`PreviewCache`]) after it, 48 at most, the grid's spacing
+/// `0.05 · 2^m` s the one that puts 24 to 48 points within the preview's distance at the
+/// reference's speed at the foot (kept while it puts 20 to 48 there, so the grid is not remade
+/// at every change of speed). The preview reaches at least the
+/// distance `v_0² / (2 b)` the car needs to stop from the reference's speed `v_0` at the foot.
+/// Where the reference stays within the tyres, braking and turning together, `W_j ≥ v_j²` at
+/// every point: the cap never falls below the reference's own plan, however hard the reference
+/// brakes, and only bounds how fast a late car may catch up. Where it asks more (an infeasible
+/// reference, a race line faster than the car, a reference that brakes at its lateral limit),
+/// the car is slowed before the bend, on the straight, where braking costs no lateral grip.
 ///
 /// # Errors
 /// [`StepError::NonFiniteReference`] for a non-finite preview sample.
 pub(super) fn speed_governor(
     reference: &mut dyn Reference,
+    cache: &mut PreviewCache,
     foot: &FlatSample,
     k: &PathSettings,
     p: &Params,
@@ -59,7 +215,6 @@ pub(super) fn speed_governor(
     let (a_y, b) = (k.governor_lateral_grip * grip, k.governor_brake_grip * grip);
     let a_c = k.governor_catch_up_grip * grip;
     let allowed = |v: f64, kappa: f64| {
-        let kappa = kappa.abs();
         if kappa == 0.0 {
             return f64::INFINITY;
         }
@@ -69,47 +224,150 @@ pub(super) fn speed_governor(
     // At least the distance the car needs to slow from the reference's speed to rest at the
     // governor's braking rate: a bend beyond the preview is one the car can still brake for.
     let preview = k.governor_preview_m.max(v0 * v0 / (2.0 * b));
-    let h = preview / (GOVERNOR_SAMPLES as f64 * v0.max(1.0));
-    // Preview point j: the speed² the car may have there, |κ|, the arc length of the segment
-    // from point j − 1 and the reference's own braking on it.
-    let mut w = [0.0; GOVERNOR_SAMPLES + 1];
-    let mut kappa = [0.0; GOVERNOR_SAMPLES + 1];
-    let mut seg = [0.0; GOVERNOR_SAMPLES + 1];
-    let mut brake_ref = [0.0; GOVERNOR_SAMPLES + 1];
-    w[0] = allowed(v0, foot.curvature_radpm());
-    kappa[0] = foot.curvature_radpm().abs();
-    let (mut n, mut d, mut v_prev) = (1, 0.0, v0);
-    for j in 1..=GOVERNOR_SAMPLES {
-        let r = reference.sample(foot.t_s + j as f64 * h);
-        check_reference(&r)?;
-        let v = r.speed_mps();
-        let ds = 0.5 * (v + v_prev) * h;
-        d += ds;
+    let span = preview / v0.max(1.0);
+    // The grid's spacing at a level, s. The level is the one whose grid puts 24 to 48 points
+    // within the preview (spacing span / 48 to span / 24), kept until its spacing leaves span /
+    // 48 to span / 20, so the grid is not remade at every small change of speed.
+    let spacing = |level: u8| GRID_BASE_S * f64::from(1u16 << level);
+    let points = GOVERNOR_SAMPLES as f64;
+    let level = match cache.level {
+        Some(l) if spacing(l) * points >= span && (l == 0 || spacing(l) * 20.0 <= span) => l,
+        _ => {
+            let l = (0..GRID_LEVELS).rev().find(|&l| spacing(l) * GOVERNOR_SAMPLES_MIN <= span).unwrap_or(0);
+            cache.clear();
+            cache.level = Some(l);
+            l
+        }
+    };
+    let h = GRID_BASE_S * f64::from(1u16 << level);
+    let k0 = (foot.t_s / h).floor();
+    if !k0.is_finite() {
+        return Err(StepError::NonFiniteReference);
+    }
+    let k0 = k0 as i64;
+    cache.check(reference, k0, h)?;
+    // The reference's braking on the grid's segment the foot is on, as on every other one.
+    let (v_before, _) = cache.point(reference, k0, h)?;
+    // The farthest grid point within the preview's distance (trapezoid over the speeds).
+    let (mut far, mut d, mut v_prev, mut t_prev) = (k0, 0.0, v0, foot.t_s);
+    for j in 1..=GOVERNOR_SAMPLES as i64 {
+        let (v, _) = cache.point(reference, k0 + j, h)?;
+        let t = (k0 + j) as f64 * h;
+        d += 0.5 * (v + v_prev) * (t - t_prev);
         if d > preview {
             break;
         }
-        w[j] = allowed(v, r.curvature_radpm());
-        kappa[j] = r.curvature_radpm().abs();
-        seg[j] = ds;
-        brake_ref[j] = if ds > 0.0 { ((v_prev * v_prev - v * v) / (2.0 * ds)).max(0.0) } else { 0.0 };
-        v_prev = v;
-        n = j + 1;
+        (far, v_prev, t_prev) = (k0 + j, v, t);
     }
-    // Backward from the farthest point: the car brakes on segment j → j + 1 at the governor's
-    // own rate or the reference's (the larger), but never harder than its tyres allow while they
-    // also hold the segment's lateral acceleration (`Params::braking_grip_mps2`).
-    let mut cap2 = w[n - 1];
-    for j in (0..n - 1).rev() {
-        let a_lat = cap2 * kappa[j].max(kappa[j + 1]);
-        let brake = b.max(brake_ref[j + 1]).min(braking_grip(p, a_lat, k.governor_combined_grip));
-        cap2 = w[j].min(cap2 + 2.0 * brake * seg[j + 1]);
+    let kappa0 = foot.curvature_radpm().abs();
+    let w0 = allowed(v0, kappa0);
+    if far == k0 {
+        return Ok(w0.sqrt());
     }
+    let tyres = p.braking_grip(k.governor_combined_grip);
+    // Braking allowed on the grid's segment from point `j` to `j + 1` (speeds `vj`, `vn`, the
+    // larger |κ| of the two) for the speed² `w_next` at `j + 1`, and the segment's length: the
+    // governor's own rate or the reference's (the larger), never harder than the tyres allow
+    // while they also hold the segment's lateral acceleration (`Params::braking_grip`, with the
+    // margin `governor_combined_grip`).
+    let braking = |vj: f64, vn: f64, kappa: f64, w_next: f64, ds: f64| {
+        let brake_ref = if ds > 0.0 { ((vj * vj - vn * vn) / (2.0 * ds)).max(0.0) } else { 0.0 };
+        b.max(brake_ref).min(tyres.at(w_next * kappa))
+    };
+    // Backward from the farthest point over the grid: `W_far = w_far`, then `W_j = min(w_j,
+    // W_{j+1} + 2 b_j Δd_j)`. The grid's `W` depend on the grid's points and the farthest one
+    // only, so the last run's are kept: where the farthest point moved on (or stayed) and the
+    // pass reaches a point whose `W` comes out as the last run's, every nearer one is unchanged
+    // and the pass stops there; usually a few points instead of all of them.
+    let reuse = cache.w_far.filter(|&f| f <= far && cache.w_low <= k0 + 1);
+    let slot = |cache: &PreviewCache, k: i64| cache.slot(k).ok_or(StepError::NonFiniteReference);
+    let mut at = slot(cache, far)?;
+    let mut w_next = allowed(cache.v_mps[at], cache.kappa_radpm[at]);
+    let mut stopped = reuse == Some(far) && cache.w_m2ps2[at] == w_next;
+    cache.w_m2ps2[at] = w_next;
+    let mut j = far - 1;
+    while j > k0 && !stopped {
+        let (next, here) = (at, slot(cache, j)?);
+        let (vj, vn) = (cache.v_mps[here], cache.v_mps[next]);
+        let kappa = cache.kappa_radpm[here].max(cache.kappa_radpm[next]);
+        let ds = 0.5 * (vj + vn) * h;
+        let wj = allowed(vj, cache.kappa_radpm[here]).min(w_next + 2.0 * braking(vj, vn, kappa, w_next, ds) * ds);
+        stopped = reuse.is_some_and(|f| j <= f) && cache.w_m2ps2[here] == wj;
+        cache.w_m2ps2[here] = wj;
+        (w_next, at) = (wj, here);
+        j -= 1;
+    }
+    cache.w_low = k0 + 1;
+    cache.w_far = Some(far);
+    // The first point after the foot, then the partial segment from the foot to it (the
+    // reference's braking on it: on the grid's whole segment from point k0).
+    let first = slot(cache, k0 + 1)?;
+    let (v1, w1) = (cache.v_mps[first], cache.w_m2ps2[first]);
+    let kappa = kappa0.max(cache.kappa_radpm[first]);
+    let brake = braking(v_before, v1, kappa, w1, 0.5 * (v_before + v1) * h);
+    let seg = 0.5 * (v0 + v1) * ((k0 + 1) as f64 * h - foot.t_s);
+    let cap2 = w0.min(w1 + 2.0 * brake * seg);
     Ok(cap2.sqrt())
 }
 
-/// The braking the governor allows while the tyres hold lateral acceleration `a_lat`: the car's
-/// own [`Params::braking_grip_mps2`] on tyres whose grip is the share `grip` of `μ g` (the margin
-/// the governor keeps in bends it caps).
-fn braking_grip(p: &Params, a_lat: f64, grip: f64) -> f64 {
-    grip * p.braking_grip_mps2(a_lat / grip)
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use kfc_bicycle::Circle;
+
+    /// A reference that counts its samples: a circle of `radius_m` at 6 m/s.
+    struct Counted {
+        samples: usize,
+        radius_m: f64,
+    }
+
+    impl Reference for Counted {
+        fn sample(&mut self, t_s: f64) -> FlatSample {
+            self.samples += 1;
+            Circle { radius_m: self.radius_m, speed_mps: 6.0 }.sample(t_s)
+        }
+    }
+
+    fn foot(reference: &mut dyn Reference, t_s: f64) -> FlatSample {
+        reference.sample(t_s)
+    }
+
+    #[test]
+    fn the_next_run_reuses_the_preview_and_gives_the_cap_of_a_fresh_one() {
+        let (k, p) = (PathSettings::default(), Params::default());
+        let mut reference = Counted { samples: 0, radius_m: 4.0 };
+        let mut cache = PreviewCache::default();
+        let f = foot(&mut reference, 1.0);
+        reference.samples = 0;
+        let first = speed_governor(&mut reference, &mut cache, &f, &k, &p).unwrap();
+        let full = reference.samples;
+        assert!(full >= 24, "{full} samples for a new preview");
+        // 50 ms later (one run of the governor): the check of one held point and the points
+        // that came into the preview.
+        let f = foot(&mut reference, 1.05);
+        reference.samples = 0;
+        let next = speed_governor(&mut reference, &mut cache, &f, &k, &p).unwrap();
+        assert!(reference.samples <= 3, "{} samples for the next run", reference.samples);
+        let fresh = speed_governor(&mut reference, &mut PreviewCache::default(), &f, &k, &p).unwrap();
+        assert_eq!(next, fresh, "held points give the cap that new ones give");
+        // A 4 m circle at 6 m/s (9 m/s², within the tyres): a late car may catch up to
+        // `governor_catch_up_grip` of the grip.
+        let cap = (k.governor_catch_up_grip * p.grip_mps2() * 4.0).sqrt();
+        assert!((first - cap).abs() < 1e-9 && (next - cap).abs() < 1e-9, "{first} {next} vs {cap}");
+    }
+
+    #[test]
+    fn a_reference_swapped_without_a_reset_is_not_judged_by_the_old_one() {
+        let (k, p) = (PathSettings::default(), Params::default());
+        let mut reference = Counted { samples: 0, radius_m: 4.0 };
+        let mut cache = PreviewCache::default();
+        let f = foot(&mut reference, 1.0);
+        speed_governor(&mut reference, &mut cache, &f, &k, &p).unwrap();
+        // The same times, a gentler bend: the cap is the new bend's, as from an empty cache.
+        let mut gentle = Counted { samples: 0, radius_m: 40.0 };
+        let f = foot(&mut gentle, 1.05);
+        let swapped = speed_governor(&mut gentle, &mut cache, &f, &k, &p).unwrap();
+        let fresh = speed_governor(&mut gentle, &mut PreviewCache::default(), &f, &k, &p).unwrap();
+        assert_eq!(swapped, fresh);
+    }
 }

@@ -199,7 +199,7 @@ use crate::{Command, Controller, DriveMode, Output, SettingsError, Status, StepE
 mod governor;
 mod settings;
 mod yaw;
-use governor::{GOVERNOR_PERIOD, speed_governor};
+use governor::{GOVERNOR_PERIOD, PreviewCache, speed_governor};
 pub use settings::PathSettings;
 use yaw::YawSlope;
 
@@ -207,6 +207,10 @@ use yaw::YawSlope;
 const PROJECTION_WINDOW_S: f64 = 2.0;
 /// Newton steps of the projection per control step (warm-started, one or two suffice).
 const PROJECTION_ITERATIONS: usize = 3;
+/// Along-path step below which the projection stops refining, m: a tenth of a millimetre, fifty
+/// times below the position noise of the simulator's estimator, and it saves the projection's
+/// last sample in most steps (warm-started, Newton's first step leaves about that).
+const PROJECTION_TOLERANCE_M: f64 = 1e-4;
 
 /// Longest RK4 step of the delay predictor, s: the default `delay_s` (30 ms) in one step. Its
 /// error against three 10 ms steps is below 1e-7 m at 12 m/s turning at 1 rad/s (order
@@ -218,8 +222,9 @@ const PREDICT_STEP_MAX_S: f64 = 0.05;
 /// of a car whose yaw accelerates (a slide starting) from widening the shrinkage at once.
 const YAW_NOISE_FILTER_S: f64 = 1.0;
 
-/// Samples of the curvature window (odd, so the projection itself is one of them).
-const CURVATURE_SAMPLES: usize = 5;
+/// Shortest arc over which the curvature window takes the heading change (below it, a reference
+/// nearly standing still, the curvature at the projection), m.
+const CURVATURE_ARC_MIN_M: f64 = 1e-3;
 
 /// The path-frame flatness controller (`kfc-path`); see the module doc for the law.
 ///
@@ -258,6 +263,8 @@ pub struct PathKfc {
     governor_rate_mps2: f64,
     /// Steps until the governor runs again.
     governor_countdown: u8,
+    /// The governor's preview samples, kept between its runs.
+    preview: PreviewCache,
 }
 
 impl PathKfc {
@@ -287,6 +294,7 @@ impl PathKfc {
             governor_cap_mps: f64::INFINITY,
             governor_rate_mps2: 0.0,
             governor_countdown: 0,
+            preview: PreviewCache::default(),
         })
     }
 
@@ -345,6 +353,7 @@ impl Controller for PathKfc {
         self.governor_cap_mps = f64::INFINITY;
         self.governor_rate_mps2 = 0.0;
         self.governor_countdown = 0;
+        self.preview.clear();
     }
 
     fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
@@ -496,12 +505,20 @@ impl PathKfc {
             return Ok((r, f64::INFINITY));
         }
         let guess = self.t_proj_s.map_or(t_ref, |tp| tp + dt);
-        let foot = nearest_sample(reference, x.x_m, x.y_m, guess, PROJECTION_WINDOW_S, PROJECTION_ITERATIONS);
+        let foot = nearest_sample(
+            reference,
+            x.x_m,
+            x.y_m,
+            guess,
+            PROJECTION_WINDOW_S,
+            PROJECTION_ITERATIONS,
+            PROJECTION_TOLERANCE_M,
+        );
         check_reference(&foot)?;
         self.t_proj_s = Some(foot.t_s);
         let cap = if governed {
             if self.governor_countdown == 0 {
-                let cap = speed_governor(reference, &foot, &k, &self.params)?;
+                let cap = speed_governor(reference, &mut self.preview, &foot, &k, &self.params)?;
                 let a_max = self.params.accel_max_mps2;
                 let rate = (cap - self.governor_cap_mps) / (f64::from(GOVERNOR_PERIOD) * dt);
                 self.governor_rate_mps2 = if rate.is_finite() { rate.clamp(-a_max, a_max) } else { 0.0 };
@@ -550,14 +567,19 @@ impl PathKfc {
         let kappa = if k.projection && k.curvature_window_s > 0.0 {
             // Mean curvature over a window centred on the projection: the spline through a
             // measured centre line has curvature ripple from the waypoints' noise, which the
-            // feed-forward would otherwise turn into steering ripple.
-            let h = k.curvature_window_s / (CURVATURE_SAMPLES - 1) as f64;
-            let t0 = rp.t_s - 0.5 * k.curvature_window_s;
-            let mut sum = 0.0;
-            for j in 0..CURVATURE_SAMPLES {
-                sum += reference.sample(t0 + j as f64 * h).curvature_radpm();
+            // feed-forward would otherwise turn into steering ripple. The mean over arc length
+            // is exact from the window's ends: the change of the path's heading over the arc
+            // length between them (Simpson's rule on the speeds), two samples where five
+            // point curvatures were.
+            let half = 0.5 * k.curvature_window_s;
+            let (a, b) = (reference.sample(rp.t_s - half), reference.sample(rp.t_s + half));
+            let arc = k.curvature_window_s * (a.speed_mps() + 4.0 * rp.speed_mps() + b.speed_mps()) / 6.0;
+            if arc > CURVATURE_ARC_MIN_M {
+                let turn = kfc_bicycle::geometry::wrap_pi(b.heading_rad() - a.heading_rad());
+                turn / arc
+            } else {
+                rp.curvature_radpm()
             }
-            sum / CURVATURE_SAMPLES as f64
         } else {
             rp.curvature_radpm()
         };

@@ -115,9 +115,13 @@ pub struct PathSettings {
     /// needs to brake from the reference's speed to rest at `governor_brake_grip`).
     pub governor_preview_m: f64,
     /// Share of the car's grip the governor lets braking and turning use together, dimensionless
-    /// (default 0.83, as `governor_lateral_grip`): on each segment of the preview the car brakes at most
+    /// (default 0.8; 0.83, as `governor_lateral_grip`, before stop 28): on each segment of the
+    /// preview the car brakes at most
     /// [`Params::braking_grip_mps2`](kfc_bicycle::Params::braking_grip_mps2) of tyres with this share of `μ g`, however hard the
-    /// reference brakes there.
+    /// reference brakes there. It is the margin for what the controller does not know where the
+    /// rear axle unloads as the car brakes into a bend (the localisation's noise and delay, the
+    /// road's μ): with the preview grid of stop 28, 0.83 lost 7 of 20 runs on IMS at 12 m/s with
+    /// realistic sensing, 0.8 none (module doc of `governor`).
     pub governor_combined_grip: f64,
     /// Share of the car's grip `μ g` up to which a car behind the time law may drive faster
     /// than the reference, at points where the reference's own plan is within the tyres,
@@ -160,7 +164,7 @@ impl Default for PathSettings {
             governor_lateral_grip: 0.83,
             governor_brake_grip: 0.2,
             governor_preview_m: 15.0,
-            governor_combined_grip: 0.83,
+            governor_combined_grip: 0.8,
             governor_catch_up_grip: 0.9,
         }
     }
