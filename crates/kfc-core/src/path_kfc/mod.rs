@@ -225,6 +225,8 @@ const YAW_NOISE_FILTER_S: f64 = 1.0;
 /// Shortest arc over which the curvature window takes the heading change (below it, a reference
 /// nearly standing still, the curvature at the projection), m.
 const CURVATURE_ARC_MIN_M: f64 = 1e-3;
+/// Slowest speed at an end of the curvature window whose direction is the path's heading, m/s.
+const CURVATURE_SPEED_MIN_MPS: f64 = 1e-3;
 
 /// The path-frame flatness controller (`kfc-path`); see the module doc for the law.
 ///
@@ -573,8 +575,10 @@ impl PathKfc {
             // point curvatures were.
             let half = 0.5 * k.curvature_window_s;
             let (a, b) = (reference.sample(rp.t_s - half), reference.sample(rp.t_s + half));
-            let arc = k.curvature_window_s * (a.speed_mps() + 4.0 * rp.speed_mps() + b.speed_mps()) / 6.0;
-            if arc > CURVATURE_ARC_MIN_M {
+            let (va, vb) = (a.speed_mps(), b.speed_mps());
+            let arc = k.curvature_window_s * (va + 4.0 * rp.speed_mps() + vb) / 6.0;
+            // Both ends moving (an open reference stands still beyond its ends, with no heading).
+            if arc > CURVATURE_ARC_MIN_M && va > CURVATURE_SPEED_MIN_MPS && vb > CURVATURE_SPEED_MIN_MPS {
                 let turn = kfc_bicycle::geometry::wrap_pi(b.heading_rad() - a.heading_rad());
                 turn / arc
             } else {
