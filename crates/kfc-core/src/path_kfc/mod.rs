@@ -2,8 +2,9 @@
 //!
 //! The faithful [`Kfc`](crate::Kfc) stays exactly as SPEC section 4. This controller keeps what
 //! makes it attractive (a closed-form law through the same flatness inverse
-//! [`flatness::inverse`], a few microseconds of CPU (`kfc_path_step` on a shared 2.0 GHz Xeon core: 2.2 µs criterion mean,
-//! 1.6 µs median step, 7.0 µs p99, the p99 being the governor's steps; `kfc_step` 0.16, 0.19 and 0.29 µs in the same run),
+//! [`flatness::inverse`], about a microsecond of CPU (`kfc_path_step` on a shared 2.0 GHz Xeon
+//! core: 1.28 µs criterion mean, 1.15 µs median step, 3.9 µs p99, the p99 being the governor's
+//! steps; `kfc_step` 0.21, 0.25 and 0.33 µs in the same run),
 //! no allocation, no solver) and adds what the measurements on the dynamic single-track plant
 //! showed missing at 8-12 m/s:
 //!
@@ -135,6 +136,14 @@
 //! the feasible mean was 0.18-0.20 m, but it held cars in chicanes they could not take
 //! (Monza at 8 m/s, constant time per waypoint) and lost 26 of 40 feasible runs with realistic
 //! sensing: not kept.
+//!
+//! Stop 28 (issue 20) added the shrinkage of the yaw damping by the yaw-rate fit's own noise
+//! (item 6, `yaw_shrink_sigmas`: race-line steps at the steering rate limit 19 % → 5 %, and
+//! realistic sensing's feasible Table X mean rmse_t 0.85 → 0.24 m; measurements in the doc of
+//! the private module `yaw`) and the governor's preview grid fixed in the reference's time with
+//! `governor_combined_grip` 0.8 (Table X feasible 0.232 → 0.230 m, infeasible 8.63 → 7.97 m, 160
+//! of 160 feasible runs with realistic sensing over 20 seeds; measurements in the doc of the
+//! private module `governor`).
 //!
 //! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
 //! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):
