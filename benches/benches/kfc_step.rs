@@ -5,7 +5,21 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use kfc_bicycle::{FlatSample, Reference};
 use kfc_core::{Controller, Kfc, Params, PathKfc, PathSettings, Settings};
+
+/// A reference that counts the samples taken from it (most of a flatness step's cost).
+struct Counted<R> {
+    inner: R,
+    samples: u64,
+}
+
+impl<R: Reference> Reference for Counted<R> {
+    fn sample(&mut self, t_s: f64) -> FlatSample {
+        self.samples += 1;
+        self.inner.sample(t_s)
+    }
+}
 
 /// Criterion's mean and the per-step distribution of `controller` over the lap, as `name`.
 fn bench_controller(c: &mut Criterion, name: &str, controller: &mut dyn Controller) {
@@ -20,16 +34,19 @@ fn bench_controller(c: &mut Criterion, name: &str, controller: &mut dyn Controll
             black_box(controller.step(black_box(t), black_box(&s), &mut reference))
         })
     });
-    // Per-step distribution over the lap, timed one by one as the runner does.
+    // Per-step distribution over the lap, timed one by one as the runner does, and the
+    // reference samples each step takes.
     let mut ns: Vec<f64> = Vec::with_capacity(states.len() * 20);
+    let mut counted = Counted { inner: traj.sampler(), samples: 0 };
     for _ in 0..20 {
         controller.reset(0.0, &states[0].1);
         for (t, s) in &states {
             let start = Instant::now();
-            black_box(controller.step(*t, s, &mut reference).ok());
+            black_box(controller.step(*t, s, &mut counted).ok());
             ns.push(start.elapsed().as_nanos() as f64);
         }
     }
+    println!("{name}: {:.2} reference samples per step", counted.samples as f64 / ns.len() as f64);
     ns.sort_by(f64::total_cmp);
     // The nearest-rank quantile of kfc-sim's metrics, as every p99 of this project.
     let q = |p: f64| kfc_stack::metrics::quantile_sorted(&ns, p);
