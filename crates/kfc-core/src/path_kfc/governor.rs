@@ -6,8 +6,9 @@
 //!
 //! Before, the preview was 24 samples laid from the car's point at every run (every fifth
 //! step): those samples were half of the reference samples of the step (9.8 per step on the
-//! bench's IMS lap) and the whole of its tail (p99 7 µs against a 1.6 µs median), and the cap
-//! jumped as the grid, moving with the car, crossed a bend's apex. Now the grid is fixed in the
+//! bench's IMS lap with this stop's two-sample curvature window; 14.3 at stop 27) and the whole
+//! of its tail (p99 7 µs against a 1.6 µs median), and the cap jumped as the grid, moving with
+//! the car, crossed a bend's apex. Now the grid is fixed in the
 //! reference's time and its points are kept ([`PreviewCache`]): a run samples the reference
 //! about twice (5.4 samples per step), and the backward pass keeps its values too, stopping
 //! where they come out as the last run's. The cap is the same to the bit as from an empty cache
