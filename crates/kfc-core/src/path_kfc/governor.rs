@@ -122,23 +122,20 @@ impl PreviewCache {
         self.w_far = None;
     }
 
-    /// The slot of grid point `k` if it is held (no integer division: it is on the run's path).
+    /// The slot of grid point `k` if it is held.
     fn slot(&self, k: i64) -> Option<usize> {
         let offset = k.checked_sub(self.first)?;
         if offset < 0 || offset >= self.len as i64 {
             return None;
         }
-        let slot = self.head + offset as usize;
-        Some(if slot >= CACHE_POINTS { slot - CACHE_POINTS } else { slot })
+        Some(ring(self.head + offset as usize))
     }
 
     /// Sample grid point `k` again if it is held, and forget every point if the reference no
     /// longer gives what was kept (a reference swapped without a reset): one sample per run.
     fn check(&mut self, reference: &mut dyn Reference, k: i64, h: f64) -> Result<(), StepError> {
         let Some(slot) = self.slot(k) else { return Ok(()) };
-        let r = reference.sample(k as f64 * h);
-        check_reference(&r)?;
-        if r.speed_mps() != self.v_mps[slot] || r.curvature_radpm().abs() != self.kappa_radpm[slot] {
+        if sample_point(reference, k, h)? != (self.v_mps[slot], self.kappa_radpm[slot]) {
             self.len = 0;
             self.w_far = None;
         }
@@ -151,25 +148,35 @@ impl PreviewCache {
         if let Some(slot) = self.slot(k) {
             return Ok((self.v_mps[slot], self.kappa_radpm[slot]));
         }
-        let r = reference.sample(k as f64 * h);
-        check_reference(&r)?;
-        let (v, kappa) = (r.speed_mps(), r.curvature_radpm().abs());
+        let (v, kappa) = sample_point(reference, k, h)?;
         if self.len == 0 || Some(k) != self.first.checked_add(self.len as i64) {
             // Not the next point after those held: start again from this one.
             (self.first, self.head, self.len, self.w_far) = (k, 0, 0, None);
         } else if self.len == CACHE_POINTS {
             self.first += 1;
             self.w_low = self.w_low.max(self.first);
-            self.head = if self.head + 1 == CACHE_POINTS { 0 } else { self.head + 1 };
+            self.head = ring(self.head + 1);
             self.len -= 1;
         }
-        let slot = self.head + self.len;
-        let slot = if slot >= CACHE_POINTS { slot - CACHE_POINTS } else { slot };
+        let slot = ring(self.head + self.len);
         self.v_mps[slot] = v;
         self.kappa_radpm[slot] = kappa;
         self.len += 1;
         Ok((v, kappa))
     }
+}
+
+/// A slot index past the ring's end, wrapped (below `2 CACHE_POINTS`; no integer division: it is
+/// on the run's path).
+fn ring(slot: usize) -> usize {
+    if slot >= CACHE_POINTS { slot - CACHE_POINTS } else { slot }
+}
+
+/// The reference's speed and |curvature| at grid point `k` of spacing `h`.
+fn sample_point(reference: &mut dyn Reference, k: i64, h: f64) -> Result<(f64, f64), StepError> {
+    let r = reference.sample(k as f64 * h);
+    check_reference(&r)?;
+    Ok((r.speed_mps(), r.curvature_radpm().abs()))
 }
 
 /// The speed governor: the highest speed at the car's point `foot` of the path from which the
@@ -240,7 +247,7 @@ pub(super) fn speed_governor(
             l
         }
     };
-    let h = GRID_BASE_S * f64::from(1u16 << level);
+    let h = spacing(level);
     let k0 = (foot.t_s / h).floor();
     if !k0.is_finite() {
         return Err(StepError::NonFiniteReference);
