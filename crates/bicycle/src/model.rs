@@ -59,6 +59,22 @@ pub fn rk4_step(params: &Params, x: &State, u: &Input, dt_s: f64) -> State {
     axpy(x, dt_s / 6.0, &sum)
 }
 
+/// The state `tau_s` ahead of `x` under the constant input `u` (RK4 in equal steps of at most
+/// `step_max_s`, at most 20 of them): a controller's prediction over the delay from measurement to
+/// actuation. `x` itself for `tau_s ≤ 0`.
+pub fn predict(params: &Params, x: &State, u: &Input, tau_s: f64, step_max_s: f64) -> State {
+    if tau_s.is_nan() || tau_s <= 0.0 {
+        return *x;
+    }
+    let steps = (tau_s / step_max_s).ceil().clamp(1.0, 20.0);
+    let h = tau_s / steps;
+    let mut y = *x;
+    for _ in 0..steps as usize {
+        y = rk4_step(params, &y, u, h);
+    }
+    y
+}
+
 /// Jacobians `(∂X⁺/∂X, ∂X⁺/∂u)` of [`euler_step`] at `(x, u)`.
 ///
 /// ```text

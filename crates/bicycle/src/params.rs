@@ -85,6 +85,14 @@ impl Params {
         self.lf_m + self.lr_m
     }
 
+    /// The steering a car with understeer gradient `k_us` (rad per m/s² of lateral
+    /// acceleration) needs at speed `v_mps` to turn as the kinematic model does with `delta_rad`:
+    /// `δ + k_us v² tan δ / L`, rad (not clipped to the steering limit).
+    #[inline]
+    pub fn understeer_steering_rad(&self, delta_rad: f64, v_mps: f64, k_us: f64) -> f64 {
+        delta_rad + k_us * v_mps * v_mps * Float::tan(delta_rad) / self.wheelbase_m()
+    }
+
     /// The largest lateral acceleration the tyres hold, `μ g`, m/s².
     #[inline]
     pub fn grip_mps2(&self) -> f64 {

@@ -2,8 +2,8 @@
 
 use core::fmt;
 
-use kfc_bicycle::{Params, Reference, State};
-use kfc_core::{Command, Controller, DriveMode, Output, Status, StepError};
+use kfc_bicycle::{Input, Params, Reference, State, model};
+use kfc_core::{Command, Controller, DriveMode, GovernorGrip, Output, SpeedGovernor, Status, StepError};
 
 use crate::problem::{Limits, Settings};
 use crate::qp::{FirstRate, Qp};
@@ -16,6 +16,11 @@ const ACTIVE_TOL: f64 = 1e-6;
 
 /// Speed below which a reference sample's heading is taken from its neighbour, m/s.
 const HEADING_MIN_SPEED_MPS: f64 = 1e-3;
+
+/// Time governor: most the clock runs faster than the reference's while it catches up (20 %).
+const CATCH_UP_RATE_MAX: f64 = 0.2;
+/// Longest RK4 step of the delay predictor, s (as `kfc-path`'s).
+const PREDICT_STEP_MAX_S: f64 = 0.05;
 
 /// The kinematic NMPC of SPEC section 5: SQP over clarabel ([`crate::qp`], [`crate::sqp`]).
 ///
@@ -49,6 +54,31 @@ pub struct Nmpc {
     info: StepInfo,
     /// The integrated speed command `V ← V + a_0 Δt` (as the KFC's), when running.
     v_cmd_mps: Option<f64>,
+    /// Time governor: its preview, and the governed clock (reference time, rate, step time).
+    governor: SpeedGovernor,
+    clock: Option<GovernedClock>,
+    /// The steering command of the last step (the plan's `δ_0` with the understeer term), rad.
+    steer_cmd_rad: Option<f64>,
+}
+
+/// The time governor's clock at a step.
+#[derive(Clone, Copy, Debug)]
+struct Governed {
+    /// The reference time the QP tracks from, s.
+    tau_s: f64,
+    /// Most the clock's rate may be: above 1 while it is behind.
+    catch_up: f64,
+    /// The speed governor's cap at `tau_s`, m/s.
+    cap_mps: f64,
+}
+
+/// The time governor's clock: the reference time `tau_s` the QP tracked from at step time
+/// `t_s`, advancing at `rate` times the step's time.
+#[derive(Clone, Copy, Debug)]
+struct GovernedClock {
+    tau_s: f64,
+    t_s: f64,
+    rate: f64,
 }
 
 impl fmt::Debug for Nmpc {
@@ -100,6 +130,9 @@ impl Nmpc {
             steps: 0,
             info: StepInfo::default(),
             v_cmd_mps: None,
+            governor: SpeedGovernor::default(),
+            clock: None,
+            steer_cmd_rad: None,
         })
     }
 
@@ -138,24 +171,89 @@ impl Nmpc {
         &self.ws.xbar
     }
 
+    /// The delay the step predicts over, s.
+    fn delay_s(&self) -> f64 {
+        self.settings.delay_s
+    }
+
     /// The reference of the last step, `X_ref,i = [x, y, θ, v]` at `t + i dt`, `i = 0..=N`, its
     /// heading unwrapped to the measured θ (what the QP tracked; for exporting the OCP).
     pub fn reference(&self) -> &[[f64; 4]] {
         &self.ws.xref
     }
 
-    /// Sample the reference along the horizon into `ws.xref` / `ws.uref`, heading unwrapped.
-    fn sample_reference(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<(), StepError> {
+    /// The time governor's clock at step time `t_s` (crate README, "Time governor"): the
+    /// reference time `τ` the QP tracks from, the catch-up factor `c = 1 + min(k lag, 0.2)`
+    /// (`lag = t_s − τ`) and the speed governor's cap at `τ`. The clock advances over the time
+    /// since the last step at the rate it had, never past `t_s`. `None` without the governor.
+    fn governed_clock(&mut self, t_s: f64, reference: &mut dyn Reference) -> Result<Option<Governed>, StepError> {
+        if !self.settings.time_governor {
+            return Ok(None);
+        }
+        let tau = match self.clock {
+            Some(c) if t_s >= c.t_s => (c.tau_s + c.rate * (t_s - c.t_s).min(self.settings.dt_s)).min(t_s),
+            _ => t_s,
+        };
+        let foot = reference.sample(tau);
+        if !(foot.speed_mps().is_finite() && foot.curvature_radpm().is_finite()) {
+            return Err(StepError::NonFiniteReference);
+        }
+        let mut grip = GovernorGrip { combined: self.settings.governor_combined_grip, ..GovernorGrip::default() };
+        // The preview reaches at least the distance the car needs to slow down from the
+        // fastest catch-up speed `(1 + 0.2) v` at the governor's braking rate, so a bend the
+        // clock runs into while catching up is always in sight.
+        let v = foot.speed_mps();
+        let fastest = (1.0 + CATCH_UP_RATE_MAX) * v;
+        grip.preview_m = grip.preview_m.max(fastest * fastest / (2.0 * grip.brake * self.params.grip_mps2()));
+        let cap_mps = self.governor.cap_mps(reference, &foot, &grip, &self.params)?;
+        let catch_up = 1.0 + (self.settings.governor_catch_up_per_s * (t_s - tau)).min(CATCH_UP_RATE_MAX);
+        Ok(Some(Governed { tau_s: tau, catch_up, cap_mps }))
+    }
+
+    /// Sample the reference along the horizon into `ws.xref` / `ws.uref`, heading unwrapped:
+    /// at `t_s + i dt` without the time governor; with it, retimed from the clock's `τ`:
+    /// `τ_{i+1} = τ_i + r_i dt` with `r_i = min(c, cap_i / v_i)`, `cap_i` the speed governor's
+    /// envelope at `τ_i` (its cap at `τ_0`), `v_i` the reference's speed there; the sample's
+    /// speed times `r_i`, its acceleration times `r_i²`. Returns the first stage's rate `r_0`
+    /// (1 without the governor).
+    fn sample_reference(
+        &mut self,
+        t_s: f64,
+        governed: Option<Governed>,
+        state: &State,
+        reference: &mut dyn Reference,
+    ) -> Result<f64, StepError> {
         let dt = self.settings.dt_s;
         let l = self.params.wheelbase_m();
         let mut prev = state.theta_rad;
+        let mut tau = governed.map_or(t_s, |g| g.tau_s) + self.delay_s();
+        let mut rate0 = 1.0;
+        let mut v_gov = 0.0;
         for i in 0..=self.ws.n {
-            let s = reference.sample(t_s + dt * i as f64);
+            let s = reference.sample(tau);
             let v = s.speed_mps();
+            let rate = match governed {
+                Some(g) => {
+                    let cap = if i == 0 {
+                        g.cap_mps
+                    } else {
+                        // No faster than the car can speed up from the stage before.
+                        let envelope = self.governor.envelope_mps(tau).unwrap_or(g.cap_mps);
+                        envelope.min(v_gov + self.params.accel_max_mps2 * dt)
+                    };
+                    if v > HEADING_MIN_SPEED_MPS { (cap / v).min(g.catch_up) } else { g.catch_up }
+                }
+                None => 1.0,
+            };
+            v_gov = rate * v;
+            if i == 0 {
+                rate0 = rate;
+            }
+            tau += rate * dt;
             let h = if v > HEADING_MIN_SPEED_MPS { s.heading_rad() } else { prev };
             let theta = prev + kfc_bicycle::geometry::wrap_pi(h - prev);
-            let r = [s.x_m, s.y_m, theta, v];
-            let u = [s.tangential_accel_mps2(), s.steering_rad(l)];
+            let r = [s.x_m, s.y_m, theta, rate * v];
+            let u = [rate * rate * s.tangential_accel_mps2(), s.steering_rad(l)];
             if !(r.iter().all(|x| x.is_finite()) && u.iter().all(|x| x.is_finite())) {
                 return Err(StepError::NonFiniteReference);
             }
@@ -163,7 +261,7 @@ impl Nmpc {
             self.ws.uref[i] = u;
             prev = theta;
         }
-        Ok(())
+        Ok(rate0)
     }
 }
 
@@ -196,6 +294,9 @@ impl Controller for Nmpc {
         self.steps = 0;
         self.info = StepInfo::default();
         self.v_cmd_mps = None;
+        self.governor.reset();
+        self.clock = None;
+        self.steer_cmd_rad = None;
     }
 
     fn step(&mut self, t_s: f64, state: &State, reference: &mut dyn Reference) -> Result<Output, StepError> {
@@ -205,7 +306,12 @@ impl Controller for Nmpc {
         if !state.is_finite() {
             return Err(StepError::NonFiniteState);
         }
-        self.sample_reference(t_s, state, reference)?;
+        let governed = self.governed_clock(t_s, reference)?;
+        let rate = self.sample_reference(t_s, governed, state, reference)?;
+        let t_ref = governed.map_or(t_s, |g| g.tau_s);
+        if let Some(g) = governed {
+            self.clock = Some(GovernedClock { tau_s: g.tau_s, t_s, rate });
+        }
         let st = &self.settings;
         let (dt, n) = (st.dt_s, self.ws.n);
         let u_max = self.limits.u_max;
@@ -228,6 +334,16 @@ impl Controller for Nmpc {
             None => ([0.0; 2], [2.0 * u_max[0], 2.0 * u_max[1]]),
         };
         let first = FirstRate { u_applied, delta0 };
+        // The state `delay_s` ahead under the input applied last: the QP plans from where the car
+        // will be when its first input acts (as `kfc-path`'s predictor).
+        let predicted = match self.last {
+            Some((u, _)) => {
+                let input = Input { a_mps2: u[0], delta_rad: u[1] };
+                model::predict(&self.params, state, &input, self.delay_s(), PREDICT_STEP_MAX_S)
+            }
+            None => *state,
+        };
+        let state = &predicted;
         let out = sqp::run(&self.params, state, &mut self.ws, &mut self.qp, first, &self.sqp);
         let failed = !out.status.is_ok();
         if failed {
@@ -257,6 +373,22 @@ impl Controller for Nmpc {
         let v_raw = v_int + tau * u[0];
         let speed = v_raw.clamp(self.params.speed_min_mps, self.params.speed_max_mps);
         self.v_cmd_mps = Some(v_int.clamp(self.params.speed_min_mps, self.params.speed_max_mps));
+        // The steering the car needs for the plan's kinematic turn (ours, not SPEC 5's): its
+        // understeer (`Params::understeer_steering_rad`, as `kfc-path`'s).
+        // The command keeps the steering-rate limit from the last command itself (the plan's
+        // rate band is on `δ_0`, which the understeer term scales by up to 2.2 at 12 m/s).
+        let mut steer_cmd = self
+            .params
+            .understeer_steering_rad(u[1], state.v_mps, self.settings.understeer_radpmps2)
+            .clamp(-u_max[1], u_max[1]);
+        let mut steer_sat = sat[1];
+        if let Some(prev) = self.steer_cmd_rad {
+            let band = self.limits.rate[1] * dt_cmd;
+            let limited = steer_cmd.clamp(prev - band, prev + band);
+            steer_sat |= limited != steer_cmd;
+            steer_cmd = limited;
+        }
+        self.steer_cmd_rad = Some(steer_cmd);
         self.info = StepInfo {
             sqp_iterations: out.iterations,
             qp_iterations: out.qp_iterations,
@@ -265,12 +397,14 @@ impl Controller for Nmpc {
             step_norm: out.step_norm,
             converged: out.converged,
             failed,
+            governor_lag_s: t_s - t_ref,
+            governor_rate: rate,
         };
         Ok(Output {
-            command: Command { speed_mps: speed, steer_rad: u[1], accel_mps2: u[0], mode: DriveMode::Drive },
+            command: Command { speed_mps: speed, steer_rad: steer_cmd, accel_mps2: u[0], mode: DriveMode::Drive },
             status: Status {
                 speed_saturated: sat[0] || speed != v_raw,
-                steer_saturated: sat[1],
+                steer_saturated: steer_sat,
                 threshold_active: false,
                 solver_failed: failed,
                 fallback_active: false,

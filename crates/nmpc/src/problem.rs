@@ -115,6 +115,30 @@ pub struct Settings {
     /// Lead of the speed command while slowing down, s, `≥ 0` (default 0; 0.053 for the
     /// f1tenth_gym car braking).
     pub speed_lead_down_s: f64,
+    /// Time governor (ours, not SPEC 5's; [`Settings::spec5`] turns it off): the QP tracks the
+    /// reference on a clock of its own that slows down, before a bend the reference takes
+    /// faster than the tyres hold while braking and turning, to the speed `kfc-path`'s governor
+    /// allows there ([`kfc_core::SpeedGovernor`]), and catches up where the reference stays
+    /// within them (see the crate README, "Time governor"; default true).
+    pub time_governor: bool,
+    /// Time governor: how fast a late clock catches up, per second of lag: the clock runs at
+    /// `1 + min(k · lag, 0.2)` times the reference's where the governor allows it, `≥ 0`
+    /// (default 0.5).
+    pub governor_catch_up_per_s: f64,
+    /// Time governor: the share of the car's grip braking and turning may use together
+    /// (`kfc-path`'s `governor_combined_grip`), `(0, 2]` (default 1.0: the tyres' own limit;
+    /// `kfc-path` keeps 0.8, see the crate README).
+    pub governor_combined_grip: f64,
+    /// The car's understeer gradient, rad per m/s² of lateral acceleration (ours, not SPEC 5's):
+    /// the applied steering is the plan's `δ_0` plus `understeer_radpmps2 v² tan δ_0 / L`, the
+    /// steering the car needs beyond the kinematic model's for the turn the plan makes, `≥ 0`
+    /// (default 0.0028, as `kfc-path`'s: the f1tenth_gym car's; 0 = off).
+    pub understeer_radpmps2: f64,
+    /// Delay compensated by prediction, s, `[0, 0.5]` (ours; default 0): the QP plans from the
+    /// measured state predicted this far ahead under the input applied last, against the
+    /// reference this much later (crate README: 0.03 helps with `--sensing realistic`, hurts
+    /// without).
+    pub delay_s: f64,
 }
 
 impl Default for Settings {
@@ -141,9 +165,14 @@ impl Default for Settings {
             grip_fraction: 0.0,
             grip_load_transfer: 0.49,
             grip_understeer_rad_per_mps2: 0.00279,
-            speed_lead_max_mps: 0.0,
-            speed_lead_up_s: 0.0,
-            speed_lead_down_s: 0.0,
+            speed_lead_max_mps: 1.0,
+            speed_lead_up_s: 0.21,
+            speed_lead_down_s: 0.053,
+            time_governor: true,
+            governor_catch_up_per_s: 0.5,
+            governor_combined_grip: 1.0,
+            understeer_radpmps2: 0.0028,
+            delay_s: 0.0,
         }
     }
 }
@@ -155,16 +184,30 @@ impl Settings {
     }
 
     /// These settings with everything that is ours and not SPEC 5's off (no grip guard, an
-    /// unbounded speed integrator without lead); every other field kept. The formulation the
+    /// unbounded speed integrator without lead, no time governor, no understeer, no delay
+    /// prediction); every other field kept. The formulation the
     /// paper grid's Tables I-IV run.
     pub fn spec5(self) -> Self {
-        Self { grip_fraction: 0.0, speed_lead_max_mps: 0.0, ..self.without_speed_lead() }
+        Self {
+            grip_fraction: 0.0,
+            speed_lead_max_mps: 0.0,
+            time_governor: false,
+            understeer_radpmps2: 0.0,
+            delay_s: 0.0,
+            ..self.without_speed_lead()
+        }
     }
 
     /// These settings without the speed-command lead, for a car that takes the commanded speed
     /// at once (the simulator's kinematic plant has no speed loop to lead).
     pub fn without_speed_lead(self) -> Self {
         Self { speed_lead_up_s: 0.0, speed_lead_down_s: 0.0, ..self }
+    }
+
+    /// These settings for a car without tyres or speed loop (the simulator's kinematic plant):
+    /// no speed lead, no understeer.
+    pub fn for_kinematic_plant(self) -> Self {
+        Self { understeer_radpmps2: 0.0, ..self.without_speed_lead() }
     }
 
     /// Check every field against its documented range.
@@ -195,6 +238,9 @@ impl Settings {
             ("speed_lead_max_mps", self.speed_lead_max_mps),
             ("speed_lead_up_s", self.speed_lead_up_s),
             ("speed_lead_down_s", self.speed_lead_down_s),
+            ("governor_catch_up_per_s", self.governor_catch_up_per_s),
+            ("understeer_radpmps2", self.understeer_radpmps2),
+            ("delay_s", self.delay_s),
         ];
         for (name, w) in weights {
             if !(w.is_finite() && w >= 0.0) {
@@ -216,6 +262,12 @@ impl Settings {
                 "control_period_s",
                 "(0, dt_s]: a control period is at most one prediction step",
             ));
+        }
+        if !(self.governor_combined_grip > 0.0 && self.governor_combined_grip <= 2.0) {
+            return Err(SettingsError::OutOfRange("governor_combined_grip", "(0, 2] times the tyres' grip"));
+        }
+        if self.delay_s > 0.5 {
+            return Err(SettingsError::OutOfRange("delay_s", "0 to 0.5 s"));
         }
         if self.grip_fraction > 2.0 {
             return Err(SettingsError::OutOfRange("grip_fraction", "0 (off) to 2 times the tyres' grip"));

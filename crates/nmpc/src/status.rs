@@ -65,4 +65,8 @@ pub struct StepInfo {
     pub converged: bool,
     /// A QP failed: the shifted previous plan was applied.
     pub failed: bool,
+    /// Time governor: how far the governed clock is behind the step's time, s (0 when off).
+    pub governor_lag_s: f64,
+    /// Time governor: the governed clock's rate against the reference's own (1 when off).
+    pub governor_rate: f64,
 }

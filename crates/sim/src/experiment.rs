@@ -258,11 +258,11 @@ impl Cell {
 }
 
 /// The NMPC's settings for `cell`: SPEC 5's formulation in the paper's Tables I-IV (so the
-/// paper grid stays the paper's NMPC: `kfc_nmpc::Settings::spec5`), no speed-command lead on
-/// the kinematic plant (it takes the commanded speed at once).
+/// paper grid stays the paper's NMPC: `kfc_nmpc::Settings::spec5`), no speed-command lead or
+/// understeer on the kinematic plant (it takes the commanded speed and steering at once).
 fn nmpc_model(cell: &Cell, nmpc: kfc_nmpc::Settings) -> kfc_nmpc::Settings {
     let nmpc = if matches!(cell.table.as_deref(), Some("I" | "II" | "III" | "IV")) { nmpc.spec5() } else { nmpc };
-    if cell.run.plant == PlantKind::Kinematic { nmpc.without_speed_lead() } else { nmpc }
+    if cell.run.plant == PlantKind::Kinematic { nmpc.for_kinematic_plant() } else { nmpc }
 }
 
 /// Mean and standard deviation over a cell's runs: the fields of `kfc run --json`.

@@ -48,7 +48,6 @@ use num_traits::Float;
 
 use kfc_bicycle::{FlatSample, Params, Reference};
 
-use super::PathSettings;
 use crate::StepError;
 use crate::controller::check_reference;
 
@@ -166,6 +165,11 @@ impl PreviewCache {
     }
 }
 
+/// The spacing of the preview's time grid at a level, s.
+fn spacing(level: u8) -> f64 {
+    GRID_BASE_S * f64::from(1u16 << level)
+}
+
 /// A slot index past the ring's end, wrapped (below `2 CACHE_POINTS`; no integer division: it is
 /// on the run's path).
 fn ring(slot: usize) -> usize {
@@ -179,9 +183,91 @@ fn sample_point(reference: &mut dyn Reference, k: i64, h: f64) -> Result<(f64, f
     Ok((r.speed_mps(), r.curvature_radpm().abs()))
 }
 
+/// The governor's shares of the car's grip `μ g` and its preview: the `governor_*` fields of
+/// [`PathSettings`](crate::PathSettings), which documents each; `Default` is the one place their
+/// defaults live.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GovernorGrip {
+    /// Lateral acceleration where the reference asks more than the tyres have (default 0.83).
+    pub lateral: f64,
+    /// Deceleration planned to slow down for a bend taken too fast (default 0.2).
+    pub brake: f64,
+    /// Distance of path looked ahead, m (default 15).
+    pub preview_m: f64,
+    /// Share of the grip braking and turning may use together (default 0.8).
+    pub combined: f64,
+    /// Lateral acceleration up to which a late car may catch up (default 0.9).
+    pub catch_up: f64,
+}
+
+impl Default for GovernorGrip {
+    fn default() -> Self {
+        Self { lateral: 0.83, brake: 0.2, preview_m: 15.0, combined: 0.8, catch_up: 0.9 }
+    }
+}
+
+/// The speed governor of `kfc-path` for any controller: the highest speed at a point of the
+/// reference from which the car can still slow down to what its tyres allow at every point of a
+/// preview, braking no harder than they allow while they turn ([`SpeedGovernor::cap_mps`]).
+/// Holds the preview's samples between calls (no allocation; a few hundred bytes).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SpeedGovernor {
+    cache: PreviewCache,
+}
+
+impl SpeedGovernor {
+    /// Forget the preview (a new reference, a reset).
+    pub fn reset(&mut self) {
+        self.cache.clear();
+    }
+
+    /// The cap at the reference's sample `foot` (`foot.t_s` its time), m/s: never below the
+    /// reference's own speed where the reference stays within the tyres, turning and braking
+    /// together; lower before a bend it takes faster than they hold. Calls at increasing
+    /// `foot.t_s` reuse the preview (about one new reference sample per call).
+    ///
+    /// # Errors
+    /// [`StepError::NonFiniteReference`] for a non-finite preview sample.
+    pub fn cap_mps(
+        &mut self,
+        reference: &mut dyn Reference,
+        foot: &FlatSample,
+        grip: &GovernorGrip,
+        params: &Params,
+    ) -> Result<f64, StepError> {
+        speed_governor(reference, &mut self.cache, foot, grip, params)
+    }
+
+    /// The last [`SpeedGovernor::cap_mps`]'s speed envelope at the reference's time `t_s`, m/s:
+    /// the cap its backward pass found at the preview's points, interpolated (its square) between
+    /// them; infinite beyond the preview's last point (no bend it knows of; the preview reaches
+    /// at least the distance to stop in). `None` before the first preview point after that call's
+    /// foot, or before any call.
+    pub fn envelope_mps(&self, t_s: f64) -> Option<f64> {
+        let c = &self.cache;
+        let (level, far) = (c.level?, c.w_far?);
+        let x = t_s / spacing(level);
+        if !x.is_finite() {
+            return None;
+        }
+        let k = x.floor() as i64;
+        if k < c.w_low {
+            return None;
+        }
+        if k >= far {
+            return Some(f64::INFINITY);
+        }
+        let (a, b) = (c.w_m2ps2[c.slot(k)?], c.w_m2ps2[c.slot(k + 1)?]);
+        // Both weights positive inside the segment, so an infinite W (a straight) stays infinite.
+        let f = x - k as f64;
+        let w = if f <= 0.0 { a } else { (1.0 - f) * a + f * b };
+        Some(w.sqrt())
+    }
+}
+
 /// The speed governor: the highest speed at the car's point `foot` of the path from which the
 /// car can still slow down to what it may drive at every preview point `j` up to
-/// `governor_preview_m` ahead:
+/// `preview_m` ahead:
 ///
 /// ```text
 /// W_n = w_n,   W_j = min( w_j, W_{j+1} + 2 b_j Δd_j ),   cap² = W_0,
@@ -190,14 +276,14 @@ fn sample_point(reference: &mut dyn Reference, k: i64, h: f64) -> Result<(f64, f
 /// b_j = min( max(b, β_j), B(W_{j+1} max(|κ_j|, |κ_{j+1}|)) ),
 /// ```
 ///
-/// a backward pass over the preview, with `a_y = governor_lateral_grip · μ g`,
-/// `a_c = governor_catch_up_grip · μ g` (how fast a late car may catch up in a bend the
+/// a backward pass over the preview, with `a_y = lateral · μ g`,
+/// `a_c = catch_up · μ g` (how fast a late car may catch up in a bend the
 /// reference itself takes within the tyres),
-/// `b = governor_brake_grip · μ g`, `v_j` and `κ_j` the reference's speed and curvature at
+/// `b = brake · μ g` ([`GovernorGrip`]), `v_j` and `κ_j` the reference's speed and curvature at
 /// preview point `j`, `Δd_j` the arc length of the segment to point `j + 1` (trapezoid over
 /// the reference's speed), `β_j` the reference's own braking on it, and `B(a_lat)` the braking
 /// the car's tyres allow while they hold the segment's lateral acceleration
-/// ([`Params::braking_grip_mps2`] on tyres with `governor_combined_grip` of the grip: the rear
+/// ([`Params::braking_grip_mps2`] on tyres with `combined` of the grip: the rear
 /// axle unloads as the car brakes). Point 0 is the foot itself; points 1 to n are those of a grid
 /// fixed in the reference's time ([`PreviewCache`]) after it, 48 at most, the grid's spacing
 /// `0.05 · 2^m` s the one that puts 24 to 48 points within the preview's distance at the
@@ -216,12 +302,12 @@ pub(super) fn speed_governor(
     reference: &mut dyn Reference,
     cache: &mut PreviewCache,
     foot: &FlatSample,
-    k: &PathSettings,
+    k: &GovernorGrip,
     p: &Params,
 ) -> Result<f64, StepError> {
     let grip = p.grip_mps2();
-    let (a_y, b) = (k.governor_lateral_grip * grip, k.governor_brake_grip * grip);
-    let a_c = k.governor_catch_up_grip * grip;
+    let (a_y, b) = (k.lateral * grip, k.brake * grip);
+    let a_c = k.catch_up * grip;
     let allowed = |v: f64, kappa: f64| {
         if kappa == 0.0 {
             return f64::INFINITY;
@@ -231,12 +317,11 @@ pub(super) fn speed_governor(
     let v0 = foot.speed_mps();
     // At least the distance the car needs to slow from the reference's speed to rest at the
     // governor's braking rate: a bend beyond the preview is one the car can still brake for.
-    let preview = k.governor_preview_m.max(v0 * v0 / (2.0 * b));
+    let preview = k.preview_m.max(v0 * v0 / (2.0 * b));
     let span = preview / v0.max(1.0);
     // The grid's spacing at a level, s. The level is the one whose grid puts 24 to 48 points
     // within the preview (spacing span / 48 to span / 24), kept until its spacing leaves span /
     // 48 to span / 20, so the grid is not remade at every small change of speed.
-    let spacing = |level: u8| GRID_BASE_S * f64::from(1u16 << level);
     let points = GOVERNOR_SAMPLES as f64;
     let level = match cache.level {
         Some(l) if spacing(l) * points >= span && (l == 0 || spacing(l) * 20.0 <= span) => l,
@@ -272,7 +357,7 @@ pub(super) fn speed_governor(
     if far == k0 {
         return Ok(w0.sqrt());
     }
-    let tyres = p.braking_grip(k.governor_combined_grip);
+    let tyres = p.braking_grip(k.combined);
     // Braking allowed on the grid's segment from point `j` to `j + 1` (speeds `vj`, `vn`, the
     // larger |κ| of the two) for the speed² `w_next` at `j + 1`, and the segment's length: the
     // governor's own rate or the reference's (the larger), never harder than the tyres allow
@@ -342,7 +427,7 @@ mod tests {
 
     #[test]
     fn the_next_run_reuses_the_preview_and_gives_the_cap_of_a_fresh_one() {
-        let (k, p) = (PathSettings::default(), Params::default());
+        let (k, p) = (GovernorGrip::default(), Params::default());
         let mut reference = Counted { samples: 0, radius_m: 4.0 };
         let mut cache = PreviewCache::default();
         let f = foot(&mut reference, 1.0);
@@ -360,13 +445,13 @@ mod tests {
         assert_eq!(next, fresh, "held points give the cap that new ones give");
         // A 4 m circle at 6 m/s (9 m/s², within the tyres): a late car may catch up to
         // `governor_catch_up_grip` of the grip.
-        let cap = (k.governor_catch_up_grip * p.grip_mps2() * 4.0).sqrt();
+        let cap = (k.catch_up * p.grip_mps2() * 4.0).sqrt();
         assert!((first - cap).abs() < 1e-9 && (next - cap).abs() < 1e-9, "{first} {next} vs {cap}");
     }
 
     #[test]
     fn a_reference_swapped_without_a_reset_is_not_judged_by_the_old_one() {
-        let (k, p) = (PathSettings::default(), Params::default());
+        let (k, p) = (GovernorGrip::default(), Params::default());
         let mut reference = Counted { samples: 0, radius_m: 4.0 };
         let mut cache = PreviewCache::default();
         let f = foot(&mut reference, 1.0);

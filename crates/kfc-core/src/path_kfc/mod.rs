@@ -209,6 +209,7 @@ mod governor;
 mod settings;
 mod yaw;
 use governor::{GOVERNOR_PERIOD, PreviewCache, speed_governor};
+pub use governor::{GovernorGrip, SpeedGovernor};
 pub use settings::PathSettings;
 use yaw::YawSlope;
 
@@ -224,7 +225,7 @@ const PROJECTION_TOLERANCE_M: f64 = 1e-4;
 /// Longest RK4 step of the delay predictor, s: the default `delay_s` (30 ms) in one step. Its
 /// error against three 10 ms steps is below 1e-7 m at 12 m/s turning at 1 rad/s (order
 /// `V τ (ψ̇ τ)⁵ / 120`), and the three steps' twelve `sin_cos` were a fifth of the step's cost.
-const PREDICT_STEP_MAX_S: f64 = 0.05;
+pub(crate) const PREDICT_STEP_MAX_S: f64 = 0.05;
 
 /// Time constant of the filter on the yaw-rate fit's noise, s: the estimator's noise level
 /// changes with the localisation, not from step to step, and a slow filter keeps the residuals
@@ -327,18 +328,11 @@ impl PathKfc {
     /// The state `delay_s` ahead under the last command (kinematic bicycle, RK4 in steps of at
     /// most [`PREDICT_STEP_MAX_S`]).
     fn predict(&self, state: &State) -> State {
-        let tau = self.settings.delay_s;
-        if tau <= 0.0 || self.last_t_s.is_none() {
+        if self.last_t_s.is_none() {
             return *state;
         }
-        let steps = (tau / PREDICT_STEP_MAX_S).ceil().clamp(1.0, 20.0);
-        let h = tau / steps;
         let u = Input { a_mps2: self.v_dot_mps2, delta_rad: self.steer_rad };
-        let mut x = *state;
-        for _ in 0..steps as usize {
-            x = model::rk4_step(&self.params, &x, &u, h);
-        }
-        x
+        model::predict(&self.params, state, &u, self.settings.delay_s, PREDICT_STEP_MAX_S)
     }
 }
 
@@ -439,7 +433,7 @@ impl PathKfc {
         let l = p.wheelbase_m();
         let (v_dot_flat, delta_kin) = flatness::inverse(u1, u2, theta_v, v, l);
         let v_dot_raw = if k.decouple_speed { input.u_s } else { v_dot_flat };
-        let delta_track = delta_kin + k.understeer_radpmps2 * v * v * delta_kin.tan() / l;
+        let delta_track = self.params.understeer_steering_rad(delta_kin, v, k.understeer_radpmps2);
         // Faded in between 1 and 3 m/s: slow, the car does not slide, and the heading noise
         // differentiated into a yaw rate would only shake the steering (its gain grows as 1 / V).
         let fade = ((x.v_mps - 1.0) / 2.0).clamp(0.0, 1.0);
@@ -529,7 +523,7 @@ impl PathKfc {
         self.t_proj_s = Some(foot.t_s);
         let cap = if governed {
             if self.governor_countdown == 0 {
-                let cap = speed_governor(reference, &mut self.preview, &foot, &k, &self.params)?;
+                let cap = speed_governor(reference, &mut self.preview, &foot, &k.governor_grip(), &self.params)?;
                 let a_max = self.params.accel_max_mps2;
                 let rate = (cap - self.governor_cap_mps) / (f64::from(GOVERNOR_PERIOD) * dt);
                 self.governor_rate_mps2 = if rate.is_finite() { rate.clamp(-a_max, a_max) } else { 0.0 };

@@ -4,6 +4,7 @@
 #[allow(unused_imports)]
 use num_traits::Float;
 
+use super::governor::GovernorGrip;
 use super::yaw::YAW_WINDOW_MAX;
 use crate::SettingsError;
 
@@ -134,6 +135,7 @@ pub struct PathSettings {
 
 impl Default for PathSettings {
     fn default() -> Self {
+        let g = GovernorGrip::default();
         Self {
             omega_n_radps: 4.5,
             omega_n_high_radps: 4.5,
@@ -161,16 +163,27 @@ impl Default for PathSettings {
             yaw_filter_s: 0.0,
             yaw_window_s: 0.05,
             yaw_shrink_sigmas: 2.0,
-            governor_lateral_grip: 0.83,
-            governor_brake_grip: 0.2,
-            governor_preview_m: 15.0,
-            governor_combined_grip: 0.8,
-            governor_catch_up_grip: 0.9,
+            governor_lateral_grip: g.lateral,
+            governor_brake_grip: g.brake,
+            governor_preview_m: g.preview_m,
+            governor_combined_grip: g.combined,
+            governor_catch_up_grip: g.catch_up,
         }
     }
 }
 
 impl PathSettings {
+    /// The speed governor's `governor_*` fields.
+    pub fn governor_grip(&self) -> GovernorGrip {
+        GovernorGrip {
+            lateral: self.governor_lateral_grip,
+            brake: self.governor_brake_grip,
+            preview_m: self.governor_preview_m,
+            combined: self.governor_combined_grip,
+            catch_up: self.governor_catch_up_grip,
+        }
+    }
+
     /// Check every field; the error names the first bad one.
     ///
     /// # Errors

@@ -52,7 +52,7 @@ pub struct Run {
 pub fn closed_loop(settings: Settings, traj: &Trajectory, x0: State, steps: usize) -> Run {
     let params = Params::default();
     // The plant takes the commanded speed at once: no speed loop for the command to lead.
-    let mut nmpc = Nmpc::new(params, settings.without_speed_lead()).expect("nmpc");
+    let mut nmpc = Nmpc::new(params, settings.for_kinematic_plant()).expect("nmpc");
     let mut reference = traj.sampler();
     let mut x = x0;
     nmpc.reset(0.0, &x);
