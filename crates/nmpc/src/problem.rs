@@ -126,8 +126,9 @@ pub struct Settings {
     /// (default 0.5).
     pub governor_catch_up_per_s: f64,
     /// Time governor: the share of the car's grip braking and turning may use together
-    /// (`kfc-path`'s `governor_combined_grip`), `(0, 2]` (default 1.0: the tyres' own limit;
-    /// `kfc-path` keeps 0.8, see the crate README).
+    /// (`kfc-path`'s `governor_combined_grip`), `(0, 2]` (default 0.9; see the crate README, "Time
+    /// governor": 1.0 tracks closer but slides the rear axle to 0.4-0.9 rad on five of the 16
+    /// sample references, 0.8 loses two feasible laps with the road's μ 5 % low).
     pub governor_combined_grip: f64,
     /// The car's understeer gradient, rad per m/s² of lateral acceleration (ours, not SPEC 5's):
     /// the applied steering is the plan's `δ_0` plus `understeer_radpmps2 v² tan δ_0 / L`, the
@@ -170,7 +171,7 @@ impl Default for Settings {
             speed_lead_down_s: 0.053,
             time_governor: true,
             governor_catch_up_per_s: 0.5,
-            governor_combined_grip: 1.0,
+            governor_combined_grip: 0.9,
             understeer_radpmps2: 0.0028,
             delay_s: 0.0,
         }
@@ -334,5 +335,34 @@ mod tests {
         );
         let s = Settings { sqp_iterations: 0, ..Default::default() };
         assert_eq!(s.validate(), Err(SettingsError::OutOfRange("sqp_iterations", "at least 1")));
+        let s = Settings { governor_combined_grip: 0.0, ..Default::default() };
+        assert_eq!(
+            s.validate(),
+            Err(SettingsError::OutOfRange("governor_combined_grip", "(0, 2] times the tyres' grip"))
+        );
+        let s = Settings { delay_s: 0.6, ..Default::default() };
+        assert_eq!(s.validate(), Err(SettingsError::OutOfRange("delay_s", "0 to 0.5 s")));
+        let s = Settings { understeer_radpmps2: -1.0, ..Default::default() };
+        assert_eq!(s.validate(), Err(SettingsError::Negative("understeer_radpmps2")));
+    }
+
+    #[test]
+    fn spec5_turns_off_everything_that_is_ours() {
+        let s = Settings { delay_s: 0.03, grip_fraction: 0.9, ..Default::default() }.spec5();
+        assert!(!s.time_governor);
+        assert_eq!(
+            [
+                s.grip_fraction,
+                s.speed_lead_max_mps,
+                s.speed_lead_up_s,
+                s.speed_lead_down_s,
+                s.understeer_radpmps2,
+                s.delay_s
+            ],
+            [0.0; 6]
+        );
+        assert_eq!((s.horizon, s.q_x, s.jerk_max_mps3), (10, 10.0, 50.0), "SPEC 5's own fields are kept");
+        let k = Settings::default().for_kinematic_plant();
+        assert!(k.time_governor && k.understeer_radpmps2 == 0.0 && k.speed_lead_up_s == 0.0);
     }
 }

@@ -463,4 +463,56 @@ mod tests {
         let fresh = speed_governor(&mut gentle, &mut PreviewCache::default(), &f, &k, &p).unwrap();
         assert_eq!(swapped, fresh);
     }
+
+    /// An opening spiral `r(t) (cos t, sin t)`, `r = 2 + t`: its speed and curvature change
+    /// along it.
+    struct Spiral;
+
+    impl Reference for Spiral {
+        fn sample(&mut self, t_s: f64) -> FlatSample {
+            let (s, c) = t_s.sin_cos();
+            let r = 2.0 + t_s;
+            FlatSample {
+                t_s,
+                x_m: r * c,
+                y_m: r * s,
+                vx_mps: c - r * s,
+                vy_mps: s + r * c,
+                ax_mps2: -2.0 * s - r * c,
+                ay_mps2: 2.0 * c - r * s,
+            }
+        }
+    }
+
+    #[test]
+    fn the_envelope_at_a_preview_point_is_the_cap_a_car_there_would_get() {
+        let (k, p) = (GovernorGrip::default(), Params::default());
+        let mut governor = SpeedGovernor::default();
+        assert_eq!(governor.envelope_mps(1.0), None, "no preview yet");
+        let f = Spiral.sample(1.0);
+        governor.cap_mps(&mut Spiral, &f, &k, &p).unwrap();
+        let (level, far) = (governor.cache.level.unwrap(), governor.cache.w_far.unwrap());
+        let h = spacing(level);
+        assert_eq!(governor.envelope_mps(0.5), None, "before the preview");
+        assert_eq!(governor.envelope_mps((far + 1) as f64 * h), Some(f64::INFINITY), "beyond it");
+        let first = (1.0 / h).floor() as i64 + 1;
+        let mut checked = 0;
+        for j in first..far {
+            let t = j as f64 * h;
+            let foot = Spiral.sample(t);
+            let fresh = speed_governor(&mut Spiral, &mut PreviewCache::default(), &foot, &k, &p).unwrap();
+            let envelope = governor.envelope_mps(t).unwrap();
+            // The fresh preview from the later point reaches further: the same where the bends
+            // beyond the first preview do not limit the cap, never more.
+            assert!(envelope >= fresh - 1e-9 || envelope.is_infinite(), "{t}: {envelope} against {fresh}");
+            if (envelope - fresh).abs() < 1e-9 {
+                checked += 1;
+            }
+            // Between two points: between their values.
+            let mid = governor.envelope_mps(t + 0.5 * h).unwrap();
+            let next = governor.envelope_mps(t + h).unwrap();
+            assert!(mid >= envelope.min(next) - 1e-12 && mid <= envelope.max(next) + 1e-12, "{t}");
+        }
+        assert!(checked >= 10, "{checked} preview points matched a fresh cap");
+    }
 }
