@@ -130,10 +130,12 @@ pub struct Settings {
     /// governor": 1.0 tracks closer but slides the rear axle to 0.4-0.9 rad on five of the 16
     /// sample references, 0.8 loses two feasible laps with the road's μ 5 % low).
     pub governor_combined_grip: f64,
-    /// The car's understeer gradient, rad per m/s² of lateral acceleration (ours, not SPEC 5's):
-    /// the applied steering is the plan's `δ_0` plus `understeer_radpmps2 v² tan δ_0 / L`, the
-    /// steering the car needs beyond the kinematic model's for the turn the plan makes, `≥ 0`
-    /// (default 0.0028, as `kfc-path`'s: the f1tenth_gym car's; 0 = off).
+    /// Understeer compensation, rad per m/s² of lateral acceleration (ours, not SPEC 5's): the
+    /// applied steering is the plan's `δ_0` plus `understeer_radpmps2 v² tan δ_0 / L`, `≥ 0`
+    /// (default 0.0014, half the f1tenth_gym car's gradient 0.0028 that `kfc-path` uses; 0 =
+    /// off). The QP's own position feedback closes the rest. The full gradient scales the
+    /// feedback, and so the localisation's noise, by `1 + K v² / L` (2.2 at 12 m/s), and with
+    /// realistic sensing lost 9 of the 12 race-line cells (crate README, "Beyond SPEC 5").
     pub understeer_radpmps2: f64,
     /// Delay compensated by prediction, s, `[0, 0.5]` (ours; default 0): the QP plans from the
     /// measured state predicted this far ahead under the input applied last, against the
@@ -172,7 +174,7 @@ impl Default for Settings {
             time_governor: true,
             governor_catch_up_per_s: 0.5,
             governor_combined_grip: 0.9,
-            understeer_radpmps2: 0.0028,
+            understeer_radpmps2: 0.0014,
             delay_s: 0.0,
         }
     }
