@@ -34,6 +34,9 @@ fn configs() -> Vec<(String, Settings)> {
             }
         }
     }
+    // SPEC 5's formulation (no time governor, understeer term or speed lead), side by side with
+    // the defaults: what the additions of issue 20 cost per step.
+    v.push(("N10/rti/condensed/spec5".to_string(), Settings::default().spec5()));
     v
 }
 
