@@ -59,14 +59,19 @@ pub fn rk4_step(params: &Params, x: &State, u: &Input, dt_s: f64) -> State {
     axpy(x, dt_s / 6.0, &sum)
 }
 
+/// Longest RK4 step of [`predict`], s: a 30 ms delay in one step. Its error against three 10 ms
+/// steps is below 1e-7 m at 12 m/s turning at 1 rad/s (order `V τ (ψ̇ τ)⁵ / 120`), and the three
+/// steps' twelve `sin_cos` were a fifth of `kfc-path`'s step.
+pub const PREDICT_STEP_MAX_S: f64 = 0.05;
+
 /// The state `tau_s` ahead of `x` under the constant input `u` (RK4 in equal steps of at most
-/// `step_max_s`, at most 20 of them): a controller's prediction over the delay from measurement to
-/// actuation. `x` itself for `tau_s ≤ 0`.
-pub fn predict(params: &Params, x: &State, u: &Input, tau_s: f64, step_max_s: f64) -> State {
+/// [`PREDICT_STEP_MAX_S`], at most 20 of them): a controller's prediction over the delay from
+/// measurement to actuation. `x` itself for `tau_s ≤ 0`.
+pub fn predict(params: &Params, x: &State, u: &Input, tau_s: f64) -> State {
     if tau_s.is_nan() || tau_s <= 0.0 {
         return *x;
     }
-    let steps = (tau_s / step_max_s).ceil().clamp(1.0, 20.0);
+    let steps = (tau_s / PREDICT_STEP_MAX_S).ceil().clamp(1.0, 20.0);
     let h = tau_s / steps;
     let mut y = *x;
     for _ in 0..steps as usize {

@@ -19,8 +19,6 @@ const HEADING_MIN_SPEED_MPS: f64 = 1e-3;
 
 /// Time governor: most the clock runs faster than the reference's while it catches up (20 %).
 const CATCH_UP_RATE_MAX: f64 = 0.2;
-/// Longest RK4 step of the delay predictor, s (as `kfc-path`'s).
-const PREDICT_STEP_MAX_S: f64 = 0.05;
 
 /// The kinematic NMPC of SPEC section 5: SQP over clarabel ([`crate::qp`], [`crate::sqp`]).
 ///
@@ -171,18 +169,13 @@ impl Nmpc {
         &self.ws.xbar
     }
 
-    /// The delay the step predicts over, s.
-    fn delay_s(&self) -> f64 {
-        self.settings.delay_s
-    }
-
     /// The reference of the last step, `X_ref,i = [x, y, θ, v]` at `t + i dt`, `i = 0..=N`, its
     /// heading unwrapped to the measured θ (what the QP tracked; for exporting the OCP).
     pub fn reference(&self) -> &[[f64; 4]] {
         &self.ws.xref
     }
 
-    /// The time governor's clock at step time `t_s` (crate README, "Time governor"): the
+    /// The time governor's clock at step time `t_s` (crate README, "Beyond SPEC 5"): the
     /// reference time `τ` the QP tracks from, the catch-up factor `c = 1 + min(k lag, 0.2)`
     /// (`lag = t_s − τ`) and the speed governor's cap at `τ`. The clock advances over the time
     /// since the last step at the rate it had, never past `t_s`. `None` without the governor.
@@ -195,9 +188,6 @@ impl Nmpc {
             _ => t_s,
         };
         let foot = reference.sample(tau);
-        if !(foot.speed_mps().is_finite() && foot.curvature_radpm().is_finite()) {
-            return Err(StepError::NonFiniteReference);
-        }
         let mut grip = GovernorGrip { combined: self.settings.governor_combined_grip, ..GovernorGrip::default() };
         // The preview reaches at least the distance the car needs to slow down from the
         // fastest catch-up speed `(1 + 0.2) v` at the governor's braking rate, so a bend the
@@ -226,7 +216,7 @@ impl Nmpc {
         let dt = self.settings.dt_s;
         let l = self.params.wheelbase_m();
         let mut prev = state.theta_rad;
-        let mut tau = governed.map_or(t_s, |g| g.tau_s) + self.delay_s();
+        let mut tau = governed.map_or(t_s, |g| g.tau_s) + self.settings.delay_s;
         let mut rate0 = 1.0;
         let mut v_gov = 0.0;
         for i in 0..=self.ws.n {
@@ -339,7 +329,7 @@ impl Controller for Nmpc {
         let predicted = match self.last {
             Some((u, _)) => {
                 let input = Input { a_mps2: u[0], delta_rad: u[1] };
-                model::predict(&self.params, state, &input, self.delay_s(), PREDICT_STEP_MAX_S)
+                model::predict(&self.params, state, &input, self.settings.delay_s)
             }
             None => *state,
         };

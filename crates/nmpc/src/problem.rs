@@ -119,7 +119,7 @@ pub struct Settings {
     /// reference on a clock of its own that slows down, before a bend the reference takes
     /// faster than the tyres hold while braking and turning, to the speed `kfc-path`'s governor
     /// allows there ([`kfc_core::SpeedGovernor`]), and catches up where the reference stays
-    /// within them (see the crate README, "Time governor"; default true).
+    /// within them (see the crate README, "Beyond SPEC 5"; default true).
     pub time_governor: bool,
     /// Time governor: how fast a late clock catches up, per second of lag: the clock runs at
     /// `1 + min(k · lag, 0.2)` times the reference's where the governor allows it, `≥ 0`

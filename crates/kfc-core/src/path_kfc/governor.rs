@@ -227,7 +227,7 @@ impl SpeedGovernor {
     /// `foot.t_s` reuse the preview (about one new reference sample per call).
     ///
     /// # Errors
-    /// [`StepError::NonFiniteReference`] for a non-finite preview sample.
+    /// [`StepError::NonFiniteReference`] for a non-finite `foot` or preview sample.
     pub fn cap_mps(
         &mut self,
         reference: &mut dyn Reference,
@@ -235,6 +235,7 @@ impl SpeedGovernor {
         grip: &GovernorGrip,
         params: &Params,
     ) -> Result<f64, StepError> {
+        check_reference(foot)?;
         speed_governor(reference, &mut self.cache, foot, grip, params)
     }
 

@@ -222,11 +222,6 @@ const PROJECTION_ITERATIONS: usize = 3;
 /// last sample in most steps (warm-started, Newton's first step leaves about that).
 const PROJECTION_TOLERANCE_M: f64 = 1e-4;
 
-/// Longest RK4 step of the delay predictor, s: the default `delay_s` (30 ms) in one step. Its
-/// error against three 10 ms steps is below 1e-7 m at 12 m/s turning at 1 rad/s (order
-/// `V τ (ψ̇ τ)⁵ / 120`), and the three steps' twelve `sin_cos` were a fifth of the step's cost.
-pub(crate) const PREDICT_STEP_MAX_S: f64 = 0.05;
-
 /// Time constant of the filter on the yaw-rate fit's noise, s: the estimator's noise level
 /// changes with the localisation, not from step to step, and a slow filter keeps the residuals
 /// of a car whose yaw accelerates (a slide starting) from widening the shrinkage at once.
@@ -325,14 +320,14 @@ impl PathKfc {
         Ok(())
     }
 
-    /// The state `delay_s` ahead under the last command (kinematic bicycle, RK4 in steps of at
-    /// most [`PREDICT_STEP_MAX_S`]).
+    /// The state `delay_s` ahead under the last command ([`model::predict`]: the kinematic
+    /// bicycle, RK4 in steps of at most [`model::PREDICT_STEP_MAX_S`]).
     fn predict(&self, state: &State) -> State {
         if self.last_t_s.is_none() {
             return *state;
         }
         let u = Input { a_mps2: self.v_dot_mps2, delta_rad: self.steer_rad };
-        model::predict(&self.params, state, &u, self.settings.delay_s, PREDICT_STEP_MAX_S)
+        model::predict(&self.params, state, &u, self.settings.delay_s)
     }
 }
 

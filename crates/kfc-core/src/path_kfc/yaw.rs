@@ -29,7 +29,7 @@
 //! --config c.toml` with `[kfc_path]` as in the first column (seed 1; cells: 12 of Table R and
 //! of Table I, 16 of Table X; "limited": share of steps at the rate limit, mean over the cells
 //! and worst cell; the median command rate in rad/s; rmse in m; `real`: `--sensing realistic`;
-//! measured before the one-step predictor of `PREDICT_STEP_MAX_S` (the parent module), with which the default's row
+//! measured before the one-step predictor of `kfc_bicycle::model::PREDICT_STEP_MAX_S`, with which the default's row
 //! is the same to the digits shown):
 //!
 //! | `[kfc_path]` | R: limited | R: median rate | R: rmse_t / rmse_p | R real: runs, limited | I a_max 5: limited | I a_max 5 real: runs, rmse_t | X: runs | III: rmse_t |
