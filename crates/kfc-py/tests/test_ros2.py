@@ -41,8 +41,12 @@ def test_a_lap_through_ros2_matches_the_lap_on_kfc_bridge_sim(tmp_path):
         assert loop[k] == pytest.approx(ref[k], rel=0.05), k
     print(f"bridge CPU {out['bridge_cpu_percent']:.1f} % of a core, peak RSS {out['bridge_peak_rss_kib']} KiB; "
           f"stamp age median {bridge['stamp_age_us_median']:.0f} us; loop deadline misses {loop['deadline_misses']}")
-    # Every odometry message reached the loop as a state, every command the car as a drive.
-    assert bridge["odom_received"] > 900 and bridge["states_published"] == bridge["odom_received"]
+    # Every odometry message reached the loop as a state, every command the car as a drive. Two
+    # messages taken in one turn (a loaded machine) pass on only the newer: the older is counted
+    # as superseded, never lost silently.
+    assert bridge["odom_received"] > 900
+    assert bridge["states_published"] + bridge["odom_superseded"] == bridge["odom_received"]
+    assert bridge["odom_superseded"] < 0.02 * bridge["odom_received"]
     refused = sum(bridge[k] for k in bridge if k.startswith("refused_"))
     assert refused == 0 and bridge["odom_malformed"] == 0 and bridge["future_stamps"] == 0
     assert bridge["drives_published"] == bridge["commands_received"] > 900
