@@ -16,6 +16,9 @@ const ACTIVE_TOL: f64 = 1e-6;
 
 /// Speed below which a reference sample's heading is taken from its neighbour, m/s.
 const HEADING_MIN_SPEED_MPS: f64 = 1e-3;
+/// A steering command moved back into its rate band by less than this, rad, is not reported
+/// as rate-limited (the plan's band and the command's differ by rounding).
+const RATE_CLAMP_TOL_RAD: f64 = 1e-9;
 
 /// Time governor: most the clock runs faster than the reference's while it catches up (20 %).
 const CATCH_UP_RATE_MAX: f64 = 0.2;
@@ -315,10 +318,22 @@ impl Controller for Nmpc {
                 }
             }
         }
-        // Rate limits from the input applied last, over the time since then.
+        // The steering the car needs beyond the plan's kinematic turn (ours, not SPEC 5's): its
+        // understeer (`Params::understeer_steering_rad`, as `kfc-path`'s) at the kinematic
+        // steering of the last step's plan (of the reference at the first step), fixed before
+        // the QP so that the QP's rate band can hold the command itself.
+        let kinematic = self.last.map_or(self.ws.uref[0][1], |(u, _)| u[1]);
+        let understeer =
+            self.params.understeer_steering_rad(kinematic, state.v_mps, st.understeer_radpmps2) - kinematic;
+        // Rate limits from the input applied last, over the time since then; its steering as
+        // the plan's kinematic steering now (the command less the understeer term), so that the
+        // plan's first input plus the term stays within the servo's rate of the command.
         let (u_applied, delta0) = match self.last {
-            Some((u, tl)) => {
+            Some((mut u, tl)) => {
                 let el = (t_s - tl).clamp(0.0, dt);
+                if let Some(cmd) = self.steer_cmd_rad {
+                    u[1] = cmd - understeer;
+                }
                 (u, [self.limits.rate[0] * el, self.limits.rate[1] * el])
             }
             None => ([0.0; 2], [2.0 * u_max[0], 2.0 * u_max[1]]),
@@ -363,19 +378,15 @@ impl Controller for Nmpc {
         let v_raw = v_int + tau * u[0];
         let speed = v_raw.clamp(self.params.speed_min_mps, self.params.speed_max_mps);
         self.v_cmd_mps = Some(v_int.clamp(self.params.speed_min_mps, self.params.speed_max_mps));
-        // The steering the car needs for the plan's kinematic turn (ours, not SPEC 5's): its
-        // understeer (`Params::understeer_steering_rad`, as `kfc-path`'s).
-        // The command keeps the steering-rate limit from the last command itself (the plan's
-        // rate band is on `δ_0`, which the understeer term scales by up to 2.2 at 12 m/s).
-        let mut steer_cmd = self
-            .params
-            .understeer_steering_rad(u[1], state.v_mps, self.settings.understeer_radpmps2)
-            .clamp(-u_max[1], u_max[1]);
+        // The plan's kinematic turn plus the understeer term; the rate band of the plan's
+        // first input already holds the command within the servo's rate of the last one, and
+        // the clamp below only catches a step longer than the plan's (`dt_cmd` over `dt`).
+        let mut steer_cmd = (u[1] + understeer).clamp(-u_max[1], u_max[1]);
         let mut steer_sat = sat[1];
         if let Some(prev) = self.steer_cmd_rad {
             let band = self.limits.rate[1] * dt_cmd;
             let limited = steer_cmd.clamp(prev - band, prev + band);
-            steer_sat |= limited != steer_cmd;
+            steer_sat |= (limited - steer_cmd).abs() > RATE_CLAMP_TOL_RAD;
             steer_cmd = limited;
         }
         self.steer_cmd_rad = Some(steer_cmd);

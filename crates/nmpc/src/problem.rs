@@ -131,7 +131,8 @@ pub struct Settings {
     /// sample references, 0.8 loses two feasible laps with the road's μ 5 % low).
     pub governor_combined_grip: f64,
     /// Understeer compensation, rad per m/s² of lateral acceleration (ours, not SPEC 5's): the
-    /// applied steering is the plan's `δ_0` plus `understeer_radpmps2 v² tan δ_0 / L`, `≥ 0`
+    /// applied steering is the plan's `δ_0` plus `understeer_radpmps2 v² tan δ / L` at the last
+    /// step's `δ_0` (fixed before the QP, whose first rate band then holds the command), `≥ 0`
     /// (default 0.0014, half the f1tenth_gym car's gradient 0.0028 that `kfc-path` uses; 0 =
     /// off). The QP's own position feedback closes the rest. The full gradient scales the
     /// feedback, and so the localisation's noise, by `1 + K v² / L` (2.2 at 12 m/s), and with

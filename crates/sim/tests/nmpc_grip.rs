@@ -133,3 +133,26 @@ fn the_default_nmpc_laps_references_beyond_the_grip_without_a_slide() {
         assert!(yaw < 2.0, "{name}: yaw rate {yaw} μ g / v");
     }
 }
+
+#[test]
+fn with_realistic_sensing_the_default_nmpc_steers_off_its_rate_limit() {
+    // The understeer term scales the plan's steering at speed; when it was added after the QP,
+    // whose rate band holds only the plan's own first input, the command was clamped back to
+    // the servo's rate in 36 % of the steps of this lap (a noise-driven square wave), against
+    // 1 % for SPEC 5's formulation. Fixed before the QP, with the band taken from the command,
+    // it is clamped in about 1 % again.
+    let mut c = Cell::new("Oschersleben", Kind::Raceline, 0.0, ControllerKind::Nmpc, PlantKind::Dynamic);
+    c.run.reference.speed_scale = 0.8;
+    c.resolve_reference(Some(&common::tracks_dir())).unwrap();
+    let config = SimConfig { sensing: kfc_sim::Sensing::Realistic, ..SimConfig::default() };
+    let (s, _, _) = CellRun::new(&c, &common::track("Oschersleben"), &config).unwrap().run_all(false).unwrap();
+    println!(
+        "rate-limited {:.1} % of steps, median command rate {:.2} rad/s, rmse_p {:.3} m",
+        100.0 * s.steer_rate_limited_share_mean,
+        s.steer_rate_median_radps_mean,
+        s.rmse_p_m_mean
+    );
+    assert_eq!(s.completed_runs, 1, "{s:?}");
+    assert!(s.steer_rate_limited_share_mean < 0.05, "rate-limited share {}", s.steer_rate_limited_share_mean);
+    assert!(s.rmse_p_m_mean < 0.06, "rmse_p {}", s.rmse_p_m_mean);
+}
