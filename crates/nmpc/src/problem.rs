@@ -58,6 +58,9 @@ pub struct Settings {
     pub r_accel: f64,
     /// `R_steer`, weight of the steering angle, 1/rad², `≥ 0` (default 0.1).
     pub r_steer: f64,
+    /// Weight of the steering's change, 1/rad², `≥ 0` (ours, not SPEC 5's; default 0: off):
+    /// `Σ_j w (δ_j − δ_{j−1})²` added to the cost, `δ_{−1}` the steering applied last.
+    pub r_steer_change: f64,
     /// `Δa_max / dt`: jerk limit, m/s³, `> 0` (default 50). The steering-rate limit is the
     /// vehicle's `steer_rate_max_radps`.
     pub jerk_max_mps3: f64,
@@ -156,6 +159,7 @@ impl Default for Settings {
             q_v: 1.0,
             r_accel: 0.01,
             r_steer: 0.1,
+            r_steer_change: 0.0,
             jerk_max_mps3: 50.0,
             control_period_s: 0.01,
             sqp_iterations: 1,
@@ -198,6 +202,7 @@ impl Settings {
             time_governor: false,
             understeer_radpmps2: 0.0,
             delay_s: 0.0,
+            r_steer_change: 0.0,
             ..self.without_speed_lead()
         }
     }
@@ -235,6 +240,7 @@ impl Settings {
             ("q_v", self.q_v),
             ("r_accel", self.r_accel),
             ("r_steer", self.r_steer),
+            ("r_steer_change", self.r_steer_change),
             ("sqp_step_tol", self.sqp_step_tol),
             ("grip_fraction", self.grip_fraction),
             ("grip_understeer_rad_per_mps2", self.grip_understeer_rad_per_mps2),
@@ -347,11 +353,13 @@ mod tests {
         assert_eq!(s.validate(), Err(SettingsError::OutOfRange("delay_s", "0 to 0.5 s")));
         let s = Settings { understeer_radpmps2: -1.0, ..Default::default() };
         assert_eq!(s.validate(), Err(SettingsError::Negative("understeer_radpmps2")));
+        let s = Settings { r_steer_change: f64::NAN, ..Default::default() };
+        assert_eq!(s.validate(), Err(SettingsError::Negative("r_steer_change")));
     }
 
     #[test]
     fn spec5_turns_off_everything_that_is_ours() {
-        let s = Settings { delay_s: 0.03, grip_fraction: 0.9, ..Default::default() }.spec5();
+        let s = Settings { delay_s: 0.03, grip_fraction: 0.9, r_steer_change: 5.0, ..Default::default() }.spec5();
         assert!(!s.time_governor);
         assert_eq!(
             [
@@ -360,9 +368,10 @@ mod tests {
                 s.speed_lead_up_s,
                 s.speed_lead_down_s,
                 s.understeer_radpmps2,
-                s.delay_s
+                s.delay_s,
+                s.r_steer_change
             ],
-            [0.0; 6]
+            [0.0; 7]
         );
         assert_eq!((s.horizon, s.q_x, s.jerk_max_mps3), (10, 10.0, 50.0), "SPEC 5's own fields are kept");
         let k = Settings::default().for_kinematic_plant();

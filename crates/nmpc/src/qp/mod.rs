@@ -129,6 +129,10 @@ struct QpData {
     e: Vec<Vector4<f64>>,
     q_diag: [f64; 4],
     r_diag: [f64; 2],
+    /// Weight of the steering's change between stages and from the one applied last.
+    r_change: f64,
+    /// The input applied last (the first stage's rate band and change cost).
+    u_applied: [f64; 2],
     /// `Δ = rate · dt`, the change allowed between stages.
     delta: [f64; 2],
     /// Prediction step `dt`, s.
@@ -205,6 +209,7 @@ impl QpData {
     /// of `b`.
     fn fill_first(&mut self, r0: usize, first: FirstRate, bound0: [f64; 2]) {
         let nu = 2 * self.n;
+        self.u_applied = first.u_applied;
         for (c, (lo, hi)) in first.u0_box_within(self.u_max, bound0).into_iter().enumerate() {
             self.b[r0 + c] = hi;
             self.b[r0 + nu + c] = -lo;
@@ -267,7 +272,9 @@ impl QpData {
                 let mut h: Matrix2<f64> = ws.jac_b[j].tr_mul(&v);
                 if j == k {
                     h[(0, 0)] += self.r_diag[0];
-                    h[(1, 1)] += self.r_diag[1];
+                    h[(1, 1)] += self.r_diag[1] + self.change_diag(k);
+                } else if j + 1 == k {
+                    h[(1, 1)] -= self.r_change;
                 }
                 for cc in 0..2 {
                     let col = 2 * k + cc;
@@ -279,6 +286,13 @@ impl QpData {
                 }
             }
         }
+        self.q[1] -= self.r_change * self.u_applied[1];
+    }
+
+    /// The steering-change cost's diagonal entry at stage `j`: `w` for its change from the stage
+    /// before (from the steering applied last at `j = 0`), `w` more for the change to the next.
+    fn change_diag(&self, j: usize) -> f64 {
+        self.r_change * if j + 1 < self.n { 2.0 } else { 1.0 }
     }
 
     /// Sparse form: Jacobian entries of `A`, the equality right-hand sides and `q`.
@@ -307,6 +321,7 @@ impl QpData {
                 self.q[nu + 4 * i + r] = -self.q_diag[r] * ws.xref[i + 1][r];
             }
         }
+        self.q[1] = -self.r_change * self.u_applied[1];
     }
 }
 
@@ -339,6 +354,8 @@ impl Qp {
             e: Vec::new(),
             q_diag: settings.q_diag(),
             r_diag: settings.r_diag(),
+            r_change: settings.r_steer_change,
+            u_applied: first.u_applied,
             delta,
             dt: settings.dt_s,
             rate_rows: [2.0 * limits.u_max[0] > delta[0], 2.0 * limits.u_max[1] > delta[1]],
@@ -417,9 +434,18 @@ impl Qp {
         let mut rowval = Vec::with_capacity(nz);
         let mut vals = Vec::with_capacity(nz);
         for k in 0..nz {
+            // The steering-change cost couples δ_j with δ_{j−1} (row k − 2 of column k).
+            if k < nu && k % 2 == 1 && k >= 3 && qp.r_change > 0.0 {
+                rowval.push(k - 2);
+                vals.push(-qp.r_change);
+            }
             rowval.push(k);
-            vals.push(if k < nu { qp.r_diag[k % 2] } else { qp.q_diag[(k - nu) % 4] });
-            colptr.push(k + 1);
+            vals.push(match k {
+                k if k < nu && k % 2 == 1 => qp.r_diag[1] + qp.change_diag(k / 2),
+                k if k < nu => qp.r_diag[0],
+                k => qp.q_diag[(k - nu) % 4],
+            });
+            colptr.push(rowval.len());
         }
         let p = CscMatrix::new(nz, nz, colptr, rowval, vals);
         let m_eq = 4 * n;
