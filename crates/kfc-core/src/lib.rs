@@ -18,7 +18,7 @@ pub use controller::Kfc;
 pub use error::{SettingsError, StepError};
 pub use fallback::{Fallback, FallbackSettings, ModelledTime, StepTimer, WallTime};
 pub use monitor::{FaultCount, MonitorLimits, MonitorSettings, StateFault, StateMonitor};
-pub use path_kfc::{GovernorGrip, PathKfc, PathSettings, SpeedGovernor};
+pub use path_kfc::{GOVERNOR_PERIOD, GovernorGrip, PathKfc, PathSettings, SpeedGovernor};
 pub use settings::Settings;
 pub use tick::{BrakeReason, TickOutcome, TickSettings, tick};
 pub use traits::{Clock, Controller, Measurement, Plant, TransportError};

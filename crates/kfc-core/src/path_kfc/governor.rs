@@ -68,8 +68,8 @@ const GRID_LEVELS: u8 = 7;
 /// The governor runs every this many steps (20 Hz at 100 Hz) and its cap holds in between: its
 /// preview spans more than a second of driving, so 40 ms of hold moves the braking point by
 /// centimetres, and run every step it was about two thirds of the step's cost (a median step of
-/// 1.6 µs against 0.6 µs).
-pub(super) const GOVERNOR_PERIOD: u8 = 5;
+/// 1.6 µs against 0.6 µs). The first step after a reset runs it.
+pub const GOVERNOR_PERIOD: u8 = 5;
 
 /// The reference's speed and curvature at the points of the preview's time grid, kept from one
 /// run of the governor to the next. The grid is fixed in the reference's time (point `k` at

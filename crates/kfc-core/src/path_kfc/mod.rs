@@ -208,8 +208,9 @@ use crate::{Command, Controller, DriveMode, Output, SettingsError, Status, StepE
 mod governor;
 mod settings;
 mod yaw;
-use governor::{GOVERNOR_PERIOD, PreviewCache, speed_governor};
+pub use governor::GOVERNOR_PERIOD;
 pub use governor::{GovernorGrip, SpeedGovernor};
+use governor::{PreviewCache, speed_governor};
 pub use settings::PathSettings;
 use yaw::YawSlope;
 
