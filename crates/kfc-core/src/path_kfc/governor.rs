@@ -59,6 +59,9 @@ const GOVERNOR_SAMPLES: usize = 48;
 const GOVERNOR_SAMPLES_MIN: f64 = 24.0;
 /// The finest spacing of the preview's time grid, s; coarser ones double it.
 const GRID_BASE_S: f64 = 0.05;
+/// Bound of the preview grid's indices, `2^52`: every index of a run and its sums with the
+/// preview's point count stay exact in `f64` and far from `i64`'s overflow.
+const GRID_INDEX_MAX: f64 = 4_503_599_627_370_496.0;
 /// Points the cache holds: the grid point at or before the foot and the whole preview after it,
 /// with one to spare for the next run.
 const CACHE_POINTS: usize = GOVERNOR_SAMPLES + 2;
@@ -335,7 +338,9 @@ pub(super) fn speed_governor(
     };
     let h = spacing(level);
     let k0 = (foot.t_s / h).floor();
-    if !k0.is_finite() {
+    // A time beyond 2^52 grid points (7 million years at the finest spacing) has no grid index
+    // that can be counted on from: as unusable as a non-finite one (and never an overflow).
+    if !(k0.is_finite() && k0.abs() < GRID_INDEX_MAX) {
         return Err(StepError::NonFiniteReference);
     }
     let k0 = k0 as i64;
@@ -448,6 +453,17 @@ mod tests {
         // `governor_catch_up_grip` of the grip.
         let cap = (k.catch_up * p.grip_mps2() * 4.0).sqrt();
         assert!((first - cap).abs() < 1e-9 && (next - cap).abs() < 1e-9, "{first} {next} vs {cap}");
+    }
+
+    #[test]
+    fn a_foot_at_a_time_beyond_the_grid_is_an_error_not_an_overflow() {
+        let (k, p) = (GovernorGrip::default(), Params::default());
+        let mut reference = Counted { samples: 0, radius_m: 4.0 };
+        for t_s in [1e300, -1e300, f64::MAX, 4e15] {
+            let f = FlatSample { t_s, ..foot(&mut reference, 1.0) };
+            let r = speed_governor(&mut reference, &mut PreviewCache::default(), &f, &k, &p);
+            assert_eq!(r, Err(StepError::NonFiniteReference), "{t_s}");
+        }
     }
 
     #[test]
