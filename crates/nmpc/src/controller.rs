@@ -16,9 +16,6 @@ const ACTIVE_TOL: f64 = 1e-6;
 
 /// Speed below which a reference sample's heading is taken from its neighbour, m/s.
 const HEADING_MIN_SPEED_MPS: f64 = 1e-3;
-/// A steering command moved back into its rate band by less than this, rad, is not reported
-/// as rate-limited (the plan's band and the command's differ by rounding).
-const RATE_CLAMP_TOL_RAD: f64 = 1e-9;
 
 /// Time governor: most the clock runs faster than the reference's while it catches up (20 %).
 const CATCH_UP_RATE_MAX: f64 = 0.2;
@@ -386,7 +383,8 @@ impl Controller for Nmpc {
         if let Some(prev) = self.steer_cmd_rad {
             let band = self.limits.rate[1] * dt_cmd;
             let limited = steer_cmd.clamp(prev - band, prev + band);
-            steer_sat |= (limited - steer_cmd).abs() > RATE_CLAMP_TOL_RAD;
+            // Within ACTIVE_TOL: the plan's band and the command's differ by rounding.
+            steer_sat |= (limited - steer_cmd).abs() > ACTIVE_TOL;
             steer_cmd = limited;
         }
         self.steer_cmd_rad = Some(steer_cmd);
