@@ -2,7 +2,7 @@
 //! other, one thread between them (RustDDS runs its own event thread).
 //!
 //! Each turn waits (`mio` poll) on the odometry readers and a `timerfd` set to the next look for
-//! the loop's command (`Bridge::poll_timeout`): odometry is passed on the moment it arrives (the
+//! the loop's command (`Bridge::poll_timeout`, [`CommandSchedule`]): odometry is passed on the moment it arrives (the
 //! newest of what came, judged by [`OdomConversion`], its stamp put on the loop's clock by
 //! [`map_stamp`]); then the newest command of the loop, if one came, goes to `/drive` through
 //! the watchdog ([`CommandWatch`]): when commands stop for `[transport] command_timeout_s` it
@@ -29,6 +29,7 @@ use serde::Serialize;
 
 use crate::convert::{OdomConversion, Refusal, drive_of, map_stamp};
 use crate::msg::{AckermannDriveStamped, DRIVE_TYPE, ODOMETRY_TYPE, Odometry};
+use crate::schedule::CommandSchedule;
 
 type OdomReader = DataReader<Odometry, CDRDeserializerAdapter<Odometry>>;
 type DriveWriter = DataWriter<AckermannDriveStamped, CDRSerializerAdapter<AckermannDriveStamped>>;
@@ -40,11 +41,6 @@ const TIMER: Token = Token(3);
 const MAX_TAKE: usize = 256;
 /// How often the SIGINT/SIGTERM flag is looked at, ns.
 const SIGNAL_CHECK_NS: u64 = 10_000_000;
-/// The look for the loop's next command starts this long before it is due, ns.
-pub const COMMAND_WINDOW_NS: u64 = 500_000;
-/// How much later than the grid a command may set the next due time, ns (see
-/// `Bridge::expect_next`).
-pub const DUE_CREEP_NS: u64 = 200_000;
 /// How often the bridge looks for a command before the first one and while its watchdog holds
 /// the car, ns (it publishes speed 0 once per control period then).
 pub const IDLE_POLL_NS: u64 = 5_000_000;
@@ -132,6 +128,14 @@ pub struct Report {
     pub command_wait_us_max: f64,
     /// Commands received from the loop.
     pub commands_received: u64,
+    /// The bridge's wake-ups (returns from its wait), all causes: each costs CPU, so fewer is
+    /// better; about one per odometry message plus one per command when the looks for the
+    /// commands find them at once.
+    pub wakeups: u64,
+    /// The schedule's estimate of the 90th percentile of the loop's send delay after its tick
+    /// at the end, µs ([`CommandSchedule`]): the first look for a command waits this long
+    /// after the loop's tick.
+    pub command_send_delay_us_p90: f64,
     /// Drive messages published for the loop's commands.
     pub drives_published: u64,
     /// Drive messages of speed 0 published by the watchdog.
@@ -160,8 +164,7 @@ pub struct Bridge {
     period_ns: u64,
     poll_period: Duration,
     last_twist: Option<(Odometry, u64)>,
-    next_due_ns: Option<u64>,
-    was_tripped: bool,
+    schedule: CommandSchedule,
     ages: LatencyHistogram,
     command_waits: LatencyHistogram,
     /// A refusal's reason said on stderr already, by [`Refusal`] discriminant.
@@ -259,8 +262,7 @@ impl Bridge {
             period_ns: (1e9 / config.controller.rate_hz) as u64,
             poll_period: Duration::from_secs_f64(r.poll_period_s),
             last_twist: None,
-            next_due_ns: None,
-            was_tripped: false,
+            schedule: CommandSchedule::new((1e9 / config.controller.rate_hz) as u64),
             ages: LatencyHistogram::new(),
             command_waits: LatencyHistogram::new(),
             noticed: [false; Refusal::COUNT],
@@ -288,6 +290,7 @@ impl Bridge {
             }
             // An interrupted wait (a signal) is a turn like any other.
             let _ = self.poll.poll(&mut events, Some(Duration::from_nanos(IDLE_POLL_NS)));
+            self.report.wakeups += 1;
             for e in &events {
                 odom_ready |= e.token() == ODOM;
                 twist_ready |= e.token() == TWIST;
@@ -317,12 +320,11 @@ impl Bridge {
                 eprintln!("kfc-ros2-bridge: {notice} (speed 0 on /drive until commands return)");
             }
             if let Some(m) = received {
-                self.expect_next(now);
-                self.was_tripped = false;
+                self.schedule.command(m.stamp_ns, now);
                 self.publish_drive(false);
                 self.command_waits.record(monotonic_ns().saturating_sub(m.stamp_ns));
             } else if self.watch.tripped {
-                self.was_tripped = true;
+                self.schedule.lose_grid();
                 if now.saturating_sub(last_watchdog_drive) >= self.period_ns {
                     last_watchdog_drive = now;
                     self.publish_drive(true);
@@ -335,32 +337,23 @@ impl Bridge {
 
     /// How long the next wait on the odometry may last at `now`: odometry wakes it at once
     /// whenever it arrives; the loop's commands, which iceoryx2 does not signal, are looked for
-    /// every `[ros2] poll_period_s` from [`COMMAND_WINDOW_NS`] before the next one is due until
-    /// it comes. The loop ticks on absolute deadlines, one control period apart, and sends its
-    /// command a little after each (its wake-up lateness and its step): the next one is due one
-    /// period after the earliest such time seen ([`Self::expect_next`]). Before the first command
-    /// and while the watchdog holds the car the bridge looks every [`IDLE_POLL_NS`]; never past
-    /// the watchdog's deadline. Each wake-up costs about 25 µs of CPU here (the kernel's switch,
-    /// measured with `perf`), so the waits are as long as the commands allow.
+    /// from the time [`CommandSchedule`] predicts the next one (the loop's next tick plus the
+    /// 90th percentile of its send delay) every `[ros2] poll_period_s` until it comes. Before
+    /// the first command and while the watchdog holds the car the bridge looks every
+    /// [`IDLE_POLL_NS`]; never past the watchdog's deadline. Each wake-up costs about 25 µs of
+    /// CPU here (the kernel's switch, measured with `perf`), so the waits are as long as the
+    /// commands allow.
     fn poll_timeout(&self, now: u64) -> Duration {
         let fast = self.poll_period.as_nanos() as u64;
-        let wait = match (self.watch.last_rx_ns, self.next_due_ns) {
-            (Some(rx), Some(due)) if !self.watch.tripped => {
+        let wait = match (self.watch.last_rx_ns, self.schedule.next_look_ns()) {
+            (Some(rx), Some(look)) if !self.watch.tripped => {
                 let watchdog = (rx + self.watch.timeout_ns).saturating_sub(now);
-                let to_window = due.saturating_sub(COMMAND_WINDOW_NS).saturating_sub(now);
-                if to_window > 0 { to_window } else { fast }.min(watchdog.max(fast))
+                let to_look = look.saturating_sub(now);
+                if to_look > 0 { to_look } else { fast }.min(watchdog.max(fast))
             }
             _ => IDLE_POLL_NS,
         };
         Duration::from_nanos(wait)
-    }
-
-    /// After a command at `rx`: the next is due one period after the earlier of `rx` and the
-    /// time this one was due plus [`DUE_CREEP_NS`] (a late tick does not move the grid; a loop
-    /// restarted at a later phase is followed within a few periods).
-    fn expect_next(&mut self, rx: u64) {
-        let grid = self.next_due_ns.filter(|_| !self.was_tripped).map_or(rx, |due| rx.min(due + DUE_CREEP_NS));
-        self.next_due_ns = Some(grid + self.period_ns);
     }
 
     fn publish_drive(&mut self, watchdog: bool) {
@@ -478,6 +471,7 @@ impl Bridge {
         let r = &mut self.report;
         r.run_s = monotonic_ns().saturating_sub(self.started_ns) as f64 * 1e-9;
         r.commands_received = self.watch.received;
+        r.command_send_delay_us_p90 = self.schedule.delay_quantile_ns() * 1e-3;
         r.watchdog_episodes = self.watch.episodes;
         r.stamp_age_us_median = self.ages.quantile_ns(0.5) * 1e-3;
         r.stamp_age_us_p99 = self.ages.quantile_ns(0.99) * 1e-3;

@@ -13,9 +13,11 @@
 //!   command_timeout_s` → speed 0 until commands return.
 //!
 //! Modules: [`msg`] the ROS 2 types and their CDR layout, [`convert`] the conversions and the
-//! clock, [`bridge`] the running bridge.
+//! clock, [`schedule`] when the loop's next command is looked for, [`bridge`] the running
+//! bridge.
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod bridge;
 pub mod convert;
 pub mod msg;
+pub mod schedule;

@@ -82,7 +82,7 @@ fn summary(r: &Report) {
     eprintln!(
         "kfc-ros2-bridge: {} odometry received, {} states published, {} refused, {} malformed; {} commands, {} drives \
          published, {} watchdog episode(s) ({} speed-0 drives); odometry stamp age median {:.0} us, p99 {:.0} us; \
-         command wait median {:.0} us, p99 {:.0} us",
+         command wait median {:.0} us, p99 {:.0} us; {:.0} wake-ups a second",
         r.odom_received,
         r.states_published,
         refused,
@@ -95,5 +95,6 @@ fn summary(r: &Report) {
         r.stamp_age_us_p99,
         r.command_wait_us_median,
         r.command_wait_us_p99,
+        if r.run_s > 0.0 { r.wakeups as f64 / r.run_s } else { 0.0 },
     );
 }

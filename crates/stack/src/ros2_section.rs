@@ -13,7 +13,7 @@
 //! odom_reliability = "best_effort"  # or "reliable" (a reliable reader needs a reliable writer)
 //! drive_reliability = "reliable"    # ackermann_mux subscribes reliable
 //! history_depth = 1                 # keep-last depth of both (only the newest matters)
-//! poll_period_s = 0.00025           # how often the bridge looks for the loop's command while one is due, s
+//! poll_period_s = 0.00025           # how often the bridge looks again for a command not there at its first look, s
 //! ```
 
 use serde::de::{self, Visitor};
@@ -110,9 +110,10 @@ pub struct Ros2Section {
     pub drive_reliability: Ros2Reliability,
     /// Keep-last history depth of readers and writer, 1..=100 (default 1).
     pub history_depth: u32,
-    /// How often the bridge looks for the loop's next command while it is due (from 0.5 ms
-    /// before one control period after the earliest recent one until it comes), s, in
-    /// [0.0001, 0.01] (default 0.00025: measured 0.2 ms median wait at 100 Hz).
+    /// How often the bridge looks again for the loop's next command when it was not there at the
+    /// first look (at the loop's next tick plus the 90th percentile of its send delay, predicted
+    /// from the commands' send stamps), s, in [0.0001, 0.01] (default 0.00025; one command in ten
+    /// takes a second look).
     pub poll_period_s: f64,
 }
 
