@@ -55,7 +55,15 @@
 //! 2.5 mm of rmse_t on Table III's small tracks (Table I within 1 mm per cell in
 //! `docs/paper_grid.md`, Table R's means equal). The issue's
 //! target, under 5 % of steps at the limit, is not met by any estimate that keeps the car on the
-//! track with three periods of delay: it needs a measured yaw rate (a gyro). On a car with one
+//! track with three periods of delay. A measured yaw rate alone does not meet it either (stop 31,
+//! an experiment not kept: the simulated plant's yaw rate with 0.02 rad/s of white noise, or
+//! none, in place of this fit left Table X's feasible references at the limit in 1-16 % of
+//! steps with default sensing, against 2-11 % with the fit): the heading noise also reaches the
+//! steering through the velocity direction. Fusing that gyro into the heading (a complementary
+//! filter, 0.05-0.2 s) brought it to 0-6 %, and realistic sensing to 2-33 % (16-32 % with the
+//! fit), the rest being its 3 cm position noise through the cross-track gains: what the target
+//! needs is an estimator stage (a gyro fused into the heading, the position filtered with the
+//! model), which the project does not have. On a car with one
 //! period of delay, `yaw_window_s = 0.03, yaw_filter_s = 0.02` gives 6 %. On the race lines the
 //! NMPC's median command rate is 0.52 rad/s.
 //!
