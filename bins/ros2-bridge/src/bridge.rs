@@ -241,6 +241,7 @@ impl Bridge {
         if let Some(t) = twist.as_mut() {
             poll.registry().register(t, TWIST, Interest::READABLE).map_err(system("poll twist"))?;
         }
+        let period_ns = (1e9 / config.controller.rate_hz) as u64;
         let mut topics = vec![odom_name];
         topics.extend(twist_name);
         topics.push(drive_name);
@@ -259,10 +260,10 @@ impl Bridge {
             watch: CommandWatch::new((config.transport.command_timeout_s * 1e9) as u64),
             drive_frame: r.drive_frame.clone(),
             stale_after_ns: (config.controller.stale_after_s * 1e9) as u64,
-            period_ns: (1e9 / config.controller.rate_hz) as u64,
+            period_ns,
             poll_period: Duration::from_secs_f64(r.poll_period_s),
             last_twist: None,
-            schedule: CommandSchedule::new((1e9 / config.controller.rate_hz) as u64),
+            schedule: CommandSchedule::new(period_ns),
             ages: LatencyHistogram::new(),
             command_waits: LatencyHistogram::new(),
             noticed: [false; Refusal::COUNT],

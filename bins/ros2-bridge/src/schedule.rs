@@ -80,10 +80,11 @@ impl CommandSchedule {
         }
         let delay = sent - expected;
         if delay > PHASE_JUMP_NS {
-            self.late_run += 1;
             // One late wake-up of the loop keeps the grid; several in a row are a new phase.
-            self.tick_ns = Some(if self.late_run >= PHASE_JUMP_COMMANDS { sent } else { expected });
-            if self.late_run >= PHASE_JUMP_COMMANDS {
+            self.late_run += 1;
+            let jump = self.late_run >= PHASE_JUMP_COMMANDS;
+            self.tick_ns = Some(if jump { sent } else { expected });
+            if jump {
                 self.late_run = 0;
             }
             return;
