@@ -40,7 +40,9 @@
 //!    from `K_ψ ≈ 1.4`. The excess `e = ψ̇ − r_d` is first shrunk by the fit's own noise `σ`
 //!    (measured from its residuals): the damping acts on `e · e² / (e² + (n σ)²)`, `n =
 //!    yaw_shrink_sigmas`, so the heading noise is not counter-steered (the steering's chatter)
-//!    and a slide is.
+//!    and a slide is. The counter-steer applied is the mean of this step's and the last step's
+//!    (a zero at the Nyquist frequency, where the fit's noise changes most from one step to the
+//!    next and the car's yaw cannot follow), faded in from 1 m/s to `yaw_damping_full_mps`.
 //! 7. **Rate limits.** The steering command moves at most `steer_rate_max · dt` per step (the
 //!    actuator cannot follow faster, and a saturated steering loop adds lag), and `V̇` at most
 //!    `jerk_max · dt`.
@@ -85,7 +87,8 @@
 //! acceleration and speed at the foot, `c = clamp(g e_s, ±catch_up_mps)` the catch-up, `g = catch_up_gain_per_s`),
 //! `u_n = V_s² κ/(1 + κ e_n) + 2 ω_n ė_n + ω_n² e_n + K_n,i ∫e_n`, the flatness inverse at `θ_v` and
 //! the predicted speed gives `δ_kin`; then `δ_track = δ_kin + K_us V² tan δ_kin / L`,
-//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V` (faded in between 1 and 3 m/s), `V̇ = u_s` (the
+//! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V` (the mean of two steps', faded in between 1 and
+//! `yaw_damping_full_mps` 4 m/s), `V̇ = u_s` (the
 //! acceleration of the command and the predictor's). Gains are critically damped (`K_d = 2 ω`,
 //! `K_p = ω²`). The speed command is `v_p + c`, held within `speed_window_mps` of the measured
 //! speed and below the governor's cap, plus the lead `τ a_p` of item 10. With `projection =
@@ -144,6 +147,12 @@
 //! `governor_combined_grip` 0.8 (Table X feasible 0.232 → 0.230 m, infeasible 8.63 → 7.97 m, 160
 //! of 160 feasible runs with realistic sensing over 20 seeds; measurements in the doc of the
 //! private module `governor`).
+//!
+//! Stop 32 (issue 20) made the counter-steer the mean of two steps' and faded it in up to 4 m/s
+//! instead of 3 (`yaw_damping_full_mps`): the steps at the steering rate limit on Tables R and I
+//! with default sensing 4.7-7.8 % → 0.5-2.0 % of a table's steps (worst cell 12.1 % → 3.6 %),
+//! with realistic sensing 22-26 % → 11-16 %, every run kept and rmse_p within 0.1 mm per table
+//! (measurements in the doc of the private module `yaw`).
 //!
 //! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
 //! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):
@@ -264,6 +273,8 @@ pub struct PathKfc {
     yaw_noise_var: f64,
     /// The last steering of the tracking law alone (before the yaw damping and the limits), rad.
     steer_track_rad: f64,
+    /// The yaw damping's counter-steer of the last step (before the mean of item 6), rad.
+    counter_steer_rad: f64,
     /// The governor's last speed cap, m/s.
     governor_cap_mps: f64,
     /// Rate of change of the governor's cap between its last two runs (bounded by the car's
@@ -299,6 +310,7 @@ impl PathKfc {
             yaw_excess_radps: 0.0,
             yaw_noise_var: 0.0,
             steer_track_rad: 0.0,
+            counter_steer_rad: 0.0,
             governor_cap_mps: f64::INFINITY,
             governor_rate_mps2: 0.0,
             governor_countdown: 0,
@@ -351,6 +363,7 @@ impl Controller for PathKfc {
         self.yaw_excess_radps = 0.0;
         self.yaw_noise_var = 0.0;
         self.steer_track_rad = 0.0;
+        self.counter_steer_rad = 0.0;
         self.governor_cap_mps = f64::INFINITY;
         self.governor_rate_mps2 = 0.0;
         self.governor_countdown = 0;
@@ -430,10 +443,16 @@ impl PathKfc {
         let (v_dot_flat, delta_kin) = flatness::inverse(u1, u2, theta_v, v, l);
         let v_dot_raw = if k.decouple_speed { input.u_s } else { v_dot_flat };
         let delta_track = self.params.understeer_steering_rad(delta_kin, v, k.understeer_radpmps2);
-        // Faded in between 1 and 3 m/s: slow, the car does not slide, and the heading noise
-        // differentiated into a yaw rate would only shake the steering (its gain grows as 1 / V).
-        let fade = ((x.v_mps - 1.0) / 2.0).clamp(0.0, 1.0);
-        let delta_raw = delta_track - fade * k.yaw_damping * self.damped_yaw_excess() * l / v;
+        // Faded in between 1 m/s and `yaw_damping_full_mps`: slow, the car does not slide, and
+        // the heading noise differentiated into a yaw rate would only shake the steering (the
+        // counter-steer per rad/s of excess grows as 1 / V).
+        let fade = ((x.v_mps - 1.0) / (k.yaw_damping_full_mps - 1.0).max(1e-6)).clamp(0.0, 1.0);
+        let counter = fade * k.yaw_damping * self.damped_yaw_excess() * l / v;
+        // The mean of this step's counter-steer and the last one's: a zero at the Nyquist
+        // frequency, where the yaw-rate fit's noise changes most from step to step and the car's
+        // yaw cannot follow (module `yaw`, stop 32), for half a period of delay.
+        let delta_raw = delta_track - 0.5 * (counter + self.counter_steer_rad);
+        self.counter_steer_rad = counter;
         self.limit_and_commit(
             t_s,
             state,

@@ -91,6 +91,11 @@ pub struct PathSettings {
     /// successive measured headings; the wanted one is the steady yaw rate
     /// `V tan δ_track / (L + K_us V²)` of the tracking law's own steering.
     pub yaw_damping: f64,
+    /// Speed from which the yaw damping acts in full, m/s (default 4; 3 before stop 32). Below
+    /// it the counter-steer is faded in linearly from 0 at 1 m/s (at 1 m/s or less: in full
+    /// from 1 m/s): a slow car does not slide, and the counter-steer per rad/s of measured
+    /// excess yaw rate grows as `1 / V`, and with it the heading noise's share of the steering.
+    pub yaw_damping_full_mps: f64,
     /// Time constant of a first-order filter after the yaw-rate fit, s (default 0: none).
     /// Before issue 20 the yaw rate was this filter (0.02 s) of the heading differences
     /// (`yaw_window_s = 0.01`).
@@ -160,6 +165,7 @@ impl Default for PathSettings {
             catch_up_gain_per_s: 1.5,
             curvature_window_s: 0.2,
             yaw_damping: 3.0,
+            yaw_damping_full_mps: 4.0,
             yaw_filter_s: 0.0,
             yaw_window_s: 0.05,
             yaw_shrink_sigmas: 2.0,
@@ -201,6 +207,7 @@ impl PathSettings {
             ("governor_brake_grip", self.governor_brake_grip),
             ("governor_preview_m", self.governor_preview_m),
             ("governor_combined_grip", self.governor_combined_grip),
+            ("yaw_damping_full_mps", self.yaw_damping_full_mps),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(SettingsError::NotPositive(name));

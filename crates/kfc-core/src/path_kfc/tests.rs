@@ -128,13 +128,16 @@ fn noisy_straight(settings: PathSettings, sigma: f64, quiet: usize, slide: usize
 #[test]
 fn the_yaw_damping_leaves_the_heading_noise_alone_but_not_a_slide() {
     // Heading noise of 0.005 rad (the simulator's estimator): with the excess yaw rate shrunk
-    // by its own measured noise the command moves far less from step to step than with the
+    // by its own measured noise the command moves less from step to step than with the
     // estimate as it is (issue 20's chatter)...
     let shrunk = PathSettings::default();
     let raw = PathSettings { yaw_shrink_sigmas: 0.0, ..shrunk };
     let (quiet_shrunk, _) = noisy_straight(shrunk, 0.005, 2000, 0, 0.0);
     let (quiet_raw, _) = noisy_straight(raw, 0.005, 2000, 0, 0.0);
-    assert!(quiet_shrunk < 0.6 * quiet_raw, "shrunk {quiet_shrunk} rad per step, raw {quiet_raw}");
+    assert!(quiet_shrunk < 0.7 * quiet_raw, "shrunk {quiet_shrunk} rad per step, raw {quiet_raw}");
+    // The counter-steer is the mean of two steps' (stop 32): 0.0059 rad per step here, 0.0090
+    // with this step's alone (0.0094 and 0.0150 without the shrinkage).
+    assert!(quiet_shrunk < 0.007, "shrunk {quiet_shrunk} rad per step");
     // ... but a car whose heading starts turning at 1 rad/s more than it steers (the rear
     // sliding out), 0.1 s into the slide, is counter-steered (by about half of
     // K_ψ · 1 rad/s · L / V against the undamped law, which also steers against the heading) as

@@ -53,9 +53,9 @@
 //! on Table I a_max 2 with realistic sensing (240 runs) none. The default is the one that loses
 //! fewest runs: it halves the chatter (45 % → 18 % of race-line steps at the limit) at the cost of
 //! 2.5 mm of rmse_t on Table III's small tracks (Table I within 1 mm per cell in
-//! `docs/paper_grid.md`, Table R's means equal). The issue's
-//! target, under 5 % of steps at the limit, is not met by any estimate that keeps the car on the
-//! track with three periods of delay. A measured yaw rate alone does not meet it either (stop 31,
+//! `docs/paper_grid.md`, Table R's means equal). No estimate alone met the issue's
+//! target, under 5 % of steps at the limit, and kept the car on the track with three periods
+//! of delay; the mean of two counter-steers below does, with default sensing. A measured yaw rate alone does not meet it either (stop 31,
 //! an experiment not kept: the simulated plant's yaw rate with 0.02 rad/s of white noise, or
 //! none, in place of this fit left Table X's feasible references at the limit in 1-16 % of
 //! steps with default sensing, against 2-11 % with the fit): the heading noise also reaches the
@@ -97,6 +97,53 @@
 //! shrinkage meets the 5 % on Tables R and I but slides cars with realistic sensing;
 //! realistic sensing with 5 % less grip stays the hardest column for every value (34-38 of 40
 //! runs).
+//!
+//! # The mean of two counter-steers (stop 32)
+//!
+//! With the shrinkage the steering still moved at the rate limit in 5-8 % of the steps of
+//! Tables R and I (worst cells 8-12 %), and `yaw_damping = 0` took a race line's share to 0 %:
+//! the chatter was still the counter-steer. The spectrum of the command's step-to-step change
+//! (Oschersleben's race line at 0.9, default sensing) had 45 % of its power between 35 and 50 Hz
+//! and 76 % above 20 Hz. The least-squares slope gives the newest heading its largest weight, so
+//! its step-to-step change is as large as its noise (0.12 rad/s each at 0.005 rad of heading
+//! noise), and the car's yaw cannot follow a counter-steer that changes sign every period. The
+//! counter-steer applied is now the mean of this step's and the last step's: a zero at the
+//! Nyquist frequency (50 Hz) for 5 ms of delay in the yaw damping alone. The same steering at
+//! low speed, where the counter-steer per rad/s of excess (`K_ψ L / V`) is largest and the car
+//! does not slide, made the rest: on Table I at a_max 2 the steps below 3 m/s were at the limit in
+//! 28 % of cases, above 7 m/s in none. The damping is faded in up to `yaw_damping_full_mps`
+//! 4 m/s instead of 3. Measured on the old and the new release binary side by side (`kfc grid
+//! --tables R --runs 5`, `--tables I --amax 2` and `--amax 5`, `--tables X --references
+//! ../shared/references`, each `--controllers kfc-path --json` with `--sensing default` and
+//! `realistic`; means over the table's cells, worst cell in brackets; "rate": median command
+//! rate, rad/s, the NMPC's in the same run beside it):
+//!
+//! | table, sensing | runs completed | at the rate limit: before → now | rate: before → now (NMPC) | rmse_p, m: before → now |
+//! | --- | --- | --- | --- | --- |
+//! | R, default | 60/60 both | 4.7 % (8.1) → **0.5 % (1.5)** | 0.82 → 0.56 (0.48) | 0.0279 → 0.0278 |
+//! | I a_max 2, default | 60/60 both | 7.9 % (12.4) → **2.0 % (3.5)** | 0.91 → 0.61 (0.54) | 0.0386 → 0.0385 |
+//! | I a_max 5, default | 60/60 both | 7.3 % (11.2) → **1.9 % (3.2)** | 0.89 → 0.60 (0.49) | 0.0496 → 0.0496 |
+//! | X, default | 80/80 both | 7.9 % (12.0) → 2.5 % (5.6) | 0.93 → 0.64 (0.51) | 0.0490 → 0.0489 |
+//! | R, realistic | 60/60 both | 22.1 % (29.5) → 11.4 % (19.2) | 1.68 → 1.30 | 0.0364 → 0.0361 |
+//! | I a_max 2, realistic | 60/60 both | 26.6 % (35.2) → 16.5 % (24.4) | 1.83 → 1.42 | 0.0458 → 0.0456 |
+//! | I a_max 5, realistic | 60/60 both | 24.5 % (32.5) → 14.5 % (21.7) | 1.73 → 1.34 | 0.0570 → 0.0567 |
+//! | X, realistic | 80/80 both | 26.5 % (36.3) → 16.5 % (26.5) | 1.84 → 1.44 | 0.0610 → 0.0617 |
+//!
+//! Per cell, rmse_p rose by at most 0.07 mm on Tables R and I with default sensing (0.2 mm with
+//! realistic), rmse_t by at most 0.15 mm and lap times by at most 0.02 s; kfc-path's median
+//! command rate is at most 1.75 times the NMPC's in every cell of Tables R and I (1.29 on R).
+//! Oschersleben 8 of Table X with realistic sensing, whose 5 runs spread most, gave rmse_p
+//! 0.093 → 0.107 m; over 20 runs (seed 101) 0.076 → 0.073 m. The runs kept are the same in
+//! every other check, old and new side by side: seed 11 with realistic sensing (Table X 10 runs,
+//! R and I a_max 5 5 runs: 80/80, 60/60, 60/60 both), a car with 5 % less grip (X realistic
+//! 36/40 both, I a_max 5 realistic 35/36 both), three periods of delay with default noise
+//! (X 40/40, R and I 36/36 both; at the limit 8.5 → 4.2 %, 3.9 → 0.3 %, 7.2 → 1.9 %), the
+//! paper grid's Tables I-IV (every run both, default and realistic, but Table II with realistic
+//! sensing, which loses runs on IMS and Monza at 12 m/s: 252/280 before, 254/280 now over seeds
+//! 1 and 11, 10 runs). Tables III and IV (the small tracks, 1-5 m/s) still chatter: 32 → 12 %
+//! and 36 → 25 % with default sensing, 65 → 54 % and 76 → 71 % with realistic. On Table III it
+//! is still the damping (2.7 % with `yaw_damping = 0`); on Table IV it is not (22 % without it):
+//! there the tracking law's own steering per m/s² of correction, `L / V²`, carries the noise.
 
 /// Most heading increments the window holds (16 increments: 0.16 s at 100 Hz).
 pub(super) const YAW_WINDOW_MAX: usize = 16;
