@@ -49,3 +49,19 @@ fn without_the_speed_governor_the_infeasible_lap_spins_off() {
     let (summary, _) = run_cell(&c, &common::track(&c.run.reference.track), &config).unwrap();
     assert!(summary.completed_runs < c.run.runs || summary.eps_m_mean > 0.8, "{summary:?}");
 }
+
+#[test]
+fn kfc_path_steers_off_its_rate_limit_on_a_race_line() {
+    // Issue 20's chatter: on Oschersleben's race line at 0.8 the command moved at the servo's
+    // rate limit in 8.1 % of the steps (5 runs) before the counter-steer became the mean of two
+    // steps' (stop 32), 1.5 % since, with a median command rate of 0.65 rad/s (0.94 before; the
+    // NMPC's 0.60).
+    let mut c = Cell::new("Oschersleben", Kind::Raceline, 0.0, ControllerKind::KfcPath, PlantKind::Dynamic);
+    c.run.reference.speed_scale = 0.8;
+    c.resolve_reference(Some(&common::tracks_dir())).unwrap();
+    let (s, _) = run_cell(&c, &common::track("Oschersleben"), &SimConfig::default()).unwrap();
+    assert_eq!(s.completed_runs, 1, "{s:?}");
+    assert!(s.steer_rate_limited_share_mean < 0.04, "rate-limited share {}", s.steer_rate_limited_share_mean);
+    assert!(s.steer_rate_median_radps_mean < 0.8, "median command rate {}", s.steer_rate_median_radps_mean);
+    assert!(s.rmse_p_m_mean < 0.03, "rmse_p {}", s.rmse_p_m_mean);
+}
