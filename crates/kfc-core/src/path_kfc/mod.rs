@@ -84,7 +84,9 @@
 //!     at 12 m/s: 2.5 m rmse_t).
 //!
 //! With `U = u_s T + u_n N`, `u_s = a_p + 2 ω_s (v_p + c − V_s)` (`a_p`, `v_p` the path profile's
-//! acceleration and speed at the foot, `c = clamp(g e_s, ±catch_up_mps)` the catch-up, `g = catch_up_gain_per_s`),
+//! acceleration and speed at the foot, `c = clamp(g e_s + (g_far − g) f sgn(e_s) max(|e_s| − e_0, 0), ±catch_up_mps)`
+//! the catch-up, `g = catch_up_gain_per_s`, `g_far = catch_up_far_gain_per_s` beyond `e_0 =
+//! catch_up_near_m`, `f = clamp(1 − v_p² |κ| / (catch_up_far_lateral_grip · μ g), 0, 1)`),
 //! `u_n = V_s² κ/(1 + κ e_n) + 2 ω_n ė_n + ω_n² e_n + K_n,i ∫e_n`, the flatness inverse at `θ_v` and
 //! the predicted speed gives `δ_kin`; then `δ_track = δ_kin + K_us V² tan δ_kin / L`,
 //! `δ = δ_track − K_ψ (ψ̇ − r_d) L / V` (the mean of two steps', faded in between 1 and
@@ -153,6 +155,39 @@
 //! with default sensing 4.7-7.8 % → 0.5-2.0 % of a table's steps (worst cell 12.1 % → 3.6 %),
 //! with realistic sensing 22-26 % → 11-16 %, every run kept and rmse_p within 0.1 mm per table
 //! (measurements in the doc of the private module `yaw`).
+//!
+//! Stop 32 also made the catch-up close a real lag faster. On Table X the car loses 0.2-0.4 m
+//! in each braking zone where the reference brakes harder than the governor lets it while
+//! turning, and, with the one gain of 1.5 /s, made it up only over the following bends: on
+//! Oschersleben at 12 m/s it ran 0.2-0.8 m behind the whole lap (along-track RMS 0.47 m; the
+//! lag grew by 1.63 m in total while the reference braked and shrank by 1.62 m while it
+//! accelerated). The lag beyond `catch_up_near_m` (0.1 m) now gets `catch_up_far_gain_per_s`
+//! (4 /s) where the path is straight, faded out as the plan's lateral acceleration at the car's
+//! point reaches `catch_up_far_lateral_grip` (half the grip); within the band, and in bends, the
+//! gentle gain alone, so the race lines and the paper's references, whose along-track errors
+//! stay within a few centimetres, are tracked as before. Measured with `kfc grid --tables X
+//! --references ../shared/references --runs 5 --controllers kfc-path --json` (the 8 feasible
+//! references: runs completed, mean rmse_t in m, worst in brackets; Tables R and I at a_max 2
+//! and 5 with both sensings, 3 runs; "μ × 0.95": `--plant-mu-scale 0.95 --sensing realistic`):
+//!
+//! | catch-up | X default | X realistic | X realistic, seed 11, 10 runs | X, three periods of delay | X μ × 0.95 | Tables R, I |
+//! | --- | --- | --- | --- | --- | --- | --- |
+//! | one gain 1.5 /s (before) | 40/40, 0.230 (0.463) | 40/40, 0.244 (0.468) | 80/80, 0.237 (0.472) | 40/40, 0.234 | 36/40 | |
+//! | one gain 2.4 /s | 40/40, 0.192 (0.350) | 40/40, 0.203 | | | | rmse_p +0.1-0.3 mm per table (5 runs), in a cell +1.3 mm and ε +12 mm |
+//! | one gain 3 /s | 40/40, 0.180 (0.318) | 40/40, 0.186 | | 40/40, 0.176 | | rmse_p +0.2-0.4 mm per table |
+//! | 4 /s beyond 0.1 m, everywhere | 40/40, 0.182 (0.317) | 40/40, 0.187 | 80/80, 0.183 | 40/40, 0.177 | **31/40** (Monza 12: 0 of 5) | unchanged |
+//! | **4 /s beyond 0.1 m on straights (the default)** | 40/40, **0.201 (0.365)** | 40/40, 0.212 (0.361) | 80/80, 0.204 (0.356) | 40/40, 0.200 | 36/40 | unchanged (per cell within 0.06 mm of rmse_p, 0.1 ms of lap time) |
+//!
+//! Everywhere, the far gain sped a late car with 5 % less grip than the controller assumes out
+//! of Monza's chicane at 12 m/s faster than the reference while it still turned, and it ran
+//! wide; on straights only it completes what the one gain completed. The paper grid's Tables
+//! I-IV keep every run they completed, with both sensings (Table II with realistic sensing,
+//! seeds 1 and 11, 10 runs: 257 of 280 against 254). On Table X the NMPC is now ahead of `kfc-path` on
+//! Oschersleben 8 (0.227 against 0.277 m) and Silverstone 8 (0.197 against 0.200 m) only, of
+//! the eight feasible references (before: also on Monza 8 and Oschersleben 12). `kfc-path` is
+//! still above the issue's 0.20 m on four of the eight (Monza 12 0.218, Oschersleben 8 and 12
+//! 0.277 and 0.365, Silverstone 12 0.286; Silverstone 8 0.1996): the braking zones' loss
+//! itself, which `governor_combined_grip` sets (module doc of `governor`).
 //!
 //! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
 //! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):
@@ -637,7 +672,7 @@ impl PathKfc {
             // the feed-forward is the car's own centripetal acceleration on the parallel curve
             // it drives (curvature κ / (1 + κ e_n)).
             let e_s = (t_ref - rp.t_s) * 0.5 * (vr + vp);
-            let catch_up = (k.catch_up_gain_per_s * e_s).clamp(-k.catch_up_mps, k.catch_up_mps);
+            let catch_up = self.catch_up_mps(e_s, vp, kappa);
             let a_p = if vp > 1e-6 { rp.tangential_accel_mps2() * v_along / vp } else { 0.0 };
             let kappa_car = kappa / (1.0 + kappa * e_n).max(0.5);
             PathInput {
@@ -651,7 +686,7 @@ impl PathKfc {
             let (dvx, dvy) = (r.vx_mps - cvx, r.vy_mps - cvy);
             let (e_s, de_s) = (dx * tx + dy * ty, dvx * tx + dvy * ty);
             let a_t = r.ax_mps2 * tx + r.ay_mps2 * ty;
-            let catch_up = (k.catch_up_gain_per_s * e_s).clamp(-k.catch_up_mps, k.catch_up_mps);
+            let catch_up = self.catch_up_mps(e_s, vr, kappa);
             PathInput {
                 u_s: a_t + 2.0 * ws * de_s + ws * ws * e_s,
                 v_des: vr + catch_up,
@@ -659,6 +694,22 @@ impl PathKfc {
                 de_n: dvx * nx + dvy * ny,
             }
         }
+    }
+
+    /// The catch-up on the time law's lag `e_s` (m, positive behind) where the path's speed is
+    /// `v_path` and its curvature `kappa`, m/s: `catch_up_gain_per_s` on the lag up to
+    /// `catch_up_near_m`, `catch_up_far_gain_per_s` on the rest where the path is straight
+    /// (faded out as the plan's lateral acceleration `v_path² |κ|` goes from 0 to
+    /// `catch_up_far_lateral_grip · μ g`, the gentle gain alone beyond), bounded by
+    /// `±catch_up_mps`.
+    fn catch_up_mps(&self, e_s: f64, v_path: f64, kappa: f64) -> f64 {
+        let k = &self.settings;
+        let beyond = (e_s.abs() - k.catch_up_near_m).max(0.0);
+        let lateral = k.catch_up_far_lateral_grip * self.params.grip_mps2();
+        let straight =
+            if lateral > 0.0 { (1.0 - v_path * v_path * kappa.abs() / lateral).clamp(0.0, 1.0) } else { 0.0 };
+        let far = (k.catch_up_far_gain_per_s - k.catch_up_gain_per_s) * straight * beyond;
+        (k.catch_up_gain_per_s * e_s + far.copysign(e_s)).clamp(-k.catch_up_mps, k.catch_up_mps)
     }
 
     /// Rate limits, then the actuator limits, on the raw `[v̇, δ, δ_track]`; the speed set point

@@ -80,8 +80,26 @@ pub struct PathSettings {
     /// With `projection`: how much faster than the path's speed profile where it is the car
     /// may go to catch up with the time law, m/s (default 2.0).
     pub catch_up_mps: f64,
-    /// With `projection`: catch-up speed per metre of lag behind the time law, 1/s (default 1.5).
+    /// With `projection`: catch-up speed per metre of lag behind the time law (or lead ahead of
+    /// it), 1/s (default 1.5), on the lag up to `catch_up_near_m`.
     pub catch_up_gain_per_s: f64,
+    /// The lag behind the time law up to which `catch_up_gain_per_s` alone applies, m (default
+    /// 0.1: three times the position noise of `--sensing realistic`, and five or more times the
+    /// along-track error of a race line or of the paper's references, which the gentle gain
+    /// tracks as it did before stop 32).
+    pub catch_up_near_m: f64,
+    /// Catch-up speed per metre of the lag beyond `catch_up_near_m`, 1/s (default 4; equal to
+    /// `catch_up_gain_per_s`: one gain throughout, as before stop 32), where the path is
+    /// straight (see `catch_up_far_lateral_grip`). A car that lost half a metre braking for a
+    /// bend it could not take at the reference's pace makes it up on the next straight
+    /// instead of over the rest of the lap.
+    pub catch_up_far_gain_per_s: f64,
+    /// Lateral acceleration of the plan, as a fraction of `μ g`, at which the far gain is faded
+    /// out, dimensionless (default 0.5; 0: never the far gain). Between 0 and this the far
+    /// gain's share falls linearly. Where the plan turns at half the grip the friction ellipse
+    /// still leaves 87 % of the car's acceleration; out of a bend, where the plan's own
+    /// acceleration and turning use the tyres, the far gain ran a car with 5 % less grip wide.
+    pub catch_up_far_lateral_grip: f64,
     /// With `projection`: the curvature feed-forward is the mean over this window of the
     /// reference's time centred on the projection, s (default 0.2; 0: the curvature at the
     /// projection).
@@ -163,6 +181,9 @@ impl Default for PathSettings {
             decouple_speed: true,
             catch_up_mps: 2.0,
             catch_up_gain_per_s: 1.5,
+            catch_up_near_m: 0.1,
+            catch_up_far_gain_per_s: 4.0,
+            catch_up_far_lateral_grip: 0.5,
             curvature_window_s: 0.2,
             yaw_damping: 3.0,
             yaw_damping_full_mps: 4.0,
@@ -225,6 +246,9 @@ impl PathSettings {
             ("speed_lead_up_s", self.speed_lead_up_s),
             ("speed_lead_down_s", self.speed_lead_down_s),
             ("catch_up_gain_per_s", self.catch_up_gain_per_s),
+            ("catch_up_near_m", self.catch_up_near_m),
+            ("catch_up_far_gain_per_s", self.catch_up_far_gain_per_s),
+            ("catch_up_far_lateral_grip", self.catch_up_far_lateral_grip),
             ("curvature_window_s", self.curvature_window_s),
             ("yaw_damping", self.yaw_damping),
             ("yaw_filter_s", self.yaw_filter_s),

@@ -226,3 +226,30 @@ fn a_late_car_catches_up_in_a_bend_the_reference_takes_within_the_tyres() {
     let held = command(PathSettings { governor_catch_up_grip: settings.governor_lateral_grip, ..settings });
     assert!(held <= lateral + 1e-9, "{held} above {lateral}");
 }
+
+#[test]
+fn a_lag_beyond_the_near_band_is_caught_up_faster_on_a_straight_only() {
+    let p = Params::default();
+    let s = PathSettings::default();
+    let c = PathKfc::new(p, s).unwrap();
+    let near = s.catch_up_gain_per_s;
+    // Within `catch_up_near_m` (0.1 m): the gentle gain alone, as before stop 32.
+    assert!((c.catch_up_mps(0.05, 8.0, 0.0) - near * 0.05).abs() < 1e-12);
+    // Half a metre behind on a straight: the far gain on the 0.4 m beyond the band, and the
+    // same ahead of the time law with the sign turned.
+    let far = near * 0.5 + (s.catch_up_far_gain_per_s - near) * 0.4;
+    assert!((c.catch_up_mps(0.5, 8.0, 0.0) - far).abs() < 1e-12);
+    assert!((c.catch_up_mps(-0.5, 8.0, 0.0) + far).abs() < 1e-12);
+    // In a bend the plan takes at `catch_up_far_lateral_grip` of the grip (or harder): the gentle
+    // gain alone; halfway there, half the far part.
+    let kappa = s.catch_up_far_lateral_grip * p.grip_mps2() / 64.0;
+    assert!((c.catch_up_mps(0.5, 8.0, kappa) - near * 0.5).abs() < 1e-12);
+    assert!((c.catch_up_mps(0.5, 8.0, -2.0 * kappa) - near * 0.5).abs() < 1e-12);
+    assert!((c.catch_up_mps(0.5, 8.0, 0.5 * kappa) - 0.5 * (far + near * 0.5)).abs() < 1e-12);
+    // Bounded by `catch_up_mps` either way.
+    assert_eq!(c.catch_up_mps(5.0, 8.0, 0.0), s.catch_up_mps);
+    assert_eq!(c.catch_up_mps(-5.0, 8.0, 0.0), -s.catch_up_mps);
+    // The far gain equal to the near one: one gain throughout (the law before stop 32).
+    let one = PathKfc::new(p, PathSettings { catch_up_far_gain_per_s: near, ..s }).unwrap();
+    assert!((one.catch_up_mps(0.5, 8.0, 0.0) - near * 0.5).abs() < 1e-12);
+}
