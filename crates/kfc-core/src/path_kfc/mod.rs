@@ -152,9 +152,9 @@
 //!
 //! Stop 32 (issue 20) made the counter-steer the mean of two steps' and faded it in up to 4 m/s
 //! instead of 3 (`yaw_damping_full_mps`): the steps at the steering rate limit on Tables R and I
-//! with default sensing 4.7-7.8 % → 0.5-2.0 % of a table's steps (worst cell 12.1 % → 3.6 %),
-//! with realistic sensing 22-26 % → 11-16 %, every run kept and rmse_p within 0.1 mm per table
-//! (measurements in the doc of the private module `yaw`).
+//! with default sensing 4.7-7.9 % → 0.5-2.0 % of a table's steps (worst cell 12.4 % → 3.5 %),
+//! with realistic sensing 22-27 % → 11-16 %, every run kept and no table's rmse_p up by more
+//! than 0.1 mm (measurements in the doc of the private module `yaw`).
 //!
 //! Stop 32 also made the catch-up close a real lag faster. On Table X the car loses 0.2-0.4 m
 //! in each braking zone where the reference brakes harder than the governor lets it while
