@@ -118,11 +118,10 @@ impl Params {
     /// many lateral accelerations.
     #[inline]
     pub fn braking_grip(&self, share: f64) -> BrakingGrip {
-        let cap = share * self.grip_mps2();
+        let ratio = self.accel_max_mps2 / self.grip_mps2();
         BrakingGrip {
-            cap_mps2: cap,
-            inv_cap: 1.0 / cap,
-            ellipse_mps2: share * self.accel_max_mps2,
+            cap_mps2: share * self.grip_mps2(),
+            axis_ratio2: ratio * ratio,
             load_per_mps2: if self.cg_height_m > 0.0 {
                 self.lf_m / (self.mu * self.cg_height_m)
             } else {
@@ -180,10 +179,9 @@ impl Params {
 pub struct BrakingGrip {
     /// The lateral acceleration that leaves nothing for braking, m/s².
     cap_mps2: f64,
-    /// `1 / cap_mps2`, 1/(m/s²).
-    inv_cap: f64,
-    /// The friction ellipse's braking axis, m/s².
-    ellipse_mps2: f64,
+    /// The square of the friction ellipse's ratio of axes, `(a_max / μ g)²` (the same at every
+    /// share: the braking axis is `a_max` times the share, the lateral one `μ g` times it).
+    axis_ratio2: f64,
     /// The rear axle's braking per m/s² of lateral grip left, `lf / (μ h)` (infinite without
     /// a CG height: no load transfer).
     load_per_mps2: f64,
@@ -196,13 +194,23 @@ impl BrakingGrip {
     #[inline]
     pub fn at(&self, a_y_mps2: f64) -> f64 {
         let a_y = Float::abs(a_y_mps2);
-        if a_y.is_nan() || a_y >= self.cap_mps2 {
+        // Also 0 for a cap that is not a number (no division here: it is on the governor's path).
+        if a_y.is_nan() || self.cap_mps2.is_nan() || a_y >= self.cap_mps2 {
             return 0.0;
         }
-        let ratio = a_y * self.inv_cap;
-        let ellipse2 = self.ellipse_mps2 * self.ellipse_mps2 * (1.0 - ratio * ratio);
-        let load = (self.cap_mps2 - a_y) * self.load_per_mps2;
+        let cap = self.cap_mps2;
+        let ellipse2 = self.axis_ratio2 * (cap * cap - a_y * a_y);
+        let load = (cap - a_y) * self.load_per_mps2;
         if load * load <= ellipse2 { load } else { Float::sqrt(ellipse2) }
+    }
+
+    /// The same tyres with `reserve_mps2` more of their lateral acceleration kept in reserve:
+    /// the braking at `a_y` is the braking these allow at `a_y + reserve` (the rear axle's
+    /// limit), on the ellipse of the share of the grip left. A reserve of all the grip or more
+    /// leaves no braking at any lateral acceleration.
+    #[inline]
+    pub fn less(self, reserve_mps2: f64) -> Self {
+        Self { cap_mps2: self.cap_mps2 - reserve_mps2, ..self }
     }
 }
 
@@ -223,6 +231,22 @@ mod tests {
         assert_eq!(p.braking_grip_mps2(p.grip_mps2()), 0.0);
         assert_eq!(p.braking_grip_mps2(f64::NAN), 0.0);
         assert_eq!(Params { cg_height_m: -1.0, ..p }.validate(), Err(ParamsError::Negative("cg_height_m")));
+    }
+
+    #[test]
+    fn a_reserve_of_lateral_acceleration_is_a_smaller_share_of_the_grip() {
+        let p = Params::default();
+        let (g, reserve) = (p.grip_mps2(), 1.1);
+        let kept = p.braking_grip(0.85).less(reserve);
+        let share = p.braking_grip(0.85 - reserve / g);
+        for a_y in [0.0, 2.0, 5.0, 7.0, 7.5] {
+            assert!((kept.at(a_y) - share.at(a_y)).abs() < 1e-9, "{a_y}");
+        }
+        // The rear axle: the braking at `a_y` of the tyres at the full share at `a_y + reserve`.
+        let full = p.braking_grip(0.85);
+        assert!((kept.at(6.0) - full.at(7.1)).abs() < 1e-9);
+        assert_eq!(full.less(g).at(0.0), 0.0, "no grip left");
+        assert_eq!(full.less(f64::NAN).at(1.0), 0.0, "a reserve that is not a number");
     }
 
     #[test]

@@ -188,7 +188,13 @@ impl Nmpc {
             _ => t_s,
         };
         let foot = reference.sample(tau);
-        let mut grip = GovernorGrip { combined: self.settings.governor_combined_grip, ..GovernorGrip::default() };
+        // One share at every speed: the NMPC's margin was measured so (crate README, "Time
+        // governor"), not with `kfc-path`'s reserve for the steering's error.
+        let mut grip = GovernorGrip {
+            combined: self.settings.governor_combined_grip,
+            steer_error_rad: 0.0,
+            ..GovernorGrip::default()
+        };
         // The preview reaches at least the distance the car needs to slow down from the
         // fastest catch-up speed `(1 + 0.2) v` at the governor's braking rate, so a bend the
         // clock runs into while catching up is always in sight.

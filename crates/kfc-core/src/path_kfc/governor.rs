@@ -41,6 +41,61 @@
 //! of 20 runs: the reference brakes into bends beyond what the rear axle holds (for 0.8-2.7 s of
 //! each lap on seven of the eight feasible references, against the car's own
 //! [`Params::braking_grip_mps2`]), and a later, harder braking leaves less margin there.
+//!
+//! # A reserve for the steering's error that grows with the speed (stop 33)
+//!
+//! With one share of the grip at every speed, the margin for braking while turning had to be
+//! the one IMS at 12 m/s needs: its reference brakes at 5 m/s² inside bends it takes at
+//! 0.8 μ g, beyond the rear axle's 4.2 m/s² there, and with realistic sensing (seed 1) the car
+//! slid at the first bend even at 0.8 (rear slip to 0.6 rad). At that share the governor lets
+//! the car brake at nothing at 0.8 μ g (at 0.7 μ g, 2.1 m/s²), so on the slow, twisty
+//! references the car was held below the plan in half the steps (Oschersleben at 8 m/s: the lag
+//! grew by 0.15-0.2 m in each braking zone and stayed 0.4-0.55 m through the bends after it). A
+//! single larger share completes the slow references but spins IMS 12 (0.9: 0 of 5 with
+//! realistic sensing).
+//!
+//! What grows with the speed is the lateral acceleration a steering error `σ` makes, `V² σ / L`
+//! (at 12 m/s, 0.0025 rad is 1.1 m/s²), so that part of the margin is now kept as such: the
+//! share on a segment is `governor_combined_grip − σ W / (L μ g)`, `W` the speed² the governor
+//! allows at its end, `σ` = `governor_steer_error_rad`; the rest of the margin (the
+//! localisation's noise, the road's μ) stays one share. Measured with `kfc grid --tables X
+//! --references ../shared/references --runs 5 --controllers kfc-path --json` (the 8 feasible
+//! references: runs completed, mean rmse_t in m, worst reference in brackets; "μ × 0.95":
+//! `--plant-mu-scale 0.95 --sensing realistic`; "seed 11": `--sensing realistic --seed 11
+//! --runs 10`; "delay": `--delay-steps 3`):
+//!
+//! | share at standstill, `σ` | X default | X realistic | μ × 0.95 | delay | seed 11 |
+//! | --- | --- | --- | --- | --- | --- |
+//! | 0.8, 0 (before) | 40/40, 0.201 (0.365) | 40/40, 0.212 (0.361) | 36/40, 3.81 | 40/40, 0.200 | 80/80, 0.204 |
+//! | 0.9, 0 | 40/40, 0.125 (0.194) | **31/40** (IMS 12: 0 of 5) | | | |
+//! | 1, 0.0047 rad (the V² part alone: 0.8 at 12 m/s) | 40/40, 0.100 (0.134) | **26/40** (Monza, Oschersleben, Silverstone) | | | |
+//! | 0.85, 0.002 | 40/40, 0.172 (0.290) | 40/40, 0.179 (0.297) | 40/40, 0.715 (one run slid) | 40/40, 0.167 | 80/80, 0.176 |
+//! | **0.85, 0.0025 (the default)** | 40/40, **0.177 (0.296)** | 40/40, 0.184 (0.301) | 40/40, 0.214 | 40/40, 0.173 | 80/80, 0.181 |
+//! | 0.85, 0.003 | 40/40, 0.184 (0.303) | 40/40, 0.189 (0.307) | 40/40, 0.221 | 40/40, 0.179 | 80/80, 0.186 |
+//! | 0.86, 0.003 | 40/40, 0.173 (0.285) | 40/40, 0.388 (1.79) | 40/40, 0.243 | 40/40, 0.168 | 80/80, 0.181 |
+//! | 0.87, 0.004 | 40/40, 0.176 (0.281) | 40/40, 0.924 (6.06) | 40/40, 0.252 | 40/40, 0.170 | 80/80, 0.181 |
+//!
+//! The V² part alone leaves too little at low speed for realistic sensing's noise; the constant
+//! part above 0.85 starts to slide cars with realistic sensing. At the default the share is 0.74
+//! at 12 m/s (0.8 before), 0.80 at 8 m/s and 0.83 at 5 m/s: IMS 12 is a little slower than before
+//! (rmse_t 0.114 → 0.131 m), the slow references faster (Oschersleben 8 0.277 → 0.229 m). Also
+//! at the default: 160 of 160 feasible runs with realistic sensing over 20 runs of seed 101
+//! (159 before; mean rmse_t 0.304 → 0.182 m); the infeasible references all completed with both
+//! sensings; Table II of the paper grid with realistic sensing, 20 runs, 259 of 280 laps against
+//! 257, and with default sensing all 280 (rmse_t 11.975 → 11.799 m). Tables R and I (a_max 2
+//! and 5, both sensings, 5 runs): every run kept, per cell rmse_t and rmse_p within 0.3 mm and
+//! the lap time within 1 ms; ε up by 3.4 mm (default sensing) and 4.6 mm (realistic) on one
+//! cell, Table I at a_max 5 on Silverstone at 8 m/s (0.163 → 0.166 m, the same bend at 46.5 s,
+//! the same with seeds 1, 11 and 21), by at most 1.3 mm elsewhere.
+//!
+//! Also tried and not kept: never commanding a speed that falls faster than the tyres allow
+//! while they turn (`B(v² κ)` at the car's point, a floor under the command's descent), with
+//! the share 0.9: 22 of 40 feasible runs with realistic sensing with the floor at the tyres'
+//! whole grip, 30 of 40 with default sensing with the floor at 0.9 of it; a car that may not
+//! brake in a bend reaches the next one too fast. And dropping the catch-up's allowance
+//! (`governor_catch_up_grip`) at the points the reference brakes into beyond the tyres: slower
+//! everywhere (0.431 m at the share 0.8), and IMS 12 still spun in 2 of 5 runs with realistic
+//! sensing.
 
 // sqrt and abs without std; when std is linked (tests), its inherent f64 methods shadow the trait.
 #[allow(unused_imports)]
@@ -197,15 +252,18 @@ pub struct GovernorGrip {
     pub brake: f64,
     /// Distance of path looked ahead, m (default 15).
     pub preview_m: f64,
-    /// Share of the grip braking and turning may use together (default 0.8).
+    /// Share of the grip braking and turning may use together at standstill (default 0.85).
     pub combined: f64,
+    /// The steering error whose lateral acceleration `V² σ / L` is kept in reserve as well,
+    /// rad (default 0.0025; 0: the share `combined` at every speed).
+    pub steer_error_rad: f64,
     /// Lateral acceleration up to which a late car may catch up (default 0.9).
     pub catch_up: f64,
 }
 
 impl Default for GovernorGrip {
     fn default() -> Self {
-        Self { lateral: 0.83, brake: 0.2, preview_m: 15.0, combined: 0.8, catch_up: 0.9 }
+        Self { lateral: 0.83, brake: 0.2, preview_m: 15.0, combined: 0.85, steer_error_rad: 0.0025, catch_up: 0.9 }
     }
 }
 
@@ -364,14 +422,17 @@ pub(super) fn speed_governor(
         return Ok(w0.sqrt());
     }
     let tyres = p.braking_grip(k.combined);
+    // The lateral acceleration a steering error `σ` makes per m²/s² of speed², `σ / L`.
+    let reserve_per_w = k.steer_error_rad / p.wheelbase_m();
     // Braking allowed on the grid's segment from point `j` to `j + 1` (speeds `vj`, `vn`, the
     // larger |κ| of the two) for the speed² `w_next` at `j + 1`, and the segment's length: the
     // governor's own rate or the reference's (the larger), never harder than the tyres allow
     // while they also hold the segment's lateral acceleration (`Params::braking_grip`, with the
-    // margin `governor_combined_grip`).
+    // share `combined` of the grip, less the reserve `σ w_next / L` for the steering's error;
+    // an infinite `w_next`, a straight ahead, leaves no braking to count on, as before).
     let braking = |vj: f64, vn: f64, kappa: f64, w_next: f64, ds: f64| {
         let brake_ref = if ds > 0.0 { ((vj * vj - vn * vn) / (2.0 * ds)).max(0.0) } else { 0.0 };
-        b.max(brake_ref).min(tyres.at(w_next * kappa))
+        b.max(brake_ref).min(tyres.less(reserve_per_w * w_next).at(w_next * kappa))
     };
     // Backward from the farthest point over the grid: `W_far = w_far`, then `W_j = min(w_j,
     // W_{j+1} + 2 b_j Δd_j)`. The grid's `W` depend on the grid's points and the farthest one
@@ -479,6 +540,54 @@ mod tests {
         let swapped = speed_governor(&mut gentle, &mut cache, &f, &k, &p).unwrap();
         let fresh = speed_governor(&mut gentle, &mut PreviewCache::default(), &f, &k, &p).unwrap();
         assert_eq!(swapped, fresh);
+    }
+
+    /// A bend that tightens at constant speed `speed_mps` from straight to the curvature
+    /// `kappa_radpm` over `ramp_s`, and stays so: more lateral acceleration than the tyres have
+    /// at its end. Only the speed and curvature count for the governor: the heading is kept at 0
+    /// (the velocity along x, the centripetal acceleration along y).
+    struct Tightening {
+        speed_mps: f64,
+        kappa_radpm: f64,
+        ramp_s: f64,
+    }
+
+    impl Reference for Tightening {
+        fn sample(&mut self, t_s: f64) -> FlatSample {
+            let v = self.speed_mps;
+            let kappa = self.kappa_radpm * (t_s / self.ramp_s).clamp(0.0, 1.0);
+            FlatSample { t_s, x_m: v * t_s, y_m: 0.0, vx_mps: v, vy_mps: 0.0, ax_mps2: 0.0, ay_mps2: v * v * kappa }
+        }
+    }
+
+    #[test]
+    fn the_reserve_for_the_steering_error_grows_with_the_square_of_the_speed() {
+        let p = Params::default();
+        let with = GovernorGrip::default();
+        let without = GovernorGrip { steer_error_rad: 0.0, ..with };
+        let cap = |reference: &mut Tightening, k: &GovernorGrip| {
+            let f = reference.sample(0.0);
+            speed_governor(reference, &mut PreviewCache::default(), &f, k, &p).unwrap()
+        };
+        // The same bend scaled to 12 and to 4 m/s (its length as the speed squared, so the
+        // lateral acceleration at every point of the path is the same): 1.1 μ g at its end, so
+        // the car brakes into it while it turns.
+        let mut cut = [0.0; 2];
+        for (i, v) in [12.0, 4.0].into_iter().enumerate() {
+            let mut reference =
+                Tightening { speed_mps: v, kappa_radpm: 1.1 * p.grip_mps2() / (v * v), ramp_s: v / 12.0 };
+            let (reserved, shared) = (cap(&mut reference, &with), cap(&mut reference, &without));
+            assert!(reserved <= shared, "{v} m/s: {reserved} > {shared}");
+            cut[i] = 1.0 - reserved / shared;
+        }
+        assert!(cut[0] > 0.01, "12 m/s: the reserve lowers the cap by {}", cut[0]);
+        // 1.5 % at 12 m/s, 0.4 % at 4 m/s: a reserve of one share at every speed would cut both
+        // about alike.
+        assert!(cut[1] > 0.0 && cut[0] > 3.0 * cut[1], "the cut at 12 m/s ({}) against 4 m/s ({})", cut[0], cut[1]);
+        // With no reserve the share is `combined` at every speed: a smaller share, a lower cap.
+        let mut reference = Tightening { speed_mps: 12.0, kappa_radpm: 1.1 * p.grip_mps2() / 144.0, ramp_s: 1.0 };
+        let lower = GovernorGrip { combined: without.combined - 0.05, ..without };
+        assert!(cap(&mut reference, &lower) < cap(&mut reference, &without), "a smaller share, a lower cap");
     }
 
     /// An opening spiral `r(t) (cos t, sin t)`, `r = 2 + t`: its speed and curvature change

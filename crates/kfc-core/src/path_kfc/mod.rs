@@ -189,6 +189,19 @@
 //! 0.277 and 0.365, Silverstone 12 0.286; Silverstone 8 0.1996): the braking zones' loss
 //! itself, which `governor_combined_grip` sets (module doc of `governor`).
 //!
+//! Stop 33 (issue 20) split that margin in two: the share `governor_combined_grip` 0.85 at
+//! standstill, less the lateral acceleration `V² σ / L` of a steering error `σ` =
+//! `governor_steer_error_rad` (0.0025 rad) at the speed the governor allows: 0.74 of the grip at
+//! 12 m/s, where IMS's bends need the margin, 0.80-0.83 at 8-5 m/s, where the slow references
+//! lost their time. Table X's feasible mean rmse_t 0.201 → 0.177 m with default sensing (worst
+//! 0.365 → 0.296), 0.212 → 0.184 with realistic, 0.200 → 0.173 with three periods of delay;
+//! with the road's μ 5 % low and realistic sensing every run completes (40 of 40, 36 before);
+//! Tables R and I within 0.3 mm of rmse_t and rmse_p per cell (module doc of `governor`). Per
+//! reference (5 runs, default sensing) IMS 12 0.114 → 0.131 m, the seven others 2-18 % lower;
+//! the NMPC is ahead on one of the eight only (Oschersleben 8, 0.227 against 0.229 m), and
+//! `kfc-path` is still above 0.20 m on three (Oschersleben 8 and 12 0.229 and 0.296,
+//! Silverstone 12 0.261).
+//!
 //! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
 //! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):
 //!

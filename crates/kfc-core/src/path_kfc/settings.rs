@@ -138,15 +138,23 @@ pub struct PathSettings {
     /// Distance of path the governor looks ahead, m (default 15; at least the distance the car
     /// needs to brake from the reference's speed to rest at `governor_brake_grip`).
     pub governor_preview_m: f64,
-    /// Share of the car's grip the governor lets braking and turning use together, dimensionless
-    /// (default 0.8; 0.83, as `governor_lateral_grip`, before stop 28): on each segment of the
-    /// preview the car brakes at most
-    /// [`Params::braking_grip_mps2`](kfc_bicycle::Params::braking_grip_mps2) of tyres with this share of `μ g`, however hard the
-    /// reference brakes there. It is the margin for what the controller does not know where the
-    /// rear axle unloads as the car brakes into a bend (the localisation's noise and delay, the
-    /// road's μ): with the preview grid of stop 28, 0.83 lost 7 of 20 runs on IMS at 12 m/s with
-    /// realistic sensing, 0.8 none (module doc of `governor`).
+    /// Share of the car's grip the governor lets braking and turning use together at
+    /// standstill, dimensionless (default 0.85; 0.8 before stop 33, 0.83 before stop 28): on each
+    /// segment of the preview the car brakes at most
+    /// [`Params::braking_grip_mps2`](kfc_bicycle::Params::braking_grip_mps2) of tyres with the
+    /// share `governor_combined_grip − σ V² / (L μ g)` of `μ g` (`σ` =
+    /// `governor_steer_error_rad`, `V` the speed the governor allows at the segment's end),
+    /// however hard the reference brakes there. It is the margin for what the controller does
+    /// not know where the rear axle unloads as the car brakes into a bend: the localisation's
+    /// noise and delay and the road's μ in this share, the steering's error, whose lateral
+    /// acceleration grows as `V²`, in `σ` (module doc of `governor`, stop 33).
     pub governor_combined_grip: f64,
+    /// `σ`: the steering error whose lateral acceleration `V² σ / L` the governor keeps in
+    /// reserve while the car brakes and turns, on top of `governor_combined_grip`'s margin, rad
+    /// (default 0.0025, about a tenth of the understeer correction `K_us a_y` at 0.8 μ g, 0.023
+    /// rad; 0: one share at every speed, as before stop 33). On the f1tenth_gym car it takes
+    /// 0.106 of the grip at 12 m/s, 0.047 at 8 m/s, 0.018 at 5 m/s.
+    pub governor_steer_error_rad: f64,
     /// Share of the car's grip `μ g` up to which a car behind the time law may drive faster
     /// than the reference, at points where the reference's own plan is within the tyres,
     /// dimensionless (default 0.9; `governor_lateral_grip` before issue 20). A feasible plan at
@@ -194,6 +202,7 @@ impl Default for PathSettings {
             governor_brake_grip: g.brake,
             governor_preview_m: g.preview_m,
             governor_combined_grip: g.combined,
+            governor_steer_error_rad: g.steer_error_rad,
             governor_catch_up_grip: g.catch_up,
         }
     }
@@ -207,6 +216,7 @@ impl PathSettings {
             brake: self.governor_brake_grip,
             preview_m: self.governor_preview_m,
             combined: self.governor_combined_grip,
+            steer_error_rad: self.governor_steer_error_rad,
             catch_up: self.governor_catch_up_grip,
         }
     }
@@ -256,6 +266,7 @@ impl PathSettings {
             ("yaw_shrink_sigmas", self.yaw_shrink_sigmas),
             ("governor_lateral_grip", self.governor_lateral_grip),
             ("governor_catch_up_grip", self.governor_catch_up_grip),
+            ("governor_steer_error_rad", self.governor_steer_error_rad),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
