@@ -96,6 +96,17 @@
 //! (`governor_catch_up_grip`) at the points the reference brakes into beyond the tyres: slower
 //! everywhere (0.431 m at the share 0.8), and IMS 12 still spun in 2 of 5 runs with realistic
 //! sensing.
+//!
+//! Open (stop 33): references of this project's planner at 14 m/s and a_max 7 m/s² still lose
+//! laps with realistic sensing (IMS, Monza and Silverstone, 2 of 3 runs or more; before this stop
+//! too). There the car follows the reference's own braking, about 6.5 m/s² from 14 m/s, below a
+//! cap that does not bind, and the rear steps out before the steering turns. The car model
+//! explains it: braking moves load off the rear axle, and beyond 1.6 m/s² of braking the
+//! understeer gradient `(lr / (μ C_Sf zf) − lf / (μ C_Sr zr)) / L` of the f1tenth_gym car is
+//! negative, so its yaw mode is unstable above the critical speed `sqrt(L / −K)`: 11.3 m/s at
+//! 3 m/s² of braking, 7.1 m/s at 5, 5.8 m/s at 6.5. A braking limit from that bound would have
+//! to be planned by the governor and kept by the command alike (the command's floor alone, above,
+//! fails).
 
 // sqrt and abs without std; when std is linked (tests), its inherent f64 methods shadow the trait.
 #[allow(unused_imports)]
