@@ -190,11 +190,11 @@ pub struct BrakingGrip {
 impl BrakingGrip {
     /// The largest deceleration while turning with lateral acceleration `a_y`, m/s²: the smaller
     /// of the friction ellipse and the rear axle's limit (the square root only where the ellipse
-    /// is the smaller), 0 beyond the grip or for a non-finite `a_y`.
+    /// is the smaller), 0 beyond the grip, for a non-finite `a_y`, or for a cap that is not a
+    /// number (a reserve `0 · ∞` from [`BrakingGrip::less`]).
     #[inline]
     pub fn at(&self, a_y_mps2: f64) -> f64 {
         let a_y = Float::abs(a_y_mps2);
-        // Also 0 for a cap that is not a number (no division here: it is on the governor's path).
         if a_y.is_nan() || self.cap_mps2.is_nan() || a_y >= self.cap_mps2 {
             return 0.0;
         }

@@ -595,7 +595,7 @@ mod tests {
         // 1.5 % at 12 m/s, 0.4 % at 4 m/s: a reserve of one share at every speed would cut both
         // about alike.
         assert!(cut[1] > 0.0 && cut[0] > 3.0 * cut[1], "the cut at 12 m/s ({}) against 4 m/s ({})", cut[0], cut[1]);
-        // With no reserve the share is `combined` at every speed: a smaller share, a lower cap.
+        // The share at standstill still counts: a smaller one, a lower cap.
         let mut reference = Tightening { speed_mps: 12.0, kappa_radpm: 1.1 * p.grip_mps2() / 144.0, ramp_s: 1.0 };
         let lower = GovernorGrip { combined: without.combined - 0.05, ..without };
         assert!(cap(&mut reference, &lower) < cap(&mut reference, &without), "a smaller share, a lower cap");
