@@ -18,7 +18,7 @@ pub use kfc_stack::{ControllerKind, MAX_RUNS, PlantKind, Sensing};
 
 /// `kfc-path`'s car model for this plant. The dynamic plant is the car its defaults describe
 /// (tyres, a speed and a steering loop); the kinematic plant has neither: no slip, no
-/// understeer, the commanded speed at once, and no latency but the run's actuator delay.
+/// understeer, no tyres to brake within, the commanded speed at once, and no latency but the run's actuator delay.
 pub fn kfc_path_model(plant: PlantKind, settings: kfc_core::PathSettings, run: &RunSettings) -> kfc_core::PathSettings {
     match plant {
         PlantKind::Dynamic => settings,
@@ -27,6 +27,7 @@ pub fn kfc_path_model(plant: PlantKind, settings: kfc_core::PathSettings, run: &
             understeer_radpmps2: 0.0,
             speed_lead_up_s: 0.0,
             speed_lead_down_s: 0.0,
+            command_brake_grip: 0.0,
             delay_s: f64::from(run.delay_steps) / run.rate_hz,
             ..settings
         },

@@ -82,6 +82,15 @@
 //!     added below the cap and the cap clipped it: out of every bend, where the cap sits just
 //!     above the reference's speed, the car lost the lead and ran 0.3 m/s slow (Oschersleben
 //!     at 12 m/s: 2.5 m rmse_t).
+//! 11. **Braking floor** (stop 34). The speed command never asks the speed loop to brake
+//!     faster than the tyres allow while they turn: it stays at least `(speed_lead_down_s + dt)
+//!     B` below the car's speed (the predicted one, or the measured one where that is lower),
+//!     `B` the braking [`Params::braking_grip_mps2`] of tyres with `command_brake_grip` (1: the
+//!     whole grip) less the steering error's reserve allows at the car's `V² κ`, and at least the
+//!     governor's `governor_brake_grip · μ g`. It holds the set point up to the governor's cap
+//!     at most (not the cap's lead): the governor plans within its share and still slows a car
+//!     its tyres cannot hold. What it removes is a car following a reference's own braking, or
+//!     the cap's lead, beyond what the rear axle holds in a bend (measured below, stop 34).
 //!
 //! With `U = u_s T + u_n N`, `u_s = a_p + 2 ω_s (v_p + c − V_s)` (`a_p`, `v_p` the path profile's
 //! acceleration and speed at the foot, `c = clamp(g e_s + (g_far − g) f sgn(e_s) max(|e_s| − e_0, 0), ±catch_up_mps)`
@@ -201,6 +210,30 @@
 //! the NMPC is ahead on one of the eight only (Oschersleben 8, 0.227 against 0.229 m), and
 //! `kfc-path` is still above 0.20 m on three (Oschersleben 8 and 12 0.229 and 0.296,
 //! Silverstone 12 0.261).
+//!
+//! Stop 34 (issue 20) added the braking floor of item 11. References planned the way
+//! `../shared/references/` says, on tracks this project had not driven (the four paper tracks
+//! reversed, reversed and 1.3 times larger, and 0.75 times smaller; V_max 8 and 12 m/s, 24
+//! references), showed cars that slid with realistic sensing where the reference brakes into a
+//! bend: 21 of 480 runs left the track (10 runs of seeds 1 and 101 each), 13 with the floor.
+//! On the eight feasible references of Table X (5 runs) the mean rmse_t is 0.177 → 0.176 m with
+//! default sensing, 0.184 → 0.180 m with realistic, 0.181 → 0.177 m with realistic sensing of
+//! seed 11 (10 runs), 0.173 → 0.170 m with three periods of delay, 0.214 → 0.212 m with μ 5 %
+//! low and realistic sensing, every run completed as before; its infeasible references all
+//! complete. Table II of the paper grid with realistic sensing (3 runs) completes 40 of 42 laps
+//! (37 before). Tables R and I (a_max 2 and 5, both sensings, 3 runs) are unchanged per cell to
+//! 0.01 mm. Tried and not kept: the floor over the governor's cap too (Table II with realistic
+//! sensing 42 of 42, but a car at 8 m/s in a bend the tyres cannot hold was no longer capped at
+//! once); the governor's share (0.85) for the floor, where the car may not brake at all in a
+//! bend taken at 0.85 μ g (3 of 72 runs of the new references lost with realistic sensing, 1
+//! without the floor); and a floor from the measured speed alone, which with three periods of
+//! delay is 30 ms old: from 14 m/s the car braked at about 6.2 m/s² where the reference asked
+//! 7 and passed it. Still open: a
+//! reference whose centre line has a kink (the 1.3 times larger reversed Silverstone at 8 m/s)
+//! excites a steering oscillation with realistic sensing that slides 7 of 20 runs (seeds 1 and
+//! 101); a curvature
+//! window of 0.3 s (`curvature_window_s`) removes it but costs Tables R and I about 1 mm of rmse_t
+//! and rmse_p, and a smaller `yaw_damping` slides the 12 m/s references instead.
 //!
 //! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
 //! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):
@@ -501,13 +534,21 @@ impl PathKfc {
         // yaw cannot follow (module `yaw`, stop 32), for half a period of delay.
         let delta_raw = delta_track - 0.5 * (counter + self.counter_steer_rad);
         self.counter_steer_rad = counter;
+        // Never a set point the speed loop would brake to faster than the tyres allow while
+        // they turn: the loop's time constant `τ_down` and one period of that braking below the
+        // car's speed, the predicted one where it is the lower (the measured one is the delay
+        // old: on a car braking at 7 m/s² with three periods of delay, 0.2 m/s too high), never
+        // above the measured one (a floor that follows the prediction of a car speeding up
+        // would speed it up further).
+        let speed_floor =
+            x.v_mps.min(state.v_mps) - self.command_braking_mps2(x.v_mps, kappa) * (k.speed_lead_down_s + dt);
         self.limit_and_commit(
             t_s,
             state,
             dt,
             [v_dot_raw, delta_raw, delta_track],
             [input.v_des, lead],
-            speed_cap,
+            [speed_cap, speed_floor],
             threshold_active,
         )
     }
@@ -709,6 +750,21 @@ impl PathKfc {
         }
     }
 
+    /// The braking the speed command may ask at speed `v` on a path of curvature `kappa`, m/s²:
+    /// the tyres' at the car's lateral acceleration `v² κ` with the share `command_brake_grip`
+    /// of the grip, less the steering error's reserve, and at least the governor's own planned
+    /// braking `governor_brake_grip · μ g` (infinite when off).
+    fn command_braking_mps2(&self, v: f64, kappa: f64) -> f64 {
+        let k = &self.settings;
+        if k.command_brake_grip <= 0.0 {
+            return f64::INFINITY;
+        }
+        let w = v * v;
+        let reserve = k.governor_steer_error_rad / self.params.wheelbase_m() * w;
+        let brake = k.governor_brake_grip * self.params.grip_mps2();
+        self.params.braking_grip(k.command_brake_grip).less(reserve).at(w * kappa).max(brake)
+    }
+
     /// The catch-up on the time law's lag `e_s` (m, positive behind) where the path's speed is
     /// `v_path` and its curvature `kappa`, m/s: `catch_up_gain_per_s` on the lag up to
     /// `catch_up_near_m`, `catch_up_far_gain_per_s` on the rest where the path is straight
@@ -735,7 +791,7 @@ impl PathKfc {
         dt: f64,
         [v_dot_raw, delta_raw, delta_track]: [f64; 3],
         [v_des, lead]: [f64; 2],
-        speed_cap: f64,
+        [speed_cap, speed_floor]: [f64; 2],
         threshold_active: bool,
     ) -> Result<Output, StepError> {
         let (k, p) = (self.settings, self.params);
@@ -751,11 +807,16 @@ impl PathKfc {
         // is not led, so a late car is not pushed harder). Where the governor's cap holds the
         // car, the cap is led by its own rate instead: falling, so the car brakes onto it in
         // time; rising (out of a bend), by no more than the plan's own lead, so a cap that jumps
-        // between two runs of the governor does not throw the car forward.
+        // between two runs of the governor does not throw the car forward. The floor under the
+        // braking (item 11) holds the set point up to the governor's cap at most (not the cap's
+        // lead): a car faster than its tyres hold in a bend is still slowed onto the cap.
         let rate = self.governor_rate_mps2;
         let cap_lead =
             if rate > 0.0 { (rate * k.speed_lead_up_s).min(lead.max(0.0)) } else { rate * k.speed_lead_down_s };
-        let speed = (v_window + lead).min(speed_cap + cap_lead).clamp(p.speed_min_mps, p.speed_max_mps);
+        let speed = (v_window + lead)
+            .min(speed_cap + cap_lead)
+            .max(speed_floor.min(speed_cap))
+            .clamp(p.speed_min_mps, p.speed_max_mps);
         let rate = p.steer_rate_max_rad_step(dt);
         let steer_limited = delta_raw.clamp(self.steer_rad - rate, self.steer_rad + rate);
         let steer = steer_limited.clamp(-p.steer_max_rad, p.steer_max_rad);

@@ -162,6 +162,17 @@ pub struct PathSettings {
     /// of slow bends it fell further behind at every one (Oschersleben at 12 m/s). At 0.9 a
     /// late car uses half the plan's margin. Measured in the module doc (item 9).
     pub governor_catch_up_grip: f64,
+    /// Share of the car's grip `μ g` within which the speed command brakes while the car turns,
+    /// dimensionless (default 1; 0: off; stop 34): the command never asks the car's speed loop
+    /// to slow it faster than [`Params::braking_grip_mps2`](kfc_bicycle::Params::braking_grip_mps2)
+    /// of tyres with this share of the grip, less the reserve `σ V² / L` of
+    /// `governor_steer_error_rad`, allows at the car's lateral acceleration `V² κ` (its predicted
+    /// speed, the path's curvature where it is), however hard the reference brakes there: the
+    /// set point stays `(speed_lead_down_s + dt) B` below the car's speed at most. The whole
+    /// grip, not the governor's share: the governor plans within its share, this only keeps
+    /// the car from following a reference's own braking beyond what the rear axle holds
+    /// (module doc, item 11).
+    pub command_brake_grip: f64,
 }
 
 impl Default for PathSettings {
@@ -204,6 +215,7 @@ impl Default for PathSettings {
             governor_combined_grip: g.combined,
             governor_steer_error_rad: g.steer_error_rad,
             governor_catch_up_grip: g.catch_up,
+            command_brake_grip: 1.0,
         }
     }
 }
@@ -267,6 +279,7 @@ impl PathSettings {
             ("governor_lateral_grip", self.governor_lateral_grip),
             ("governor_catch_up_grip", self.governor_catch_up_grip),
             ("governor_steer_error_rad", self.governor_steer_error_rad),
+            ("command_brake_grip", self.command_brake_grip),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));

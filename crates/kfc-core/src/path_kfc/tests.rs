@@ -253,3 +253,53 @@ fn a_lag_beyond_the_near_band_is_caught_up_faster_on_a_straight_only() {
     let one = PathKfc::new(p, PathSettings { catch_up_far_gain_per_s: near, ..s }).unwrap();
     assert!((one.catch_up_mps(0.5, 8.0, 0.0) - near * 0.5).abs() < 1e-12);
 }
+
+/// A circle of `radius_m` driven at `speed_mps` at time 0, braking at `brake_mps2` throughout
+/// (faster before 0) until it stops.
+struct BrakingCircle {
+    radius_m: f64,
+    speed_mps: f64,
+    brake_mps2: f64,
+}
+
+impl Reference for BrakingCircle {
+    fn sample(&mut self, t_s: f64) -> FlatSample {
+        let (r, v0, a) = (self.radius_m, self.speed_mps, self.brake_mps2);
+        let t = t_s.min(v0 / a);
+        let (v, phi) = (v0 - a * t, (v0 * t - 0.5 * a * t * t) / r);
+        let (s, c) = phi.sin_cos();
+        let a_t = if t_s < v0 / a { -a } else { 0.0 };
+        FlatSample {
+            t_s,
+            x_m: r * c,
+            y_m: r * s,
+            vx_mps: -v * s,
+            vy_mps: v * c,
+            ax_mps2: -a_t * s - v * v / r * c,
+            ay_mps2: a_t * c - v * v / r * s,
+        }
+    }
+}
+
+#[test]
+fn the_speed_command_brakes_no_harder_than_the_tyres_allow_while_they_turn() {
+    // A 20 m bend at 12 m/s (7.2 m/s², 0.7 μ g) that the reference brakes through at 9 m/s²:
+    // beyond the rear axle there, which holds about 4 m/s² with the steering error's reserve.
+    // The command asks the speed loop for no more (`τ_down` and one period of it below the car's
+    // speed); with the floor off it follows the reference's braking, led by `τ_down`.
+    let p = Params::default();
+    let command = |settings: PathSettings| {
+        let mut c = PathKfc::new(p, settings).unwrap();
+        let mut reference = BrakingCircle { radius_m: 20.0, speed_mps: 12.0, brake_mps2: 9.0 };
+        let state = on_circle(20.0, 12.0);
+        c.reset(0.0, &state);
+        (c.step(0.0, &state, &mut reference).unwrap().command.speed_mps, c.command_braking_mps2(12.0, 1.0 / 20.0))
+    };
+    let s = PathSettings::default();
+    let (floored, braking) = command(s);
+    let expected = 12.0 - braking * (s.speed_lead_down_s + s.dt_s);
+    assert!(braking > 3.0 && braking < 5.0, "{braking} m/s² at 0.7 μ g");
+    assert!((floored - expected).abs() < 1e-6, "{floored} m/s against the floor {expected}");
+    let (free, _) = command(PathSettings { command_brake_grip: 0.0, ..s });
+    assert!(free < expected - 0.3, "{free} m/s: the floor off follows the reference's braking");
+}
