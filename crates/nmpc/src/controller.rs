@@ -189,10 +189,12 @@ impl Nmpc {
         };
         let foot = reference.sample(tau);
         // One share at every speed: the NMPC's margin was measured so (crate README, "Time
-        // governor"), not with `kfc-path`'s reserve for the steering's error.
+        // governor"), not with `kfc-path`'s reserve for the steering's error, nor its braking
+        // up to the neutral-steer bound.
         let mut grip = GovernorGrip {
             combined: self.settings.governor_combined_grip,
             steer_error_rad: 0.0,
+            neutral_brake_mps2: 0.0,
             ..GovernorGrip::default()
         };
         // The preview reaches at least the distance the car needs to slow down from the

@@ -270,11 +270,27 @@ pub struct GovernorGrip {
     pub steer_error_rad: f64,
     /// Lateral acceleration up to which a late car may catch up (default 0.9).
     pub catch_up: f64,
+    /// The braking at which the car turns neutral-steer (the load moved off the rear axle takes
+    /// its understeer away), m/s² (default 1.6; 0: off): with `understeer_radpmps2` it sets the
+    /// braking the governor may plan where the reference does not brake (stop 34).
+    pub neutral_brake_mps2: f64,
+    /// The car's understeer gradient `K_us` without braking, rad per m/s² (default 0.0028; 0:
+    /// the neutral-steer term off).
+    pub understeer_radpmps2: f64,
 }
 
 impl Default for GovernorGrip {
     fn default() -> Self {
-        Self { lateral: 0.83, brake: 0.2, preview_m: 15.0, combined: 0.85, steer_error_rad: 0.0025, catch_up: 0.9 }
+        Self {
+            lateral: 0.83,
+            brake: 0.2,
+            preview_m: 15.0,
+            combined: 0.85,
+            steer_error_rad: 0.0025,
+            catch_up: 0.9,
+            neutral_brake_mps2: 1.6,
+            understeer_radpmps2: 0.0028,
+        }
     }
 }
 
@@ -441,9 +457,23 @@ pub(super) fn speed_governor(
     // while they also hold the segment's lateral acceleration (`Params::braking_grip`, with the
     // share `combined` of the grip, less the reserve `σ w_next / L` for the steering's error;
     // an infinite `w_next`, a straight ahead, leaves no braking to count on, as before).
+    //
+    // The governor's own rate is `b`, or more at low speed: the braking `a` at which the braked
+    // car's yaw mode is still stable up to `√3` times the segment's end speed. Braking moves load
+    // off the rear axle and takes the understeer away, `K(a) ≈ K_us (1 − a / a_n)` (`a_n` =
+    // `neutral_brake_mps2`), and beyond `a_n` the yaw mode is unstable above the critical speed
+    // `sqrt(L / −K(a))`; that speed is `√3 V` at `a = a_n (1 + L / (3 K_us V²))` (on the
+    // f1tenth_gym car 2.0 m/s² at 12 m/s, below `b`; 2.6 at 8, 4.1 at 5, 5.5 at 4). With `√2 V`
+    // the car slid in the stress sets (the parent module's doc, stop 34).
+    let stable_per_w = if k.neutral_brake_mps2 > 0.0 && k.understeer_radpmps2 > 0.0 {
+        k.neutral_brake_mps2 * p.wheelbase_m() / (3.0 * k.understeer_radpmps2)
+    } else {
+        0.0
+    };
     let braking = |vj: f64, vn: f64, kappa: f64, w_next: f64, ds: f64| {
         let brake_ref = if ds > 0.0 { ((vj * vj - vn * vn) / (2.0 * ds)).max(0.0) } else { 0.0 };
-        b.max(brake_ref).min(tyres.less(reserve_per_w * w_next).at(w_next * kappa))
+        let own = if stable_per_w > 0.0 { b.max(k.neutral_brake_mps2 + stable_per_w / w_next) } else { b };
+        own.max(brake_ref).min(tyres.less(reserve_per_w * w_next).at(w_next * kappa))
     };
     // Backward from the farthest point over the grid: `W_far = w_far`, then `W_j = min(w_j,
     // W_{j+1} + 2 b_j Δd_j)`. The grid's `W` depend on the grid's points and the farthest one
@@ -599,6 +629,52 @@ mod tests {
         let mut reference = Tightening { speed_mps: 12.0, kappa_radpm: 1.1 * p.grip_mps2() / 144.0, ramp_s: 1.0 };
         let lower = GovernorGrip { combined: without.combined - 0.05, ..without };
         assert!(cap(&mut reference, &lower) < cap(&mut reference, &without), "a smaller share, a lower cap");
+    }
+
+    /// A straight at `speed_mps` into a bend of curvature `kappa_radpm` from `from_s` on (the
+    /// heading kept at 0, as for [`Tightening`]).
+    struct Bend {
+        speed_mps: f64,
+        kappa_radpm: f64,
+        from_s: f64,
+    }
+
+    impl Reference for Bend {
+        fn sample(&mut self, t_s: f64) -> FlatSample {
+            let v = self.speed_mps;
+            let kappa = if t_s >= self.from_s { self.kappa_radpm } else { 0.0 };
+            FlatSample { t_s, x_m: v * t_s, y_m: 0.0, vx_mps: v, vy_mps: 0.0, ax_mps2: 0.0, ay_mps2: v * v * kappa }
+        }
+    }
+
+    #[test]
+    fn slow_the_governor_plans_the_braking_the_yaw_mode_holds_and_fast_its_own_rate() {
+        let p = Params::default();
+        let with = GovernorGrip::default();
+        let without = GovernorGrip { neutral_brake_mps2: 0.0, ..with };
+        let cap = |reference: &mut Bend, k: &GovernorGrip| {
+            let f = reference.sample(0.0);
+            speed_governor(reference, &mut PreviewCache::default(), &f, k, &p).unwrap()
+        };
+        // A bend that asks twice the grip, 2.5 m ahead at 5 m/s; the same scaled to 12 m/s (its
+        // distance as the speed squared). Slow, the braked car's yaw mode holds more than the
+        // governor's own `b` (about 5 m/s² near 3 m/s against 2.1): the cap is higher, the car
+        // brakes later. At 12 m/s the bound is close to `b`: the cap hardly moves.
+        let mut gain = [0.0; 2];
+        for (i, v) in [5.0, 12.0].into_iter().enumerate() {
+            let scale = (v / 5.0) * (v / 5.0);
+            let mut reference =
+                Bend { speed_mps: v, kappa_radpm: 2.0 * p.grip_mps2() / (v * v), from_s: 0.5 * scale * 5.0 / v };
+            let (planned, own) = (cap(&mut reference, &with), cap(&mut reference, &without));
+            assert!(planned >= own, "{v} m/s: {planned} < {own}");
+            gain[i] = planned / own - 1.0;
+        }
+        assert!(gain[0] > 0.15, "5 m/s: the cap rises by {}", gain[0]);
+        assert!(gain[1] < 0.5 * gain[0], "12 m/s: {} against {} at 5 m/s", gain[1], gain[0]);
+        // Off without an understeer gradient (the kinematic plant's car): the governor's own rate.
+        let kinematic = GovernorGrip { understeer_radpmps2: 0.0, ..with };
+        let mut reference = Bend { speed_mps: 5.0, kappa_radpm: 2.0 * p.grip_mps2() / 25.0, from_s: 0.5 };
+        assert_eq!(cap(&mut reference, &kinematic), cap(&mut reference, &without));
     }
 
     /// An opening spiral `r(t) (cos t, sin t)`, `r = 2 + t`: its speed and curvature change

@@ -211,29 +211,50 @@
 //! `kfc-path` is still above 0.20 m on three (Oschersleben 8 and 12 0.229 and 0.296,
 //! Silverstone 12 0.261).
 //!
-//! Stop 34 (issue 20) added the braking floor of item 11. References planned the way
-//! `../shared/references/` says, on tracks this project had not driven (the four paper tracks
-//! reversed, reversed and 1.3 times larger, and 0.75 times smaller; V_max 8 and 12 m/s, 24
-//! references), showed cars that slid with realistic sensing where the reference brakes into a
-//! bend: 21 of 480 runs left the track (10 runs of seeds 1 and 101 each), 13 with the floor.
-//! On the eight feasible references of Table X (5 runs) the mean rmse_t is 0.177 → 0.176 m with
-//! default sensing, 0.184 → 0.180 m with realistic, 0.181 → 0.177 m with realistic sensing of
-//! seed 11 (10 runs), 0.173 → 0.170 m with three periods of delay, 0.214 → 0.212 m with μ 5 %
-//! low and realistic sensing, every run completed as before; its infeasible references all
-//! complete. Table II of the paper grid with realistic sensing (3 runs) completes 40 of 42 laps
-//! (37 before). Tables R and I (a_max 2 and 5, both sensings, 3 runs) are unchanged per cell to
-//! 0.01 mm. Tried and not kept: the floor over the governor's cap too (Table II with realistic
+//! Stop 34 (issue 20) added the braking floor of item 11, and the governor plans its own braking
+//! (where the reference does not brake) up to what the braked car's yaw mode holds at low speed
+//! (`governor_neutral_brake_mps2`, module doc of `governor`): 2.6 m/s² at 8 m/s, 4.1 at 5,
+//! where it was 2.1 at every speed, so the cap falls later and steeper before a bend the
+//! reference brakes into beyond the tyres. References planned the way `../shared/references/`
+//! says, on tracks this project had not driven (the four paper tracks reversed, reversed and
+//! 1.3 times larger, and 0.75 times smaller; V_max 8 and 12 m/s, 24 references), showed cars
+//! that slid with realistic sensing where the reference brakes into a bend. Measured with
+//! `kfc grid --tables X --references DIR --runs N --controllers kfc-path --json` (before → now;
+//! "real": `--sensing realistic`):
+//!
+//! | set | before | now |
+//! | --- | --- | --- |
+//! | X feasible, 5 runs: mean rmse_t (worst) | 0.177 (0.296) | **0.164 (0.276)** |
+//! | the same, real | 0.184 (0.301) | 0.167 (0.271) |
+//! | the same, real, seed 11, 10 runs | 80/80, 0.181 | 80/80, 0.169 |
+//! | the same, `--delay-steps 3` | 0.173 | 0.158 |
+//! | the same, `--plant-mu-scale 0.95`, real / default | 0.214 / 0.198 | 0.192 / 0.184 |
+//! | X infeasible, 5 runs, default / real: mean rmse_t | 7.82 / 7.97 | 5.72 / 5.83 (all complete) |
+//! | the 24 new references, real, seeds 1, 101, 201, 301 × 10 runs | 947/960 completed, 45 left the track | 948/960, **27** |
+//! | the same, default sensing, 10 runs: mean rmse_t | 240/240, 0.185 | 240/240, 0.171 |
+//! | paper Table II, 3 runs: rmse_t default; laps real | 11.80; 37/42 | 8.79; 40/42 |
+//!
+//! Tables R and I (a_max 2 and 5, both sensings, 3 runs) per cell: rmse_t within 0.05 mm,
+//! rmse_p within 0.18 mm, ε within 0.43 mm (Table R with realistic sensing, Silverstone 1.0), the
+//! lap time within 0.01 ms. Per reference (5 runs, default sensing) Oschersleben 8 0.229 →
+//! 0.204 m, Oschersleben 12 0.296 → 0.276, Silverstone 12 0.261 → 0.241, Silverstone 8 0.170
+//! → 0.149, Monza 12 0.193 → 0.180, Monza 8 0.111 → 0.101, IMS 12 and 8 unchanged (0.131,
+//! 0.027): three of the eight still above 0.20 m. Tried and not kept:
+//! the yaw bound at `√2 V` (X 0.147 m, but with realistic sensing of seed 11 78 of 80 runs, and
+//! with three periods of delay Silverstone 12 spun in one of five, rmse_t 0.303); at `2 V`
+//! 0.169 m; the governor's planned braking at 0.5 μ g at every speed (0.145 m, but 29 of 480
+//! runs of the new references left the track, 21 before), at 0.6 μ g 38 of 40 Table X runs with
+//! realistic sensing; the braking floor over the governor's cap too (Table II with realistic
 //! sensing 42 of 42, but a car at 8 m/s in a bend the tyres cannot hold was no longer capped at
 //! once); the governor's share (0.85) for the floor, where the car may not brake at all in a
 //! bend taken at 0.85 μ g (3 of 72 runs of the new references lost with realistic sensing, 1
 //! without the floor); and a floor from the measured speed alone, which with three periods of
 //! delay is 30 ms old: from 14 m/s the car braked at about 6.2 m/s² where the reference asked
-//! 7 and passed it. Still open: a
-//! reference whose centre line has a kink (the 1.3 times larger reversed Silverstone at 8 m/s)
-//! excites a steering oscillation with realistic sensing that slides 7 of 20 runs (seeds 1 and
-//! 101); a curvature
-//! window of 0.3 s (`curvature_window_s`) removes it but costs Tables R and I about 1 mm of rmse_t
-//! and rmse_p, and a smaller `yaw_damping` slides the 12 m/s references instead.
+//! 7 and passed it. Still open: a reference whose centre line has a kink (the 1.3 times larger
+//! reversed Silverstone at 8 m/s) excites a steering oscillation with realistic sensing that
+//! slides 7 of 20 runs (seeds 1 and 101); a curvature window of 0.3 s (`curvature_window_s`)
+//! removes it but costs Tables R and I about 1 mm of rmse_t and rmse_p, and a smaller
+//! `yaw_damping` slides the 12 m/s references instead.
 //!
 //! Issue 7's measurements, with the law of that version (no lead, the older governor, settings
 //! since renamed: its `lateral_accel_max_mps2` 8.5 is `governor_lateral_grip` 0.83 here):

@@ -173,6 +173,15 @@ pub struct PathSettings {
     /// the car from following a reference's own braking beyond what the rear axle holds
     /// (module doc, item 11).
     pub command_brake_grip: f64,
+    /// The braking at which the car turns neutral-steer, m/s² (default 1.6, the f1tenth_gym car
+    /// with its tyres' cornering stiffness and the load moved off the rear axle; 0: off; stop
+    /// 34). Beyond it the braked car oversteers and its yaw mode is unstable above a critical
+    /// speed; with `understeer_radpmps2` (`K_us`, the car without braking) the governor plans its
+    /// own braking, where the reference does not brake, at up to `a_n (1 + L / (3 K_us V²))`,
+    /// the braking whose critical speed is `√3` times the speed `V` (at least
+    /// `governor_brake_grip · μ g`): on that car 2.0 m/s² at 12 m/s (below the 2.1 of
+    /// `governor_brake_grip`), 2.6 at 8, 4.1 at 5, 5.5 at 4.
+    pub governor_neutral_brake_mps2: f64,
 }
 
 impl Default for PathSettings {
@@ -216,6 +225,7 @@ impl Default for PathSettings {
             governor_steer_error_rad: g.steer_error_rad,
             governor_catch_up_grip: g.catch_up,
             command_brake_grip: 1.0,
+            governor_neutral_brake_mps2: g.neutral_brake_mps2,
         }
     }
 }
@@ -230,6 +240,8 @@ impl PathSettings {
             combined: self.governor_combined_grip,
             steer_error_rad: self.governor_steer_error_rad,
             catch_up: self.governor_catch_up_grip,
+            neutral_brake_mps2: self.governor_neutral_brake_mps2,
+            understeer_radpmps2: self.understeer_radpmps2,
         }
     }
 
@@ -280,6 +292,7 @@ impl PathSettings {
             ("governor_catch_up_grip", self.governor_catch_up_grip),
             ("governor_steer_error_rad", self.governor_steer_error_rad),
             ("command_brake_grip", self.command_brake_grip),
+            ("governor_neutral_brake_mps2", self.governor_neutral_brake_mps2),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SettingsError::Negative(name));
