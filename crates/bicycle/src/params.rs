@@ -212,6 +212,14 @@ impl BrakingGrip {
     pub fn less(self, reserve_mps2: f64) -> Self {
         Self { cap_mps2: self.cap_mps2 - reserve_mps2, ..self }
     }
+
+    /// The braking at speed² `v2` (m²/s²) on a path of curvature `kappa`, with the lateral
+    /// acceleration `v2 · reserve_per_v2` kept in reserve (a steering error `σ` makes `v² σ / L`):
+    /// [`BrakingGrip::at`] the lateral acceleration `v2 κ` of [`BrakingGrip::less`] that reserve.
+    #[inline]
+    pub fn at_speed(&self, v2: f64, kappa: f64, reserve_per_v2: f64) -> f64 {
+        self.less(reserve_per_v2 * v2).at(v2 * kappa)
+    }
 }
 
 #[cfg(test)]

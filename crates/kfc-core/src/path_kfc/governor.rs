@@ -473,7 +473,7 @@ pub(super) fn speed_governor(
     let braking = |vj: f64, vn: f64, kappa: f64, w_next: f64, ds: f64| {
         let brake_ref = if ds > 0.0 { ((vj * vj - vn * vn) / (2.0 * ds)).max(0.0) } else { 0.0 };
         let own = if stable_per_w > 0.0 { b.max(k.neutral_brake_mps2 + stable_per_w / w_next) } else { b };
-        own.max(brake_ref).min(tyres.less(reserve_per_w * w_next).at(w_next * kappa))
+        own.max(brake_ref).min(tyres.at_speed(w_next, kappa, reserve_per_w))
     };
     // Backward from the farthest point over the grid: `W_far = w_far`, then `W_j = min(w_j,
     // W_{j+1} + 2 b_j Δd_j)`. The grid's `W` depend on the grid's points and the farthest one
@@ -583,20 +583,23 @@ mod tests {
         assert_eq!(swapped, fresh);
     }
 
-    /// A bend that tightens at constant speed `speed_mps` from straight to the curvature
-    /// `kappa_radpm` over `ramp_s`, and stays so: more lateral acceleration than the tyres have
-    /// at its end. Only the speed and curvature count for the governor: the heading is kept at 0
-    /// (the velocity along x, the centripetal acceleration along y).
+    /// A straight at constant speed `speed_mps` that from `from_s` on tightens to the curvature
+    /// `kappa_radpm` over `ramp_s` (0: at once), and stays so. Only the speed and curvature
+    /// count for the governor: the heading is kept at 0 (the velocity along x, the centripetal
+    /// acceleration along y).
     struct Tightening {
         speed_mps: f64,
         kappa_radpm: f64,
+        from_s: f64,
         ramp_s: f64,
     }
 
     impl Reference for Tightening {
         fn sample(&mut self, t_s: f64) -> FlatSample {
             let v = self.speed_mps;
-            let kappa = self.kappa_radpm * (t_s / self.ramp_s).clamp(0.0, 1.0);
+            let into = t_s - self.from_s;
+            let share = if self.ramp_s > 0.0 { (into / self.ramp_s).clamp(0.0, 1.0) } else { f64::from(into >= 0.0) };
+            let kappa = self.kappa_radpm * share;
             FlatSample { t_s, x_m: v * t_s, y_m: 0.0, vx_mps: v, vy_mps: 0.0, ax_mps2: 0.0, ay_mps2: v * v * kappa }
         }
     }
@@ -616,7 +619,7 @@ mod tests {
         let mut cut = [0.0; 2];
         for (i, v) in [12.0, 4.0].into_iter().enumerate() {
             let mut reference =
-                Tightening { speed_mps: v, kappa_radpm: 1.1 * p.grip_mps2() / (v * v), ramp_s: v / 12.0 };
+                Tightening { speed_mps: v, kappa_radpm: 1.1 * p.grip_mps2() / (v * v), from_s: 0.0, ramp_s: v / 12.0 };
             let (reserved, shared) = (cap(&mut reference, &with), cap(&mut reference, &without));
             assert!(reserved <= shared, "{v} m/s: {reserved} > {shared}");
             cut[i] = 1.0 - reserved / shared;
@@ -626,25 +629,10 @@ mod tests {
         // about alike.
         assert!(cut[1] > 0.0 && cut[0] > 3.0 * cut[1], "the cut at 12 m/s ({}) against 4 m/s ({})", cut[0], cut[1]);
         // The share at standstill still counts: a smaller one, a lower cap.
-        let mut reference = Tightening { speed_mps: 12.0, kappa_radpm: 1.1 * p.grip_mps2() / 144.0, ramp_s: 1.0 };
+        let mut reference =
+            Tightening { speed_mps: 12.0, kappa_radpm: 1.1 * p.grip_mps2() / 144.0, from_s: 0.0, ramp_s: 1.0 };
         let lower = GovernorGrip { combined: without.combined - 0.05, ..without };
         assert!(cap(&mut reference, &lower) < cap(&mut reference, &without), "a smaller share, a lower cap");
-    }
-
-    /// A straight at `speed_mps` into a bend of curvature `kappa_radpm` from `from_s` on (the
-    /// heading kept at 0, as for [`Tightening`]).
-    struct Bend {
-        speed_mps: f64,
-        kappa_radpm: f64,
-        from_s: f64,
-    }
-
-    impl Reference for Bend {
-        fn sample(&mut self, t_s: f64) -> FlatSample {
-            let v = self.speed_mps;
-            let kappa = if t_s >= self.from_s { self.kappa_radpm } else { 0.0 };
-            FlatSample { t_s, x_m: v * t_s, y_m: 0.0, vx_mps: v, vy_mps: 0.0, ax_mps2: 0.0, ay_mps2: v * v * kappa }
-        }
     }
 
     #[test]
@@ -652,7 +640,7 @@ mod tests {
         let p = Params::default();
         let with = GovernorGrip::default();
         let without = GovernorGrip { neutral_brake_mps2: 0.0, ..with };
-        let cap = |reference: &mut Bend, k: &GovernorGrip| {
+        let cap = |reference: &mut Tightening, k: &GovernorGrip| {
             let f = reference.sample(0.0);
             speed_governor(reference, &mut PreviewCache::default(), &f, k, &p).unwrap()
         };
@@ -663,8 +651,12 @@ mod tests {
         let mut gain = [0.0; 2];
         for (i, v) in [5.0, 12.0].into_iter().enumerate() {
             let scale = (v / 5.0) * (v / 5.0);
-            let mut reference =
-                Bend { speed_mps: v, kappa_radpm: 2.0 * p.grip_mps2() / (v * v), from_s: 0.5 * scale * 5.0 / v };
+            let mut reference = Tightening {
+                speed_mps: v,
+                kappa_radpm: 2.0 * p.grip_mps2() / (v * v),
+                from_s: 0.5 * scale * 5.0 / v,
+                ramp_s: 0.0,
+            };
             let (planned, own) = (cap(&mut reference, &with), cap(&mut reference, &without));
             assert!(planned >= own, "{v} m/s: {planned} < {own}");
             gain[i] = planned / own - 1.0;
@@ -673,7 +665,8 @@ mod tests {
         assert!(gain[1] < 0.5 * gain[0], "12 m/s: {} against {} at 5 m/s", gain[1], gain[0]);
         // Off without an understeer gradient (the kinematic plant's car): the governor's own rate.
         let kinematic = GovernorGrip { understeer_radpmps2: 0.0, ..with };
-        let mut reference = Bend { speed_mps: 5.0, kappa_radpm: 2.0 * p.grip_mps2() / 25.0, from_s: 0.5 };
+        let mut reference =
+            Tightening { speed_mps: 5.0, kappa_radpm: 2.0 * p.grip_mps2() / 25.0, from_s: 0.5, ramp_s: 0.0 };
         assert_eq!(cap(&mut reference, &kinematic), cap(&mut reference, &without));
     }
 
